@@ -1,5 +1,6 @@
 //! Golden files: every runnable model under models/ (a file with [simulation]) is run and
-//! compared, signal by signal, with tests/golden/<path under models>.csv.
+//! compared, signal by signal, with tests/golden/<path under models>.csv (over its whole run,
+//! or the first part of it for the models of GOLDEN_STOP_TIME_S).
 //! `BLESS=1`-style regeneration: `BLOCKSIM_BLESS=1 cargo test --test golden`.
 //!
 //! Goldens only guard against regressions; correctness is checked against analytic and
@@ -15,6 +16,12 @@ use blocksim_viz::{compare_tables, read_csv, CsvSink, Tolerances};
 /// Golden comparison tolerance: tight, since the same code on the same kind of machine
 /// should reproduce a run to round-off; relative to each signal's peak.
 const GOLDEN: Tolerances = Tolerances { rtol: 1e-7, atol: 1e-12 };
+
+/// Models whose golden file covers only the start of the run (path under models/, stop
+/// time in s): amt4_us06's whole 600 s cycle would be a 6 MB golden file. Its first 60 s
+/// hold a launch, the shifts 1 -> 4 and back, and a stop; tests/evals/amt4.rs runs and
+/// checks the whole cycle.
+const GOLDEN_STOP_TIME_S: &[(&str, f64)] = &[("amt4_us06.toml", 60.0)];
 
 fn runnable_models(dir: &Path, out: &mut Vec<PathBuf>) {
     let mut entries: Vec<_> = std::fs::read_dir(dir).expect("models/").flatten().map(|e| e.path()).collect();
@@ -44,7 +51,8 @@ fn every_model_matches_its_golden_file() {
         let rel = model.strip_prefix(&models_dir).unwrap().with_extension("csv");
         let golden = root.join("tests/golden").join(&rel);
         let mut csv = CsvSink::new(Vec::new());
-        let outcome = match common::run_model(model, &[], None, &mut [&mut csv]) {
+        let stop_time = GOLDEN_STOP_TIME_S.iter().find(|(m, _)| models_dir.join(m) == *model).map(|&(_, t)| t);
+        let outcome = match common::run_model(model, &[], stop_time, &mut [&mut csv]) {
             Ok(o) => o,
             Err(e) => {
                 failures.push(format!("{}: does not load:\n{}", rel.display(), e.render()));

@@ -108,9 +108,18 @@ fn amt4_shift_sequence_lock_up_and_clutch_energy() {
     }
 }
 
-#[test]
-fn amt4_driveline_energy_balance() {
-    let out = run_ok("models/amt4.toml");
+/// The driveline's energy account over a run of amt4 or amt4_us06 (the same driveline and
+/// parameters): engine work = stored kinetic and spring energy change + clutch, synchroniser,
+/// shaft and road losses + the energy of rigid engagements + residual.
+struct EnergyBalance {
+    work: f64,
+    stored_change: f64,
+    losses: f64,
+    impacts: f64,
+    residual: f64,
+}
+
+fn energy_balance(out: &Outcome) -> EnergyBalance {
     let (je, jc, j_loose, j_out) = (0.2, 0.02, 0.005, 0.01);
     let (m, r, k_tw) = (1400.0, 0.3, 6200.0);
     let j_wheel = 133.0 - m * r * r;
@@ -143,19 +152,28 @@ fn amt4_driveline_energy_balance() {
     }
     let last = times.len() - 1;
     let work = s("work_engine.out")[last];
-    let heat: f64 = ["heat_clutch.out", "heat_sync12.out", "heat_sync34.out", "heat_shaft.out", "work_road.out"]
+    let losses: f64 = ["heat_clutch.out", "heat_sync12.out", "heat_sync34.out", "heat_shaft.out", "work_road.out"]
         .iter()
         .map(|n| s(n)[last])
         .sum();
     let stored_change = stored(last) - stored(0);
-    let residual = work - stored_change - heat - impacts;
+    EnergyBalance { work, stored_change, losses, impacts, residual: work - stored_change - losses - impacts }
+}
+
+fn check_energy_balance(model: &str, out: &Outcome) {
+    let EnergyBalance { work, stored_change, losses, impacts, residual } = energy_balance(out);
     println!(
-        "amt4 energy: engine work {work:.3} J = stored change {stored_change:.3} J + heat/road {heat:.3} J + engagement impacts \
-         {impacts:.4} J + residual {residual:.3e} J ({:.2e} of the work)",
+        "{model} energy: engine work {work:.3} J = stored change {stored_change:.3} J + heat/road {losses:.3} J + engagement \
+         impacts {impacts:.4} J + residual {residual:.3e} J ({:.2e} of the work)",
         residual / work
     );
-    assert!(impacts >= -1e-6, "projections cannot create energy: {impacts}");
-    assert!((residual / work).abs() < 1e-4, "energy residual {:.3e} of the work", residual / work);
+    assert!(impacts >= -1e-6, "{model}: projections cannot create energy: {impacts}");
+    assert!((residual / work).abs() < 1e-4, "{model}: energy residual {:.3e} of the work", residual / work);
+}
+
+#[test]
+fn amt4_driveline_energy_balance() {
+    check_energy_balance("amt4", &run_ok("models/amt4.toml"));
 }
 
 #[test]
@@ -164,31 +182,72 @@ fn amt4_us06_follows_the_cycle() {
     let out = run_ok("models/amt4_us06.toml");
     let wall = started.elapsed().as_secs_f64();
     let mph = 0.44704;
-    let (v, target) = (out.series("vehicle.speed"), out.series("cycle.speed_mph"));
     let times = &out.memory.times;
-    let n = v.len() as f64;
-    let rms = (v.iter().zip(&target).map(|(a, b)| (a - b).powi(2)).sum::<f64>() / n).sqrt() / mph;
-    let (worst, worst_t) = v
+    assert!(*times.last().unwrap() >= 600.0, "the model runs the whole 600 s cycle");
+    let (v, target) = (out.series("vehicle.speed"), out.series("cycle.speed_mph"));
+    // The samples are every 100 ms plus both sides of every event; the RMS error is over
+    // time (trapezoids), so event instants do not weigh more than their duration.
+    let squared: Vec<f64> = v.iter().zip(&target).map(|(a, b)| ((a - b) / mph).powi(2)).collect();
+    let mut integral = 0.0;
+    for k in 1..times.len() {
+        integral += 0.5 * (squared[k] + squared[k - 1]) * (times[k] - times[k - 1]);
+    }
+    let rms = (integral / (times[times.len() - 1] - times[0])).sqrt();
+    let (worst, worst_t) = squared
         .iter()
-        .zip(&target)
         .zip(times)
-        .map(|((a, b), &t)| ((a - b).abs() / mph, t))
+        .map(|(e2, &t)| (e2.sqrt(), t))
         .fold((0.0, 0.0), |acc, x| if x.0 > acc.0 { x } else { acc });
-    let shifts = requests(&out).len();
-    let gear_events: Vec<String> = out
+    let shifts = requests(&out);
+    let gear_changes = out.result.events.iter().filter(|e| e.block == "schedule").count();
+    let logic = |transition: &str| {
+        out.result.events.iter().filter(|e| e.block == "actuation/logic" && e.message.starts_with(transition)).count()
+    };
+    let (launches, launch_locks) = (logic("open -> launch"), logic("launch -> engaged"));
+    let engine_rpm: Vec<f64> = out.series("engine.speed").iter().map(|w| w * 60.0 / std::f64::consts::TAU).collect();
+    let (min_rpm, min_rpm_t) =
+        engine_rpm.iter().zip(times).fold((f64::MAX, 0.0), |acc, (&n, &t)| if n < acc.0 { (n, t) } else { acc });
+    // The cycle's stops: target zero for at least 2 s; the vehicle must be standing by then.
+    let mut stops = Vec::new();
+    let mut zero_since: Option<f64> = None;
+    for k in 0..times.len() {
+        if target[k] == 0.0 {
+            let since = *zero_since.get_or_insert(times[k]);
+            if times[k] - since >= 2.0 && stops.last().is_none_or(|&(s, _)| s != since) {
+                stops.push((since, v[k] / mph));
+            }
+        } else {
+            zero_since = None;
+        }
+    }
+    let moving_stops: Vec<&(f64, f64)> = stops.iter().filter(|s| s.1.abs() > 0.2).collect();
+    // "gear 1 -> 2 at v = ..."
+    let upshifts = out
         .result
         .events
         .iter()
         .filter(|e| e.block == "schedule")
-        .map(|e| format!("{:.2} s {}", e.t, e.message))
-        .collect();
+        .filter_map(|e| {
+            let mut gears = e.message.strip_prefix("gear ")?.split(" at ").next()?.split(" -> ");
+            Some(gears.next()?.parse::<u32>().ok()? < gears.next()?.parse::<u32>().ok()?)
+        })
+        .filter(|&up| up)
+        .count();
     println!(
-        "amt4_us06 (0..{:.0} s of US06): RMS speed error {rms:.3} mph, max {worst:.2} mph at {worst_t:.1} s; {shifts} shifts \
-         ({gear_events:?}); run {wall:.1} s wall ({})",
+        "amt4_us06 (0..{:.0} s of US06): RMS speed error {rms:.3} mph, max {worst:.2} mph at {worst_t:.1} s; {} shift requests \
+         ({gear_changes} gear changes of the schedule, {upshifts} up); {launches} launches, {launch_locks} locked; \
+         {} stops of the cycle; engine speed min {min_rpm:.0} rpm at {min_rpm_t:.1} s; run {wall:.1} s wall ({})",
         times.last().unwrap(),
+        shifts.len(),
+        stops.len(),
         stats(&out)
     );
     assert!(rms < 2.0, "RMS error {rms} mph");
-    // The shipped model runs the first 10 s only (standstill and launch, no shift yet):
-    // the full 600 s cycle is too slow in a debug build (see the model's header).
+    assert_eq!(shifts.len(), gear_changes, "every gear change starts one shift");
+    assert!(shifts.len() >= 20, "US06 needs many shifts, got {}", shifts.len());
+    assert!(launches >= stops.len(), "every stop is followed by a launch: {launches} launches, {} stops", stops.len());
+    assert_eq!(launches, launch_locks, "every launch ends with the clutch locked");
+    assert!(moving_stops.is_empty(), "vehicle still moving (mph) at the cycle's stops: {moving_stops:?}");
+    assert!(min_rpm > 600.0, "the engine fell to {min_rpm} rpm at {min_rpm_t} s (stall guard at 650 rpm)");
+    check_energy_balance("amt4_us06", &out);
 }
