@@ -210,7 +210,28 @@ fn hydraulic_dct_power_on_upshift() {
     let after: Vec<f64> = window(t_lock + 0.15, t[t.len() - 1]).map(|k| t_out[k]).collect();
     let after = after.iter().sum::<f64>() / after.len() as f64;
 
+    // Prefill: clutch 2 mode changes before the torque phase.
+    let m2_changes_prefill = (1..t.len()).filter(|&k| t[k] < T_S && m2[k] != m2[k - 1]).count();
+    // Start-up: largest deviation from the t = 0 values before the first command change.
+    let x1 = out.series("cl1/valve/spool.x");
+    let x2 = out.series("cl2/valve/spool.x");
+    let quiet: Vec<usize> = (0..t.len()).filter(|&k| t[k] < T_S - 0.3).collect();
+    let drift = |y: &[f64]| quiet.iter().map(|&k| (y[k] - y[0]).abs()).fold(0.0, f64::max);
+    let start_drift = [drift(&p1), drift(&p2), drift(&x1), drift(&x2)];
+    let start_modes_hold = quiet.iter().all(|&k| m1[k] == 2.0 && m2[k] == 0.0);
+
     println!("dct_hydraulic (seed 002): power-on upshift 1 -> 2");
+    println!(
+        "  start-up (0 .. {:.1} s): clutch 1 at {:.4} bar, drift {:.1} Pa; clutch 2 at {:.4} bar, drift {:.1} Pa; spool drift {:.2e} / {:.2e} m",
+        T_S - 0.3,
+        p1[0] / 1e5,
+        start_drift[0],
+        p2[0] / 1e5,
+        start_drift[1],
+        start_drift[2],
+        start_drift[3]
+    );
+    println!("  prefill: clutch 2 mode changes {m2_changes_prefill}");
     println!("  torque phase from {T_S} s; clutch 1 open at {:.4} s; clutch 2 locked at {t_lock:.4} s (inertia phase {:.3} s)", t[k_open], t_lock - t[k_open]);
     println!(
         "  clutch pressures before the shift: clutch 1 {:.3} bar, at the end clutch 2 {:.3} bar (absolute)",
@@ -227,6 +248,20 @@ fn hydraulic_dct_power_on_upshift() {
     println!("  (the ratio step i_2 / i_1 = {:.3} is the torque hole of an ideal torque phase)", 2.1 / 3.6);
     assert_eq!(both_opposing, 0, "clutch tie-up");
     assert!(min_tq1_overlap > -5.0, "off-going clutch driven backwards in the torque phase: {min_tq1_overlap} N*m");
+    // The prefill lands clutch 2's piston softly: clutch 1 is not driven backwards by the
+    // fill-end pressure spike, and clutch 2 closes onto the pack without chattering (a touch
+    // and at most one lift-off and second touch: 3 mode changes).
+    assert!(min_tq1_fill > -5.0, "off-going clutch driven backwards in the prefill: {min_tq1_fill} N*m");
+    assert!(m2_changes_prefill <= 3, "clutch 2 chatters in the prefill: {m2_changes_prefill} mode changes");
+    // Start-up in steady state: until the first command change (t_s - 300 ms) the clutch
+    // pressures and valve spools stay where they start, clutch 1 locked, clutch 2 open, and
+    // clutch 1 starts at its command (the valve's steady-state bound, tests/evals/hydraulics.rs).
+    assert!(start_drift[0] < 100.0 && start_drift[1] < 100.0, "clutch pressures drift at the start: {start_drift:?} Pa");
+    // 0.1 um: a quarter of a percent of the 40 um port window (the lapped clutch 2 valve's
+    // derived rest position is an approximation within about 10 nm).
+    assert!(start_drift[2] < 1e-7 && start_drift[3] < 1e-7, "valve spools move at the start: {start_drift:?} m");
+    assert!(start_modes_hold, "clutch modes change before the prefill");
+    assert!((p1[0] - 10e5).abs() < 0.034e5, "clutch 1 starts at its 9 bar command: {} bar", p1[0] / 1e5);
     assert!(min_during < before && min_during > 0.3 * before, "a torque hole, not a reversal");
     assert!(t_lock < 1.2);
 }
