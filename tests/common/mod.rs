@@ -30,6 +30,18 @@ impl Outcome {
     pub fn series(&self, name: &str) -> Vec<f64> {
         self.memory.series(name).unwrap_or_else(|| panic!("no signal {name}; have {:?}", self.memory.signals))
     }
+
+    /// Synchroniser dogs released and engaged again at the same instant ("t block"): what
+    /// a mode check on inconsistent inputs (a new gear with the old controller phase) logs.
+    pub fn dog_bounces(&self) -> Vec<String> {
+        let events = &self.result.events;
+        events
+            .iter()
+            .filter(|e| e.message.contains("dog released"))
+            .filter(|r| events.iter().any(|e| e.t == r.t && e.block == r.block && e.message.contains("dog engaged")))
+            .map(|r| format!("{} {}", r.t, r.block))
+            .collect()
+    }
 }
 
 /// Load, compile and run a model; `stop_time` overrides the model's when given.

@@ -58,6 +58,7 @@ fn amt4_shift_sequence_lock_up_and_clutch_energy() {
     println!("amt4: run {:.2} s wall ({})", started.elapsed().as_secs_f64(), stats(&out));
     let shifts = requests(&out);
     assert_eq!(shifts.len(), 2, "two shift requests (1->2, 2->3): {shifts:?}");
+    assert_eq!(out.dog_bounces(), Vec::<String>::new(), "a dog released and engaged again at one instant");
     let torque = out.series("clutch.torque");
     let mode = out.series("clutch.mode");
     let times = out.memory.times.clone();
@@ -243,6 +244,7 @@ fn amt4_us06_follows_the_cycle() {
         stats(&out)
     );
     assert!(rms < 2.0, "RMS error {rms} mph");
+    assert_eq!(out.dog_bounces(), Vec::<String>::new(), "a dog released and engaged again at one instant");
     assert_eq!(shifts.len(), gear_changes, "every gear change starts one shift");
     assert!(shifts.len() >= 20, "US06 needs many shifts, got {}", shifts.len());
     assert!(launches >= stops.len(), "every stop is followed by a launch: {launches} launches, {} stops", stops.len());

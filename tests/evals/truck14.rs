@@ -93,6 +93,7 @@ const SEQUENCE: [(&str, &[(&str, &str)]); 7] = [
 fn truck14_gear_sequence_and_every_shift_completes_in_1_1_s() {
     let out = truck_run();
     let events = &out.result.events;
+    assert_eq!(out.dog_bounces(), Vec::<String>::new(), "a dog released and engaged again at one instant");
     // The gear sequence: exactly the scheduled transitions, in order.
     let logic: Vec<&str> = events_of(events, "logic").iter().map(|e| e.message.as_str()).collect();
     println!("truck14 gear sequence (state machine `logic`): {logic:?}");

@@ -6,7 +6,7 @@
 //! A block whose ports have several stages ([`crate::block::Port::stage`]) is one node
 //! per stage, each depending on the one before; the order then names it once per stage.
 
-use petgraph::algo::{tarjan_scc, toposort};
+use petgraph::algo::{kosaraju_scc, tarjan_scc, toposort};
 use petgraph::graph::{DiGraph, NodeIndex};
 
 /// A connection as the graph sees it: source block/output to target block/input.
@@ -86,6 +86,35 @@ pub fn evaluation_plan(stages: &[u8], feedthrough_edges: &[Edge]) -> Plan {
         plan.loops.push(LoopPlan { range: start..plan.order.len(), torn });
     }
     plan
+}
+
+/// Every block once, in the order data flows through all connections, whether they feed
+/// through or not: the strongly connected components of the block graph in topological
+/// order, the blocks of one component by their last place in the evaluation `order`. Mode
+/// checks at an event go in this order, so a block whose input is not direct feedthrough
+/// (a phase scheduler triggered by a gear command; evaluated anywhere before its
+/// consumers) is still checked after the block that drives it.
+pub fn data_flow_order(connections: &[(usize, usize)], order: &[usize]) -> Vec<usize> {
+    let n_blocks = order.iter().copied().max().map_or(0, |b| b + 1);
+    let mut rank = vec![0; n_blocks];
+    for (k, &b) in order.iter().enumerate() {
+        rank[b] = k;
+    }
+    let mut g: DiGraph<usize, ()> = DiGraph::with_capacity(n_blocks, connections.len());
+    for b in 0..n_blocks {
+        g.add_node(b);
+    }
+    for &(from, to) in connections {
+        g.add_edge(NodeIndex::new(from), NodeIndex::new(to), ());
+    }
+    // kosaraju_scc lists components in reverse topological order; unlike petgraph's
+    // tarjan_scc it does not recurse, so a chain of 100 000 blocks does not overflow the stack.
+    let mut flow = Vec::with_capacity(n_blocks);
+    for mut scc in kosaraju_scc(&g).into_iter().rev() {
+        scc.sort_by_key(|n| rank[n.index()]);
+        flow.extend(scc.into_iter().map(|n| n.index()));
+    }
+    flow
 }
 
 /// Back edges of a depth-first search restricted to `scc`.
@@ -176,6 +205,15 @@ mod tests {
 
     fn e(a: usize, b: usize) -> Edge {
         Edge { from_block: a, from_port: 0, to_block: b, to_port: 0, from_stage: 0, to_stage: 0 }
+    }
+
+    #[test]
+    fn data_flow_order_follows_connections_that_do_not_feed_through() {
+        // 0 -> 1 -> 2 with 1's input not feedthrough: evaluation may put 1 first, data
+        // flow may not. 3 <-> 4 is a cycle: by evaluation rank.
+        let order = [1, 0, 2, 4, 3];
+        let flow = data_flow_order(&[(0, 1), (1, 2), (3, 4), (4, 3), (2, 3)], &order);
+        assert_eq!(flow, [0, 1, 2, 4, 3]);
     }
 
     #[test]

@@ -125,6 +125,7 @@ pub fn compile(model: &FlatModel, library: &Library) -> Result<System, ModelErro
         input_source[input] = Some((infos[from_b].outputs.start + from_p, c.to.span));
         wires.push(((from_b, from_p), (to_b, to_p), c.to.span));
     }
+    let block_connections: Vec<(usize, usize)> = wires.iter().map(|&((from_b, _), (to_b, _), _)| (from_b, to_b)).collect();
     for ((from_b, from_p), (to_b, to_p), _) in wires {
         let to_port = &infos[to_b].ports.inputs[to_p];
         if to_port.feedthrough {
@@ -189,6 +190,7 @@ pub fn compile(model: &FlatModel, library: &Library) -> Result<System, ModelErro
     let logged = logged_signals(model, &infos)?;
     let mut system = System::new(blocks, infos, order, loops, input_slots, n_states, n_signals + n_guess, n_zc, logged);
     system.mechanics_summary = mechanics_summary;
+    system.order_mode_checks(&graph::data_flow_order(&block_connections, &system.order));
     Ok(system)
 }
 

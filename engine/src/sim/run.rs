@@ -541,17 +541,31 @@ impl Loop {
     }
 
     /// Mode checks until no block changes (bounded). Returns whether anything changed.
+    ///
+    /// The mode blocks are checked in data-flow order (`System::order_mode_checks`), and
+    /// after a change the outputs are evaluated again before the next block checks
+    /// (Gauss-Seidel, bounded by [`defaults::MAX_REEVALUATIONS_PER_ROUND`]): a block
+    /// downstream of a changed one sees its new outputs in the same round. Checking all
+    /// blocks on one snapshot would let it react, for one round, to an upstream block's old
+    /// mode with new inputs (a new gear command before the shift controller's phase has
+    /// restarted: a synchroniser dog pulled out and pushed back in at the same instant).
     fn settle(&mut self, sys: &mut System, out: &mut Output, t: f64) -> Result<bool, SimError> {
         let mut any = false;
         for _ in 0..defaults::MAX_EVENT_ITERATIONS {
             sys.eval_outputs(t, &self.x);
             self.changed_blocks.clear();
+            let mut stale = false;
             for k in 0..sys.mode_blocks.len() {
                 let b = sys.mode_blocks[k];
+                if stale && self.changed_blocks.len() <= defaults::MAX_REEVALUATIONS_PER_ROUND {
+                    sys.eval_outputs(t, &self.x);
+                    stale = false;
+                }
                 self.messages.clear();
                 if sys.handle_event(b, t, EventCause::ModeCheck, &mut self.x, &mut self.messages) {
                     self.changed_blocks.push(b);
                     self.log(sys, out, b, t);
+                    stale = true;
                 }
             }
             if self.changed_blocks.is_empty() {
