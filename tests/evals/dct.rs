@@ -41,6 +41,8 @@ fn interp(times: &[f64], y: &[f64], t: f64) -> f64 {
 // ------------------------------------------------------------------ seed 003
 
 const SE: &str = "models/dct_self_energizing.toml";
+/// The self_energizing_actuator's default no-slip band (rad/s).
+const SLIP_BAND: f64 = 1e-3;
 const N_AE: f64 = 944.0;
 
 /// Scenario windows of the model (its parameters t_launch, t_up, t_brake, t_down).
@@ -134,9 +136,16 @@ fn self_energizing_dct_two_clutch_torques() {
         let mode = out.series(&format!("clutch{i}.mode"));
         let tc = out.series(&format!("clutch{i}.torque"));
         let ta = out.series(&format!("actuator{i}.clutch_torque"));
+        let slip = out.series(&format!("clutch{i}.slip_speed"));
         let (mut slip_err, mut slip_max, mut lock_err, mut lock_n, mut slip_n) = (0.0f64, 0.0f64, 0.0f64, 0, 0);
+        let mut in_band = 0;
         for k in 0..tc.len() {
-            if mode[k] == 1.0 {
+            // Within the actuator's no-slip band (slip_band, default 1e-3 rad/s: the last
+            // microseconds before a lock-up, the first after a breakaway) its s is 0; the
+            // left side of its located crossing of the band's edge may sit a hair outside it.
+            if mode[k] == 1.0 && slip[k].abs() <= SLIP_BAND * (1.0 + 1e-6) {
+                in_band += 1;
+            } else if mode[k] == 1.0 {
                 slip_err = slip_err.max((ta[k] - tc[k]).abs());
                 slip_max = slip_max.max(tc[k].abs());
                 slip_n += 1;
@@ -146,9 +155,17 @@ fn self_energizing_dct_two_clutch_torques() {
             }
         }
         println!(
-            "  clutch {i}: slipping ({slip_n} samples) max |difference| {slip_err:.3e} N*m (peak |T_c| {slip_max:.1} N*m); \
-             locked ({lock_n} samples) max |difference| {lock_err:.1} N*m"
+            "  clutch {i}: slipping ({slip_n} samples, {in_band} more within the no-slip band) max |difference| {slip_err:.3e} \
+             N*m (peak |T_c| {slip_max:.1} N*m); locked ({lock_n} samples) max |difference| {lock_err:.1} N*m"
         );
+        // Those samples are event rows at the ends of slipping: a few per lock-up or breakaway.
+        let ends = out
+            .result
+            .events
+            .iter()
+            .filter(|e| e.block == format!("clutch{i}") && (e.message.starts_with("locked") || e.message.starts_with("breakaway")))
+            .count();
+        assert!(in_band <= 4 * ends, "clutch {i}: {in_band} slipping samples within the no-slip band, {ends} lock-ups/breakaways");
         assert!(slip_err <= 1e-9 * slip_max.max(1.0), "slipping: the two computations agree (eq. 8 = n mu_k R F_n)");
         assert!(lock_err > 10.0, "locked: the actuator block's torque is not the transmitted torque");
     }

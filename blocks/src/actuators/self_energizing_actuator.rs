@@ -28,10 +28,13 @@ pub const SPEC: BlockSpec = BlockSpec {
         reference). The motor inertia J_a* = J_a / N_ae^2 (eq. 4) and the friction T_f* belong to the \
         dc_motor and lugre_friction blocks that close the loop: dc_motor.load_torque = load_torque + T_f*.\n\
         Events: the located zero crossing of x - gap, rising, enters in contact (logged \"in contact\"); \
-        falling, it returns to disengaged. The slip direction s is a mode too (forward +1, backward -1, \
-        none 0), changed only at located zero crossings of the `slip` input or, for a slip that jumps at \
-        an event, by event iteration from its sign; never by sign(slip) inside a step. A located crossing \
-        decides the mode at its instant even if the slip sits on zero there.\n\
+        falling, it returns to disengaged. The slip direction s is a mode too: forward +1 (slip > slip_band), \
+        backward -1 (slip < -slip_band), none 0 (|slip| <= slip_band: a locked clutch, whose slip is zero \
+        to round-off), changed only at located zero crossings of slip -+ slip_band or, for a slip that \
+        jumps at an event, by event iteration from its value; never inside a step. A located crossing \
+        decides the mode at its instant even if the slip sits on the band's edge there. Without the band \
+        the numerical slip of a locked clutch (round-off and solver drift, 1e-13 .. 1e-6 rad/s of either \
+        sign) would flip s again and again.\n\
         Steady state (dw = 0): the actuation torque on the pressure plate T_a = N_ae (T_m - T_f*) = \
         2 rp F_n tan(alpha) - T_c (eq. 11), so the \
         actuation gain G_a = T_c / T_a = mu Rc / (2 rp tan(alpha) - mu Rc) (eq. 12; mu / (2 tan(alpha) - mu) \
@@ -86,6 +89,14 @@ pub const SPEC: BlockSpec = BlockSpec {
             "axial clearance from the pressure plate at theta_m = 0 to the kiss point (m); >= 0 (assumed)",
         ),
         ParamSpec::optional(
+            "slip_band",
+            ParamKind::Scalar(Some(Dim::ANGULAR_SPEED)),
+            "1e-3 rad/s",
+            "slip speeds within +-slip_band count as no slip (s = 0); >= 0. Far below the slip of a \
+             slipping clutch, above the slip a locked clutch shows numerically (the solver's tolerance \
+             lets its two sides drift apart by about 1e-6 rad/s at rtol 1e-6)",
+        ),
+        ParamSpec::optional(
             "self_energizing",
             ParamKind::Bool,
             "true",
@@ -128,10 +139,12 @@ const Y_PLATE_ANGLE: usize = 4;
 const Y_MODE: usize = 5;
 
 /// Zero-crossing functions: reaching the kiss point (while disengaged), leaving it (while
-/// in contact) and the slip changing sign.
+/// in contact), and the slip passing the upper (slip - band) and lower (slip + band) edge
+/// of the no-slip band.
 const ZC_TOUCH: usize = 0;
 const ZC_LIFT: usize = 1;
-const ZC_SLIP: usize = 2;
+const ZC_SLIP_UP: usize = 2;
+const ZC_SLIP_DOWN: usize = 3;
 
 struct SelfEnergizingActuator {
     /// Axial pressure-plate travel per motor radian, 2 rp tan(alpha) / N_ae (m/rad).
@@ -141,6 +154,8 @@ struct SelfEnergizingActuator {
     friction_arm: f64,
     contact_stiffness: f64,
     gap: f64,
+    /// Half-width of the no-slip band (rad/s).
+    slip_band: f64,
     /// 1 with the clutch torque fed back into the actuator, 0 for the reference.
     feedback: f64,
     in_contact: bool,
@@ -170,6 +185,7 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
         friction_arm: mu * rc,
         contact_stiffness: positive(ctx, "k_contact", "the contact stiffness")?,
         gap: non_negative(ctx, "gap", "the clearance")?,
+        slip_band: non_negative(ctx, "slip_band", "the no-slip band")?,
         feedback: if ctx.boolean("self_energizing")? { 1.0 } else { 0.0 },
         in_contact: false,
         slip_sign: 0,
@@ -178,10 +194,11 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     }))
 }
 
-fn sign(v: f64) -> i8 {
-    if v > 0.0 {
+/// Slip direction of a slip speed: +1, -1, or 0 within the band.
+fn direction_of(slip: f64, band: f64) -> i8 {
+    if slip > band {
         1
-    } else if v < 0.0 {
+    } else if slip < -band {
         -1
     } else {
         0
@@ -228,7 +245,7 @@ impl SelfEnergizingActuator {
             }
         }
         if ev.t != self.slip_crossed_at {
-            self.set_slip_sign(ev, sign(ev.u[IN_SLIP]));
+            self.set_slip_sign(ev, direction_of(ev.u[IN_SLIP], self.slip_band));
         }
     }
 }
@@ -277,7 +294,7 @@ impl Block for SelfEnergizingActuator {
     }
 
     fn num_zero_crossings(&self) -> usize {
-        3
+        4
     }
 
     fn zero_crossing_direction(&self, index: usize) -> Direction {
@@ -294,7 +311,8 @@ impl Block for SelfEnergizingActuator {
         let travel = self.lead * ctx.u[IN_ANGLE] - self.gap;
         z[ZC_TOUCH] = if self.in_contact { -1.0 } else { travel };
         z[ZC_LIFT] = if self.in_contact { travel } else { 1.0 };
-        z[ZC_SLIP] = ctx.u[IN_SLIP];
+        z[ZC_SLIP_UP] = ctx.u[IN_SLIP] - self.slip_band;
+        z[ZC_SLIP_DOWN] = ctx.u[IN_SLIP] + self.slip_band;
     }
 
     fn has_modes(&self) -> bool {
@@ -311,9 +329,21 @@ impl Block for SelfEnergizingActuator {
                 self.contact_crossed_at = ev.t;
                 self.set_contact(ev, false);
             }
-            EventCause::ZeroCrossing { index: ZC_SLIP, direction } => {
+            // Rising through the upper edge is forward, falling through the lower backward;
+            // leaving forward (backward) through the other side of its edge is none. A slip
+            // that crosses the whole band in one step crosses both edges at one instant,
+            // handled in index order: up then down, so these rules leave the right mode.
+            EventCause::ZeroCrossing { index: index @ (ZC_SLIP_UP | ZC_SLIP_DOWN), direction } => {
                 self.slip_crossed_at = ev.t;
-                self.set_slip_sign(ev, if direction == Direction::Rising { 1 } else { -1 });
+                let rising = direction == Direction::Rising;
+                let next = match (index, rising) {
+                    (ZC_SLIP_UP, true) => 1,
+                    (ZC_SLIP_DOWN, false) => -1,
+                    (ZC_SLIP_UP, false) if self.slip_sign == 1 => 0,
+                    (ZC_SLIP_DOWN, true) if self.slip_sign == -1 => 0,
+                    _ => self.slip_sign,
+                };
+                self.set_slip_sign(ev, next);
             }
             _ => self.check_modes(ev),
         }
@@ -350,8 +380,8 @@ mod tests {
         msgs
     }
 
-    fn zcs(b: &dyn Block, angle: f64, slip: f64) -> [f64; 3] {
-        let mut z = [f64::NAN; 3];
+    fn zcs(b: &dyn Block, angle: f64, slip: f64) -> [f64; 4] {
+        let mut z = [f64::NAN; 4];
         b.zero_crossings(&Ctx { t: 0.0, x: &[], u: &[angle, slip] }, &mut z);
         z
     }
@@ -373,10 +403,12 @@ mod tests {
         assert!((y[Y_POSITION] - 0.45e-3).abs() < 1e-15);
         assert!((y[Y_PLATE_ANGLE] - 0.9 * kiss / 944.0).abs() < 1e-15);
         let z = zcs(b.as_ref(), 0.9 * kiss, 20.0);
-        assert!((z[ZC_TOUCH] - -0.05e-3).abs() < 1e-15 && z[ZC_LIFT] > 0.0 && z[ZC_SLIP] == 20.0, "{z:?}");
+        assert!((z[ZC_TOUCH] - -0.05e-3).abs() < 1e-15 && z[ZC_LIFT] > 0.0, "{z:?}");
+        assert!(z[ZC_SLIP_UP] == 20.0 - 1e-3 && z[ZC_SLIP_DOWN] == 20.0 + 1e-3, "{z:?}");
         assert_eq!(b.zero_crossing_direction(ZC_TOUCH), Direction::Rising);
         assert_eq!(b.zero_crossing_direction(ZC_LIFT), Direction::Falling);
-        assert_eq!(b.zero_crossing_direction(ZC_SLIP), Direction::Both);
+        assert_eq!(b.zero_crossing_direction(ZC_SLIP_UP), Direction::Both);
+        assert_eq!(b.zero_crossing_direction(ZC_SLIP_DOWN), Direction::Both);
     }
 
     #[test]
@@ -452,12 +484,20 @@ mod tests {
         let msgs = event(
             b.as_mut(),
             1.0,
-            EventCause::ZeroCrossing { index: ZC_SLIP, direction: Direction::Falling },
+            EventCause::ZeroCrossing { index: ZC_SLIP_UP, direction: Direction::Falling },
             angle,
-            1e-14,
+            1e-3,
+        );
+        assert_eq!(msgs, vec!["no slip: no clutch torque".to_string()]);
+        let msgs = event(
+            b.as_mut(),
+            1.0,
+            EventCause::ZeroCrossing { index: ZC_SLIP_DOWN, direction: Direction::Falling },
+            angle,
+            -1e-3,
         );
         assert_eq!(msgs, vec!["slip backward: clutch torque de-energizes the actuator".to_string()]);
-        assert!(event(b.as_mut(), 1.0, EventCause::ModeCheck, angle, 1e-14).is_empty(), "crossing decided");
+        assert!(event(b.as_mut(), 1.0, EventCause::ModeCheck, angle, -1e-3).is_empty(), "crossing decided");
         let backward = outputs(b.as_ref(), angle, -3.0);
         assert!((backward[Y_CLUTCH] + forward[Y_CLUTCH]).abs() < 1e-12);
         // De-energizing: the reaction grows by 2 T_c / N_ae.
@@ -467,6 +507,27 @@ mod tests {
         let y = outputs(b.as_ref(), angle, 0.0);
         assert_eq!(y[Y_CLUTCH], 0.0);
         assert!((y[Y_LOAD] - seed_lead() * y[Y_FORCE]).abs() < 1e-15);
+    }
+
+    #[test]
+    fn a_locked_clutch_round_off_slip_is_no_slip() {
+        let mut b = build("");
+        let angle = 0.7e-3 / seed_lead();
+        event(b.as_mut(), 0.0, EventCause::ModeCheck, angle, 5.0);
+        let msgs = event(b.as_mut(), 1.0, EventCause::ModeCheck, angle, 0.0);
+        assert_eq!(msgs, vec!["no slip: no clutch torque".to_string()], "locked: slip zero");
+        for slip in [1e-13, -1e-13, 2e-6, -2e-6, 9e-4, -9e-4] {
+            let z = zcs(b.as_ref(), angle, slip);
+            assert!(z[ZC_SLIP_UP] < 0.0 && z[ZC_SLIP_DOWN] > 0.0, "slip {slip}: no crossing inside the band");
+            assert!(event(b.as_mut(), 1.0, EventCause::ModeCheck, angle, slip).is_empty(), "slip {slip}");
+        }
+        // A slip that jumps across the whole band in one step crosses both edges at one
+        // instant, handled in index order (up, then down): the mode ends forward.
+        event(b.as_mut(), 2.0, EventCause::ModeCheck, angle, -1.0);
+        let rising = |index| EventCause::ZeroCrossing { index, direction: Direction::Rising };
+        event(b.as_mut(), 3.0, rising(ZC_SLIP_UP), angle, 1.0);
+        event(b.as_mut(), 3.0, rising(ZC_SLIP_DOWN), angle, 1.0);
+        assert!(outputs(b.as_ref(), angle, 1.0)[Y_CLUTCH] > 0.0, "forward after crossing the band upwards");
     }
 
     #[test]
@@ -497,6 +558,7 @@ mod tests {
             ("mu = -0.1", "mu"),
             ("k_contact = \"inf\"", "k_contact"),
             ("gap = \"-1 mm\"", "gap"),
+            ("slip_band = \"-1 rad/s\"", "slip_band"),
         ] {
             let Err(e) = build_block(&TYPE, params) else { panic!("accepted {params}") };
             assert_eq!(e.kind, ModelErrorKind::BadValue, "{params}");
