@@ -171,6 +171,27 @@ fn self_energizing_dct_two_clutch_torques() {
     }
 }
 
+/// The power-on upshift hands the torque over without tie-up: the off-going clutch 1 is
+/// released to its slip point as the torque phase starts and never transmits negative
+/// torque (which clutch 2 would then be driving back through the gearbox).
+#[test]
+fn self_energizing_dct_upshift_without_tie_up() {
+    let out = run(SE, &[]);
+    let ts = &out.memory.times;
+    let (t1, t2) = (out.series("clutch1.torque"), out.series("clutch2.torque"));
+    let torque_phase: Vec<usize> = (0..ts.len()).filter(|&k| ts[k] >= 5.0 && ts[k] <= 5.8).collect();
+    let (k_min, min_t1) =
+        torque_phase.iter().map(|&k| (k, t1[k])).fold((0, f64::MAX), |a, b| if b.1 < a.1 { b } else { a });
+    let opposed = torque_phase.iter().filter(|&&k| t1[k] < -0.1 && t2[k] > 0.1).count();
+    println!(
+        "dct_self_energizing upshift: clutch 1 torque min {min_t1:.3} N*m at {:.4} s; {opposed} samples with the clutches \
+         opposed",
+        ts[k_min]
+    );
+    assert!(min_t1 > -0.1, "clutch 1 driven backwards in the upshift: {min_t1} N*m at {} s", ts[k_min]);
+    assert_eq!(opposed, 0, "clutch tie-up in the upshift");
+}
+
 // ------------------------------------------------------------------ seed 002
 
 const HY: &str = "models/dct_hydraulic.toml";
