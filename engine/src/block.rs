@@ -194,6 +194,12 @@ impl<'a> EventCtx<'a> {
         self.messages.push(what.into());
     }
 
+    /// Record a change without a log line, for bookkeeping that would flood the event log
+    /// (a measuring window restarted at every controller state).
+    pub fn changed_quietly(&mut self) {
+        self.changed = true;
+    }
+
     pub fn has_changed(&self) -> bool {
         self.changed
     }

@@ -32,6 +32,35 @@ fn requests(out: &Outcome) -> Vec<f64> {
         .collect()
 }
 
+/// An engagement energy the model logs (`engagement_energy`, a window_integral:
+/// "window k: integral E over [t0, t1] s ...").
+#[derive(Debug)]
+struct Engagement {
+    start: f64,
+    lock: f64,
+    energy_j: f64,
+}
+
+fn logged_engagements(out: &Outcome) -> Vec<Engagement> {
+    out.result
+        .events
+        .iter()
+        .filter(|e| e.block == "engagement_energy")
+        .filter_map(|e| {
+            let rest = e.message.split("integral ").nth(1)?;
+            let energy_j = rest.split(' ').next()?.parse().ok()?;
+            let start = rest.split('[').nth(1)?.split(',').next()?.parse().ok()?;
+            Some(Engagement { start, lock: e.t, energy_j })
+        })
+        .collect()
+}
+
+/// Times the clutch controller entered `state` ("... -> state (...)").
+fn entered(out: &Outcome, state: &str) -> Vec<f64> {
+    let arrow = format!("-> {state} ");
+    out.result.events.iter().filter(|e| e.block == "actuation/logic" && e.message.contains(&arrow)).map(|e| e.t).collect()
+}
+
 fn clutch_events(out: &Outcome, starts: &str) -> Vec<f64> {
     out.result.events.iter().filter(|e| e.block == "clutch" && e.message.starts_with(starts)).map(|e| e.t).collect()
 }
@@ -64,6 +93,8 @@ fn amt4_shift_sequence_lock_up_and_clutch_energy() {
     let times = out.memory.times.clone();
     let heat = out.series("heat_clutch.out");
     let locks = clutch_events(&out, "locked");
+    let logged = logged_engagements(&out);
+    assert_eq!(logged.len(), shifts.len(), "the model logs one engagement energy per shift: {logged:?}");
     for (n, &ts) in shifts.iter().enumerate() {
         // Opening: the clutch opens (torque exactly zero) before the synchronising phase.
         let opened = clutch_events(&out, "open").into_iter().find(|&t| t > ts).expect("clutch opens");
@@ -106,6 +137,11 @@ fn amt4_shift_sequence_lock_up_and_clutch_energy() {
         );
         assert!((eq20 - integrated).abs() < 0.05 * integrated.max(1.0), "eq. 20 {eq20} vs integrated {integrated}");
         assert!(integrated > 0.0);
+        // What `blocksim run models/amt4.toml --events` prints for this engagement.
+        let Engagement { start, lock: logged_lock, energy_j } = logged[n];
+        println!("  logged by the model: {energy_j:.3} J over [{start:.6}, {logged_lock:.6}] s");
+        assert!((start - (ts + SYNC_END)).abs() < 1e-8 && logged_lock == lock, "the logged window is closing start .. lock-up");
+        assert!((energy_j - integrated).abs() <= 1e-9 * integrated, "logged {energy_j} J vs integrated {integrated} J");
     }
 }
 
@@ -222,6 +258,31 @@ fn amt4_us06_follows_the_cycle() {
         }
     }
     let moving_stops: Vec<&(f64, f64)> = stops.iter().filter(|s| s.1.abs() > 0.2).collect();
+    // Engagement energies the model logs: each starts with a shift's closing or a launch.
+    let logged = logged_engagements(&out);
+    let (closings, launch_starts) = (entered(&out, "closing"), entered(&out, "launch"));
+    let locks = clutch_events(&out, "locked");
+    let of = |starts: &[f64]| -> Vec<f64> {
+        // The log prints the window's start to 1e-9 s.
+        logged.iter().filter(|g| starts.iter().any(|&t| (t - g.start).abs() < 1e-8)).map(|g| g.energy_j).collect()
+    };
+    let (shift_j, launch_j) = (of(&closings), of(&launch_starts));
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+    let max = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
+    println!(
+        "amt4_us06 engagement energies logged: {} shifts (mean {:.1} J, max {:.1} J), {} launches (mean {:.1} kJ, max \
+         {:.1} kJ)",
+        shift_j.len(),
+        mean(&shift_j),
+        max(&shift_j),
+        launch_j.len(),
+        mean(&launch_j) / 1e3,
+        max(&launch_j) / 1e3
+    );
+    assert_eq!(shift_j.len(), closings.len(), "every closing ends in a logged lock-up");
+    assert_eq!(launch_j.len(), launches, "every launch ends in a logged lock-up");
+    assert_eq!(logged.len(), shift_j.len() + launch_j.len(), "no other windows: {logged:?}");
+    assert!(logged.iter().all(|g| locks.contains(&g.lock)), "every logged window ends at a lock-up");
     // "gear 1 -> 2 at v = ..."
     let upshifts = out
         .result

@@ -1,5 +1,6 @@
 //! Control and logic blocks for shift control: PID, phase scheduling, change detection,
-//! shift schedules, state machines and a drive-cycle driver.
+//! shift schedules, state machines, a drive-cycle driver, and windowed integrals (the
+//! energy of each engagement).
 
 use blocksim_engine::defaults::SAME_INSTANT_REL;
 use blocksim_engine::{BlockType, Direction, EventCause, EventCtx};
@@ -25,10 +26,19 @@ pub mod phase_scheduler;
 pub mod pid;
 pub mod shift_schedule;
 pub mod state_machine;
+pub mod window_integral;
 
 /// The control block types, in reference order.
 pub const TYPES: &[BlockType] =
-    &[pid::TYPE, phase_scheduler::TYPE, detect_change::TYPE, shift_schedule::TYPE, state_machine::TYPE, driver::TYPE];
+    &[
+    pid::TYPE,
+    phase_scheduler::TYPE,
+    detect_change::TYPE,
+    shift_schedule::TYPE,
+    state_machine::TYPE,
+    driver::TYPE,
+    window_integral::TYPE,
+];
 
 /// The `trigger` choices shared by the blocks that react to edges of an input.
 const TRIGGER_CHOICES: &[&str] = &["rising", "falling", "either", "change"];
