@@ -34,7 +34,7 @@ pub const MAX_MODEL_FILE_BYTES: u64 = 8 << 20;
 pub const MAX_EVENT_ITERATIONS: usize = 64;
 
 /// Within one mode-check round, the outputs are re-evaluated after each of the first this
-/// many mode changes, so the blocks after a changed one (in evaluation order) check their
+/// many mode changes, so the blocks after a changed one (in data-flow order) check their
 /// modes on its new outputs (Gauss-Seidel). Past it the rest of the round checks on the
 /// outputs as they are (the next round sees everything): a round costs at most this many
 /// + 1 output evaluations even when thousands of blocks change at one instant.

@@ -241,15 +241,15 @@ impl System {
         }
     }
 
-    /// Evaluate every block's outputs at (t, x), in order, solving algebraic loops.
-    /// With algebraic variables eliminated (explicit solvers), they are first solved for
-    /// from the differential states of `x`.
     /// Check the mode blocks in `flow` order (every block once; see
     /// [`super::graph::data_flow_order`]) instead of evaluation order.
     pub(crate) fn order_mode_checks(&mut self, flow: &[usize]) {
         self.mode_blocks = flow.iter().copied().filter(|&b| self.info[b].has_modes).collect();
     }
 
+    /// Evaluate every block's outputs at (t, x), in order, solving algebraic loops.
+    /// With algebraic variables eliminated (explicit solvers), they are first solved for
+    /// from the differential states of `x`.
     pub fn eval_outputs(&mut self, t: f64, x: &[f64]) {
         if self.dae.eliminate {
             let mut full = std::mem::take(&mut self.dae.x_full);
