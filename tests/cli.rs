@@ -166,6 +166,25 @@ fn set_overrides_are_checked() {
 }
 
 #[test]
+fn integer_parameters_take_expressions_that_set_reaches() {
+    let text = format!(
+        "{SIM}[parameters]\nn = 3\n\n[blocks.c]\ntype = \"constant\"\nvalue = 1\n\n[blocks.m]\ntype = \"min\"\ninputs = \"n\"\n\n\
+         [connections]\nx = [\"c.out -> m.in1, m.in2, m.in3\"]\n"
+    );
+    let path = model("integer_expr", &[("model.toml", &text)]);
+    let p = path.to_str().unwrap();
+    let out = blocksim(&["run", p, "--quiet"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let out = blocksim(&["run", p, "--set", "n=2", "--quiet"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(stderr(&out).contains("in3"), "two inputs now: {}", stderr(&out));
+    let out = blocksim(&["run", p, "--set", "n=2.5", "--quiet"]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = stderr(&out);
+    assert!(err.contains("must be a whole number") && err.contains(&format!("model.toml:{}", line_col(&text, "\"n\""))), "{err}");
+}
+
+#[test]
 fn bad_command_line_values() {
     let path = common::model_path("models/examples/oscillator.toml");
     let p = path.to_str().unwrap();

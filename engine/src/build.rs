@@ -122,10 +122,42 @@ impl<'a> BuildCtx<'a> {
             ParamKind::Integer => match &v.value {
                 Value::Integer(i) => ParamValue::Integer(*i),
                 Value::Float(f) if f.fract() == 0.0 && f.abs() < 9.0e15 => ParamValue::Integer(*f as i64),
+                // An expression over the model's [parameters] ("n_plates", "2 * n"), so
+                // `--set` and subsystem parameters reach it.
+                Value::String(_) => {
+                    let x = self.eval_scalar(v, Some(Dim::DIMENSIONLESS))?;
+                    if !(x.fract() == 0.0 && x.abs() < 9.0e15) {
+                        return Err(self.error_at(
+                            ModelErrorKind::BadValue,
+                            v.span,
+                            format!("parameter `{name}` of block `{}` must be a whole number; this is {x}", self.block_name),
+                        ));
+                    }
+                    ParamValue::Integer(x as i64)
+                }
                 _ => return Err(wrong("a whole number")),
             },
             ParamKind::Bool => match &v.value {
                 Value::Bool(b) => ParamValue::Bool(*b),
+                // An expression that is 1 (true) or 0 (false): a [parameters] flag that
+                // `--set flag=0` switches ([parameters] hold numbers, not booleans).
+                Value::String(_) => match self.eval_scalar(v, Some(Dim::DIMENSIONLESS))? {
+                    1.0 => ParamValue::Bool(true),
+                    0.0 => ParamValue::Bool(false),
+                    x => {
+                        return Err(self
+                            .error_at(
+                                ModelErrorKind::BadValue,
+                                v.span,
+                                format!(
+                                    "parameter `{name}` of block `{}` must be true or false; the expression is {x}, \
+                                     neither 1 (true) nor 0 (false)",
+                                    self.block_name
+                                ),
+                            )
+                            .with_help("write true or false, or an expression such as \"flag\" or \"x > 0.5\""))
+                    }
+                },
                 _ => return Err(wrong("true or false")),
             },
             ParamKind::Text { choices } => match &v.value {

@@ -566,5 +566,21 @@ mod tests {
         }
         let Err(e) = build_block(&TYPE, "self_energizing = 1") else { panic!("accepted 1 for a bool") };
         assert_eq!(e.kind, ModelErrorKind::BadValue);
+        let Err(e) = build_block(&TYPE, "self_energizing = \"0.5\"") else { panic!("accepted 0.5 for a bool") };
+        assert!(e.message.contains("neither 1 (true) nor 0 (false)"), "{}", e.message);
+    }
+
+    #[test]
+    fn the_feedback_switch_takes_an_expression() {
+        // A [parameters] flag reaches the bool through an expression: 1 true, 0 false.
+        let angle = 0.7e-3 / seed_lead();
+        let load = |params: &str| {
+            let mut b = build(params);
+            event(b.as_mut(), 0.0, EventCause::ModeCheck, angle, 3.0);
+            outputs(b.as_ref(), angle, 3.0)[Y_LOAD]
+        };
+        assert_eq!(load("self_energizing = \"2 - 1\""), load("self_energizing = true"));
+        assert_eq!(load("self_energizing = \"1 > 2\""), load("self_energizing = false"));
+        assert!(load("self_energizing = true") < load("self_energizing = false"), "energizing lowers the load");
     }
 }
