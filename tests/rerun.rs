@@ -457,6 +457,10 @@ mod with_rerun {
 
     #[test]
     fn rerun_without_a_viewer_says_how_to_install_one_and_finishes() {
+        // `--rerun` streams to a viewer already listening on the default port rather than
+        // spawning one: beside a test whose server listens there, this run would stream
+        // into that recording (seen in CI: 1015 rows where the other run wrote 303).
+        let _serial = one_rerun_process_at_a_time();
         let dir = scratch("noviewer");
         let path = common::model_path("models/examples/bouncing_ball.toml");
         let csv = dir.join("ball.csv");
