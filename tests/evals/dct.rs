@@ -159,11 +159,12 @@ fn self_energizing_dct_two_clutch_torques() {
              N*m (peak |T_c| {slip_max:.1} N*m); locked ({lock_n} samples) max |difference| {lock_err:.1} N*m"
         );
         // Those samples are event rows at the ends of slipping: a few per lock-up or breakaway.
+        let clutch = format!("clutch{i}");
         let ends = out
             .result
             .events
             .iter()
-            .filter(|e| e.block == format!("clutch{i}") && (e.message.starts_with("locked") || e.message.starts_with("breakaway")))
+            .filter(|e| e.block == clutch && (e.message.starts_with("locked") || e.message.starts_with("breakaway")))
             .count();
         assert!(in_band <= 4 * ends, "clutch {i}: {in_band} slipping samples within the no-slip band, {ends} lock-ups/breakaways");
         assert!(slip_err <= 1e-9 * slip_max.max(1.0), "slipping: the two computations agree (eq. 8 = n mu_k R F_n)");

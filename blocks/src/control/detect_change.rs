@@ -1,7 +1,7 @@
 //! `detect_change`: a pulse and a count at each change or edge of the input (seed 000:
 //! Simulink's "detect change" capturing the gearshift request).
 
-use super::{reached, EdgeDetector, Trigger, TRIGGER_CHOICES};
+use super::{reached, EdgeDetector, TRIGGER_CHOICES};
 use blocksim_engine::{
     Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, Direction, EventCtx, ModelError, ParamKind, ParamSpec, Port,
     PortDoc, Ports,
@@ -66,15 +66,11 @@ struct DetectChange {
 }
 
 fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
-    let threshold = ctx.scalar("threshold")?;
-    if !threshold.is_finite() {
-        return Err(ctx.error("threshold", "the threshold must be finite"));
-    }
+    let edge = EdgeDetector::from_params(ctx, "trigger", "threshold")?;
     let width = ctx.scalar("width")?;
     if !(width.is_finite() && width >= 0.0) {
         return Err(ctx.error("width", format!("the pulse width must be a finite time >= 0, found {width} s")));
     }
-    let edge = EdgeDetector::new(Trigger::from_choice(ctx.text("trigger")?), threshold);
     Ok(Box::new(DetectChange { edge, width, pulse_at: f64::NAN, count: 0 }))
 }
 

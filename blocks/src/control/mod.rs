@@ -3,7 +3,7 @@
 //! energy of each engagement).
 
 use blocksim_engine::defaults::SAME_INSTANT_REL;
-use blocksim_engine::{BlockType, Direction, EventCause, EventCtx};
+use blocksim_engine::{BlockType, BuildCtx, Direction, EventCause, EventCtx, ModelError};
 
 /// The edge convention shared by the blocks with a trigger input, for their specs.
 macro_rules! trigger_doc {
@@ -80,6 +80,16 @@ struct EdgeDetector {
 impl EdgeDetector {
     fn new(trigger: Trigger, threshold: f64) -> Self {
         EdgeDetector { trigger, threshold, last: None, crossed: None }
+    }
+
+    /// The detector a block's parameters describe: the trigger choice `trigger_param`
+    /// (one of [`TRIGGER_CHOICES`]) and the finite level `threshold_param`.
+    fn from_params(ctx: &BuildCtx, trigger_param: &str, threshold_param: &str) -> Result<Self, ModelError> {
+        let threshold = ctx.scalar(threshold_param)?;
+        if !threshold.is_finite() {
+            return Err(ctx.error(threshold_param, "the threshold must be finite"));
+        }
+        Ok(EdgeDetector::new(Trigger::from_choice(ctx.text(trigger_param)?), threshold))
     }
 
     /// Whether the detector watches a zero-crossing function (`change` does not: a value

@@ -1,7 +1,7 @@
 //! `phase_scheduler`: the phase of a timed sequence started by a trigger (seed 000's
 //! controller switching 0.2, 0.4 and 1.1 s after a shift request).
 
-use super::{reached, EdgeDetector, Trigger, TRIGGER_CHOICES};
+use super::{reached, EdgeDetector, TRIGGER_CHOICES};
 use blocksim_engine::{
     Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, Direction, EventCtx, ModelError, ParamKind, ParamSpec, Port,
     PortDoc, Ports,
@@ -83,11 +83,7 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
             ),
         ));
     }
-    let threshold = ctx.scalar("threshold")?;
-    if !threshold.is_finite() {
-        return Err(ctx.error("threshold", "the threshold must be finite"));
-    }
-    let edge = EdgeDetector::new(Trigger::from_choice(ctx.text("trigger")?), threshold);
+    let edge = EdgeDetector::from_params(ctx, "trigger", "threshold")?;
     Ok(Box::new(PhaseScheduler { boundaries, edge, started: f64::NAN, phase: 0 }))
 }
 

@@ -2,7 +2,7 @@
 //! stop edge closes, each window's value logged (seed 000, eq. 20: the clutch energy loss
 //! of each engagement, from the start of closing to lock-up).
 
-use super::{EdgeDetector, Trigger, TRIGGER_CHOICES};
+use super::{EdgeDetector, TRIGGER_CHOICES};
 use blocksim_engine::{
     Block, BlockSpec, BlockType, BuildCtx, Ctx, Direction, EventCtx, ModelError, ParamKind, ParamSpec, Port, PortDoc,
     Ports,
@@ -83,18 +83,9 @@ struct WindowIntegral {
     windows: u64,
 }
 
-fn threshold(ctx: &BuildCtx, name: &str) -> Result<f64, ModelError> {
-    let v = ctx.scalar(name)?;
-    if v.is_finite() {
-        Ok(v)
-    } else {
-        Err(ctx.error(name, "the threshold must be finite"))
-    }
-}
-
 fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
-    let start = EdgeDetector::new(Trigger::from_choice(ctx.text("start")?), threshold(ctx, "start_threshold")?);
-    let stop = EdgeDetector::new(Trigger::from_choice(ctx.text("stop")?), threshold(ctx, "stop_threshold")?);
+    let start = EdgeDetector::from_params(ctx, "start", "start_threshold")?;
+    let stop = EdgeDetector::from_params(ctx, "stop", "stop_threshold")?;
     Ok(Box::new(WindowIntegral { start, stop, opened_at: f64::NAN, last: 0.0, windows: 0 }))
 }
 
