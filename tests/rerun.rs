@@ -237,6 +237,7 @@ mod with_rerun {
     struct Server {
         child: Child,
         port: u16,
+        save: PathBuf,
     }
 
     impl Server {
@@ -249,15 +250,16 @@ mod with_rerun {
                 .spawn()
                 .expect("start rerun");
             wait_listening(port, &mut child);
-            Server { child, port }
+            Server { child, port, save: save.to_path_buf() }
         }
 
         fn url(&self) -> String {
             format!("rerun+http://127.0.0.1:{}/proxy", self.port)
         }
 
-        /// Stop it the way Ctrl-C does, so it finishes its file.
+        /// Stop it the way Ctrl-C does, once it has written what it received.
         fn stop(mut self) {
+            wait_until_saved(&self.save);
             interrupt(&mut self.child);
         }
     }
@@ -268,6 +270,27 @@ mod with_rerun {
             let _ = self.child.wait();
         }
     }
+
+    /// A saving server writes each message as it takes it from its queue, and Ctrl-C
+    /// ends it on the spot: messages still queued are lost. Stopped as soon as the run
+    /// returned, 4 servers in 10 lost the last messages (the batched series names, or
+    /// more); 1.5 s later, none in 12. The sender's flush only says the server has them,
+    /// so wait until the file stops growing.
+    fn wait_until_saved(path: &Path) {
+        let size = || std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+        let start = Instant::now();
+        let (mut last, mut unchanged_since) = (size(), Instant::now());
+        while unchanged_since.elapsed() < SAVE_SETTLED && start.elapsed() < Duration::from_secs(20) {
+            std::thread::sleep(Duration::from_millis(50));
+            let now = size();
+            if now != last {
+                (last, unchanged_since) = (now, Instant::now());
+            }
+        }
+    }
+
+    /// How long a saving server's file must stay the same size to count as written.
+    const SAVE_SETTLED: Duration = Duration::from_secs(1);
 
     fn interrupt(child: &mut Child) {
         let _ = Command::new("kill").args(["-INT", &child.id().to_string()]).status();
@@ -508,8 +531,9 @@ mod with_rerun {
             &[("PATH", &path_var)],
         );
         let pid = std::fs::read_to_string(&pidfile).unwrap_or_default().trim().to_string();
-        // SIGINT makes the server flush its recording; it usually exits too, but was seen
-        // (under load) to flush and stay up, so SIGTERM follows if it does not.
+        wait_until_saved(&received);
+        // SIGINT ends the server; it was seen (under load) to stay up, so SIGTERM
+        // follows if it does not.
         let alive =
             || Command::new("kill").args(["-0", &pid]).stderr(Stdio::null()).status().is_ok_and(|s| s.success());
         let stopped_within = |signal: &str, limit: Duration| {
