@@ -72,6 +72,8 @@ pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
 const IN: usize = 0;
 const IN_START: usize = 1;
 const IN_STOP: usize = 2;
+/// Zero-crossing index of the start trigger, when it has one.
+const START_ZC: usize = 0;
 
 struct WindowIntegral {
     start: EdgeDetector,
@@ -94,11 +96,8 @@ impl WindowIntegral {
         !self.opened_at.is_nan()
     }
 
-    /// Zero-crossing index of each trigger that has one: the start's first.
-    fn start_index(&self) -> usize {
-        0
-    }
-
+    /// Zero-crossing index of the stop trigger: after the start's, if the start has one
+    /// (the start's, when it has one, is [`START_ZC`]).
     fn stop_index(&self) -> usize {
         usize::from(self.start.has_zero_crossing())
     }
@@ -134,7 +133,7 @@ impl Block for WindowIntegral {
     }
 
     fn zero_crossing_direction(&self, index: usize) -> Direction {
-        if self.start.has_zero_crossing() && index == self.start_index() {
+        if self.start.has_zero_crossing() && index == START_ZC {
             self.start.direction()
         } else {
             self.stop.direction()
@@ -143,7 +142,7 @@ impl Block for WindowIntegral {
 
     fn zero_crossings(&self, ctx: &Ctx, z: &mut [f64]) {
         if self.start.has_zero_crossing() {
-            z[self.start_index()] = self.start.zero_crossing(ctx.u[IN_START]);
+            z[START_ZC] = self.start.zero_crossing(ctx.u[IN_START]);
         }
         if self.stop.has_zero_crossing() {
             z[self.stop_index()] = self.stop.zero_crossing(ctx.u[IN_STOP]);
@@ -156,10 +155,10 @@ impl Block for WindowIntegral {
 
     fn on_event(&mut self, ev: &mut EventCtx) {
         // Both detectors see every event, so each keeps its input's level current.
-        let (start_index, stop_index) = (self.start_index(), self.stop_index());
+        let stop_index = self.stop_index();
         let (u_start, u_stop) = (ev.u[IN_START], ev.u[IN_STOP]);
         let stops = self.stop.edge(ev, stop_index, u_stop);
-        let starts = self.start.edge(ev, start_index, u_start);
+        let starts = self.start.edge(ev, START_ZC, u_start);
         if stops && self.is_open() {
             self.last = ev.x[0];
             self.windows += 1;
