@@ -12,6 +12,7 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use blocksim_engine::error::suggestion;
 use blocksim_engine::{
     expr, prepare, reference, run, Dim, ModelError, Override, Prepared, RunControl, RunEnd, RunInfo, RunResult, Sink,
+    Warning,
 };
 use blocksim_solvers::Method;
 use blocksim_viz::{compare_files, CsvSink, Pacer, Tolerances};
@@ -170,6 +171,7 @@ fn run_command(path: &Path, set: &[Override], opts: &RunOptions, library: &block
         Ok(p) => p,
         Err(e) => return report(e),
     };
+    print_warnings(model.warnings.iter().chain(&system.warnings));
     let Some(mut spec) = model.simulation.clone() else {
         return usage_error(
             format!("{} has no [simulation] table: it is a subsystem, not a runnable model", path.display()),
@@ -245,6 +247,7 @@ fn run_command(path: &Path, set: &[Override], opts: &RunOptions, library: &block
     for w in &result.sink_warnings {
         eprintln!("warning: {w}");
     }
+    print_warnings(&result.warnings);
     if opts.events {
         print_events(&result);
     }
@@ -315,6 +318,14 @@ fn rerun_sinks(opts: &RunOptions) -> Result<Vec<Box<dyn Sink>>, ExitCode> {
     Ok(Vec::new())
 }
 
+/// Warnings go to standard error, even with `--quiet`: they say the results may not be
+/// what the model's author meant.
+fn print_warnings<'w>(warnings: impl IntoIterator<Item = &'w Warning>) {
+    for w in warnings {
+        eprintln!("warning: {w}");
+    }
+}
+
 fn create_parent(path: &Path) -> std::io::Result<()> {
     match path.parent() {
         Some(dir) if !dir.as_os_str().is_empty() => std::fs::create_dir_all(dir),
@@ -350,6 +361,7 @@ fn print_summary(r: &RunResult, csv: Option<&Path>) {
 
 fn print_check(p: &Prepared) {
     let sys = &p.system;
+    print_warnings(p.model.warnings.iter().chain(&sys.warnings));
     println!(
         "model {} ({}): {} blocks, {} states, {} zero-crossing functions",
         p.model.name,

@@ -13,6 +13,7 @@ pub mod quantity;
 pub mod source;
 pub mod units;
 pub mod value;
+pub mod warning;
 
 pub use block::{
     Block, BlockSpec, Ctx, Direction, EventCause, EventCtx, ParamKind, ParamSpec, Partials, Port, PortDoc, Ports,
@@ -23,6 +24,7 @@ pub use dim::Dim;
 pub use error::{ModelError, ModelErrorKind};
 pub use library::Library;
 pub use quantity::Quantity;
+pub use warning::Warning;
 pub mod compile;
 pub mod defaults;
 pub mod model;

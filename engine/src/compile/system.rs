@@ -78,6 +78,9 @@ pub struct System {
     pub mechanics_summary: Option<String>,
     /// The first event a block could not handle: (block, time, why).
     pub event_failure: Option<(usize, f64, String)>,
+    /// What compiling noticed that is allowed but likely not meant (a changed initial
+    /// condition, ...); the run's own warnings are in `RunResult::warnings`.
+    pub warnings: Vec<crate::Warning>,
     dae: DaeState,
     /// For every block input, the signal slot that drives it.
     input_slots: Vec<usize>,
@@ -203,6 +206,7 @@ impl System {
             loop_failure: None,
             event_failure: None,
             mechanics_summary: None,
+            warnings: Vec::new(),
             algebraic,
             sparsity,
             analytic,

@@ -88,6 +88,7 @@ pub fn load_model(path: &Path, overrides: &[Override]) -> Result<FlatModel, Mode
         signals: loader.signals,
         flanges: loader.flanges,
         parameters: instance.scope,
+        warnings: Vec::new(),
     })
 }
 

@@ -74,4 +74,6 @@ pub struct FlatModel {
     pub flanges: Vec<FlangeConnection>,
     /// Top-level `[parameters]`, evaluated.
     pub parameters: Arc<Scope>,
+    /// What loading noticed that is allowed but likely not meant (see [`crate::Warning`]).
+    pub warnings: Vec<crate::Warning>,
 }

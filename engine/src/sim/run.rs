@@ -73,6 +73,9 @@ pub struct RunResult {
     pub outcome: Result<(), SimError>,
     /// Sinks that failed and were dropped during the run, with the reason.
     pub sink_warnings: Vec<String>,
+    /// What the run noticed that did not stop it but may make its results wrong or
+    /// other than asked for (an explicit solver beyond its stability limit, ...).
+    pub warnings: Vec<crate::Warning>,
 }
 
 impl RunResult {
@@ -749,6 +752,7 @@ impl<'s, 'k> Output<'s, 'k> {
             wall_time: wall.elapsed(),
             outcome,
             sink_warnings: self.warnings,
+            warnings: Vec::new(),
         }
     }
 }
