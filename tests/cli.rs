@@ -181,7 +181,10 @@ fn integer_parameters_take_expressions_that_set_reaches() {
     let out = blocksim(&["run", p, "--set", "n=2.5", "--quiet"]);
     assert_eq!(out.status.code(), Some(2));
     let err = stderr(&out);
-    assert!(err.contains("must be a whole number") && err.contains(&format!("model.toml:{}", line_col(&text, "\"n\""))), "{err}");
+    assert!(
+        err.contains("must be a whole number") && err.contains(&format!("model.toml:{}", line_col(&text, "\"n\""))),
+        "{err}"
+    );
 }
 
 #[test]

@@ -640,3 +640,74 @@ fn deeply_nested_values_and_expressions_are_refused() {
         r.expect_code(2).expect_stderr(&[why]);
     }
 }
+
+// ---------------------------------------------------------------------------------------
+// Engagement and contact from exactly the threshold: a function that sits at exactly zero
+// (a force `max(0, ...)` that has not begun to rise, a sleeve stopped on its ring, a
+// piston on its stop, a volume at its vapour pressure) has no sign to change, and leaving
+// zero must still be seen. Each model states its closed form.
+
+fn physics(name: &str) -> common::Outcome {
+    common::run_ok(&format!("tests/models/physics/{name}.toml"))
+}
+
+/// The time of the first event of `block` whose message contains `what`.
+#[track_caller]
+fn event_time(out: &common::Outcome, block: &str, what: &str) -> f64 {
+    let events = &out.result.events;
+    events.iter().find(|e| e.block == block && e.message.contains(what)).map(|e| e.t).unwrap_or_else(|| {
+        let log: Vec<String> = events.iter().map(|e| format!("{} {} {}", e.t, e.block, e.message)).collect();
+        panic!("no `{what}` event of {block}; events:\n{}", log.join("\n"))
+    })
+}
+
+#[test]
+fn a_clutch_closes_when_its_force_rises_from_exactly_zero() {
+    let out = physics("clutch_force_from_zero");
+    let slipping = event_time(&out, "clutch", "slipping");
+    assert!((slipping - 0.1).abs() < 1e-9, "the clutch closes when F leaves 0 N at 0.1 s, not at {slipping}");
+    // s(t) = s0 - n mu R k (1/J1 + 1/J2) (t - t0)^2 / 2 reaches zero at
+    let t_lock = 0.1 + (2.0_f64 * 150.0 / (2.0 * 0.3 * 0.1 * 5000.0 * (1.0 / 0.2 + 1.0 / 1.5))).sqrt();
+    let locked = event_time(&out, "clutch", "locked");
+    assert!((locked - t_lock).abs() < 1e-7, "lock-up at {locked} s, closed form {t_lock} s");
+    // Momentum conserved: J1 w1 + J2 w2 = (J1 + J2) w after lock-up.
+    let w = out.series("engine.w");
+    let w_locked = (0.2 * 200.0 + 1.5 * 50.0) / 1.7;
+    assert!((w.last().unwrap() - w_locked).abs() < 1e-6, "{} vs {w_locked}", w.last().unwrap());
+}
+
+#[test]
+fn a_sleeve_resting_on_its_ring_synchronises_when_the_force_rises_from_zero() {
+    let out = physics("sleeve_at_ring_force_from_zero");
+    let stopped = event_time(&out, "sync", "without axial force");
+    assert!((stopped - 0.0125).abs() < 1e-9, "coasts 1 mm at 0.4 m/s: ring at 12.5 ms, not {stopped}");
+    let synchronising = event_time(&out, "sync", "synchronising right");
+    assert!(
+        (synchronising - 0.05).abs() < 1e-6,
+        "synchronises when the force leaves 0 N at 50 ms, not at {synchronising} s"
+    );
+    let x = out.series("sync.position");
+    let x_max = x.iter().cloned().fold(f64::MIN, f64::max);
+    assert!(x_max <= 3e-3 * (1.0 + 1e-12), "the blocker ring holds the sleeve at 3 mm, it reached {x_max} m");
+    assert_eq!(*out.series("sync.phase").last().unwrap(), 1.0, "still synchronising at the end");
+}
+
+#[test]
+fn a_piston_on_its_stop_stays_there_when_pushed_into_it_from_zero_force() {
+    let out = physics("piston_on_stop_force_from_zero");
+    let at_stop = event_time(&out, "piston", "at lower stop");
+    assert!((at_stop - 0.05).abs() < 1e-6, "held by the stop once the force pushes (50 ms), not at {at_stop} s");
+    let x_min = out.series("piston.x").iter().cloned().fold(f64::MAX, f64::min);
+    // Round-off of the located crossing only (the stops' own clearance is 1 pm).
+    assert!(x_min >= -1e-12, "the piston went through its stop at 0 m to {x_min} m");
+}
+
+#[test]
+fn a_volume_at_its_vapour_pressure_cavitates_when_drained_from_zero_flow() {
+    let out = physics("volume_at_vapour_pressure");
+    let clamped = event_time(&out, "chamber", "cavitation");
+    assert!((clamped - 0.05).abs() < 1e-6, "clamped once the drain starts (50 ms), not at {clamped} s");
+    let p_min = out.series("chamber.p").iter().cloned().fold(f64::MAX, f64::min);
+    // Round-off of the located crossing only.
+    assert!(p_min >= -1e-6, "the pressure fell below the vapour pressure 0 Pa to {p_min} Pa");
+}

@@ -130,7 +130,10 @@ impl<'a> BuildCtx<'a> {
                         return Err(self.error_at(
                             ModelErrorKind::BadValue,
                             v.span,
-                            format!("parameter `{name}` of block `{}` must be a whole number; this is {x}", self.block_name),
+                            format!(
+                                "parameter `{name}` of block `{}` must be a whole number; this is {x}",
+                                self.block_name
+                            ),
                         ));
                     }
                     ParamValue::Integer(x as i64)

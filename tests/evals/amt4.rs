@@ -58,7 +58,12 @@ fn logged_engagements(out: &Outcome) -> Vec<Engagement> {
 /// Times the clutch controller entered `state` ("... -> state (...)").
 fn entered(out: &Outcome, state: &str) -> Vec<f64> {
     let arrow = format!("-> {state} ");
-    out.result.events.iter().filter(|e| e.block == "actuation/logic" && e.message.contains(&arrow)).map(|e| e.t).collect()
+    out.result
+        .events
+        .iter()
+        .filter(|e| e.block == "actuation/logic" && e.message.contains(&arrow))
+        .map(|e| e.t)
+        .collect()
 }
 
 fn clutch_events(out: &Outcome, starts: &str) -> Vec<f64> {
@@ -140,7 +145,10 @@ fn amt4_shift_sequence_lock_up_and_clutch_energy() {
         // What `blocksim run models/amt4.toml --events` prints for this engagement.
         let Engagement { start, lock: logged_lock, energy_j } = logged[n];
         println!("  logged by the model: {energy_j:.3} J over [{start:.6}, {logged_lock:.6}] s");
-        assert!((start - (ts + SYNC_END)).abs() < 1e-8 && logged_lock == lock, "the logged window is closing start .. lock-up");
+        assert!(
+            (start - (ts + SYNC_END)).abs() < 1e-8 && logged_lock == lock,
+            "the logged window is closing start .. lock-up"
+        );
         assert!((energy_j - integrated).abs() <= 1e-9 * integrated, "logged {energy_j} J vs integrated {integrated} J");
     }
 }
@@ -230,11 +238,12 @@ fn amt4_us06_follows_the_cycle() {
         integral += 0.5 * (squared[k] + squared[k - 1]) * (times[k] - times[k - 1]);
     }
     let rms = (integral / (times[times.len() - 1] - times[0])).sqrt();
-    let (worst, worst_t) = squared
-        .iter()
-        .zip(times)
-        .map(|(e2, &t)| (e2.sqrt(), t))
-        .fold((0.0, 0.0), |acc, x| if x.0 > acc.0 { x } else { acc });
+    let (worst, worst_t) =
+        squared
+            .iter()
+            .zip(times)
+            .map(|(e2, &t)| (e2.sqrt(), t))
+            .fold((0.0, 0.0), |acc, x| if x.0 > acc.0 { x } else { acc });
     let shifts = requests(&out);
     let gear_changes = out.result.events.iter().filter(|e| e.block == "schedule").count();
     let logic = |transition: &str| {

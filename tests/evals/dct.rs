@@ -166,7 +166,10 @@ fn self_energizing_dct_two_clutch_torques() {
             .iter()
             .filter(|e| e.block == clutch && (e.message.starts_with("locked") || e.message.starts_with("breakaway")))
             .count();
-        assert!(in_band <= 4 * ends, "clutch {i}: {in_band} slipping samples within the no-slip band, {ends} lock-ups/breakaways");
+        assert!(
+            in_band <= 4 * ends,
+            "clutch {i}: {in_band} slipping samples within the no-slip band, {ends} lock-ups/breakaways"
+        );
         assert!(slip_err <= 1e-9 * slip_max.max(1.0), "slipping: the two computations agree (eq. 8 = n mu_k R F_n)");
         assert!(lock_err > 10.0, "locked: the actuator block's torque is not the transmitted torque");
     }
@@ -295,7 +298,10 @@ fn hydraulic_dct_power_on_upshift() {
     // Start-up in steady state: until the first command change (t_s - 300 ms) the clutch
     // pressures and valve spools stay where they start, clutch 1 locked, clutch 2 open, and
     // clutch 1 starts at its command (the valve's steady-state bound, tests/evals/hydraulics.rs).
-    assert!(start_drift[0] < 100.0 && start_drift[1] < 100.0, "clutch pressures drift at the start: {start_drift:?} Pa");
+    assert!(
+        start_drift[0] < 100.0 && start_drift[1] < 100.0,
+        "clutch pressures drift at the start: {start_drift:?} Pa"
+    );
     // 0.1 um: a quarter of a percent of the 40 um port window (the lapped clutch 2 valve's
     // derived rest position is an approximation within about 10 nm).
     assert!(start_drift[2] < 1e-7 && start_drift[3] < 1e-7, "valve spools move at the start: {start_drift:?} m");

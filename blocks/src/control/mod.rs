@@ -29,8 +29,7 @@ pub mod state_machine;
 pub mod window_integral;
 
 /// The control block types, in reference order.
-pub const TYPES: &[BlockType] =
-    &[
+pub const TYPES: &[BlockType] = &[
     pid::TYPE,
     phase_scheduler::TYPE,
     detect_change::TYPE,

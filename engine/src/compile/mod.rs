@@ -125,7 +125,8 @@ pub fn compile(model: &FlatModel, library: &Library) -> Result<System, ModelErro
         input_source[input] = Some((infos[from_b].outputs.start + from_p, c.to.span));
         wires.push(((from_b, from_p), (to_b, to_p), c.to.span));
     }
-    let block_connections: Vec<(usize, usize)> = wires.iter().map(|&((from_b, _), (to_b, _), _)| (from_b, to_b)).collect();
+    let block_connections: Vec<(usize, usize)> =
+        wires.iter().map(|&((from_b, _), (to_b, _), _)| (from_b, to_b)).collect();
     for ((from_b, from_p), (to_b, to_p), _) in wires {
         let to_port = &infos[to_b].ports.inputs[to_p];
         if to_port.feedthrough {

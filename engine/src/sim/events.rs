@@ -48,11 +48,20 @@ impl Crossings {
         }
     }
 
+    /// Function `i` sits exactly on its threshold at an event instant: on neither side.
+    pub fn on_threshold(&mut self, i: usize) {
+        self.last_sign[i] = 0;
+    }
+
     /// Whether function `i` has crossed, in a direction that triggers it, if it now has
     /// value `z`. Returns the direction of the crossing (which may not trigger).
+    ///
+    /// A function that has been exactly zero since the start (a force `max(0, ...)` that
+    /// has not begun to rise) crosses when it leaves zero: starting on the threshold is
+    /// being on neither side, and leaving it is the crossing a block waits for.
     pub fn crossed(&self, i: usize, z: f64) -> Option<(Direction, bool)> {
         let (old, new) = (self.last_sign[i], sign(z));
-        if old == 0 || new == 0 || old == new {
+        if new == 0 || old == new {
             return None;
         }
         let dir = if new > 0 { Direction::Rising } else { Direction::Falling };
@@ -127,6 +136,16 @@ mod tests {
         c.accept(&[0.0]);
         assert_eq!(c.crossed(0, -1.0), Some((Direction::Falling, true)));
         assert_eq!(c.crossed(0, 2.0), None);
+    }
+
+    #[test]
+    fn leaving_zero_from_the_start_is_a_crossing() {
+        let mut c = Crossings::new(vec![Direction::Both, Direction::Falling]);
+        c.accept(&[0.0, 0.0]);
+        assert_eq!(c.crossed(0, 0.0), None);
+        assert_eq!(c.crossed(0, 2.0), Some((Direction::Rising, true)));
+        assert_eq!(c.crossed(1, 2.0), Some((Direction::Rising, false)));
+        assert_eq!(c.crossed(1, -2.0), Some((Direction::Falling, true)));
     }
 
     #[test]

@@ -333,11 +333,15 @@ impl Loop {
                 offset *= 8.0;
             }
             let Some((ta_i, fa)) = left else {
-                // The last step ended exactly on the root (a fixed step landing on a ramp's
-                // zero) and the function has gone on to the other side: the crossing is at
-                // the start of this step.
-                if self.z[i] == 0.0 && self.crossings.crossed(i, fb).is_some() && earliest.is_none_or(|e| ta < e.t) {
-                    earliest = Some(Located { t: ta, index: i, direction });
+                // The step started exactly on the root and the function has gone on to the
+                // other side: it left zero at the start of this step (a fixed step landing
+                // on a ramp's zero) or later (a force held at exactly 0 N by `max(0, ..)`
+                // that starts to rise inside the step). The event is where it leaves.
+                if self.z[i] == 0.0 && self.crossings.crossed(i, fb).is_some() {
+                    let t_leave = leaves_zero(&mut f, ta, tb, fb, tol);
+                    if earliest.is_none_or(|e| t_leave < e.t) {
+                        earliest = Some(Located { t: t_leave, index: i, direction });
+                    }
                 }
                 self.x_trial.copy_from_slice(self.integrator.x());
                 sys.zero_crossings_at(tb, &self.x_trial, &mut self.z_trial);
@@ -481,6 +485,8 @@ impl Loop {
     /// - exactly zero (a relational fed `sin(t)` from t = 0): the block cannot tell, so
     ///   the side the function is heading to (read a moment later) is the crossing, fired
     ///   now;
+    /// - exactly zero and not moving: on neither side, so that leaving it either way is a
+    ///   crossing (the block decided its mode for "on the threshold" just now);
     /// - on its root up to round-off (a ball's height right after a bounce, -1e-15):
     ///   marked, so that a step that goes up and comes back down within one step is
     ///   searched for that excursion instead of looking below the floor at both ends.
@@ -512,6 +518,13 @@ impl Loop {
                 let change = if look_ahead_ok { self.z_trial[i] - self.z[i] } else { 0.0 };
                 let at_root = change != 0.0 && self.z[i].abs() <= change.abs();
                 self.crossings.at_root[i] = at_root && self.z[i] != 0.0;
+                if self.z[i] == 0.0 && change == 0.0 && look_ahead_ok {
+                    // Exactly on the threshold and staying there (a sleeve stopped at its
+                    // ring with no force, a clutch force held at 0 N): on neither side, so
+                    // that leaving it either way later is a crossing.
+                    self.crossings.on_threshold(i);
+                    continue;
+                }
                 if self.z[i] != 0.0 || !at_root {
                     self.crossings.accept_one(i, self.z[i]);
                     continue;
@@ -588,6 +601,30 @@ impl Loop {
             out.event(&rec);
             self.events.push(rec);
         }
+    }
+}
+
+/// Where a function that is exactly zero at `ta` and has the sign of `fb` at `tb` leaves
+/// zero for that side: bisection on "has fb's sign", since on a plateau of zeros there is
+/// no sign change to interpolate. `ta` itself when it leaves within `tol` of it.
+fn leaves_zero(f: &mut dyn FnMut(f64) -> f64, ta: f64, tb: f64, fb: f64, tol: f64) -> f64 {
+    let (mut lo, mut hi) = (ta, tb);
+    while hi - lo > tol {
+        let mid = 0.5 * (lo + hi);
+        if !(mid > lo && mid < hi) {
+            break;
+        }
+        let v = f(mid);
+        if v != 0.0 && v.signum() == fb.signum() {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    if hi - ta <= tol {
+        ta
+    } else {
+        hi
     }
 }
 
