@@ -711,3 +711,13 @@ fn a_volume_at_its_vapour_pressure_cavitates_when_drained_from_zero_flow() {
     // Round-off of the located crossing only.
     assert!(p_min >= -1e-6, "the pressure fell below the vapour pressure 0 Pa to {p_min} Pa");
 }
+
+#[test]
+fn a_run_that_cannot_advance_time_stops_and_names_the_states() {
+    // 1e160 N m: the steps shrink to nothing at t = 0, where the solvers' underflow bound
+    // (relative to |t|) does not apply; it used to spin there for minutes.
+    let model = common::model_path("models/validation/clutch_lockup.toml");
+    let r = run(&["run", s(&model), "--set", "T1=1e160"], Duration::from_secs(60));
+    r.expect_code(1).expect_stderr(&["no progress at t = 0 s", "did not advance time", "engine.flange"]);
+    assert!(r.elapsed < Duration::from_secs(20), "took {:?}", r.elapsed);
+}

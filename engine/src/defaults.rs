@@ -61,6 +61,14 @@ pub const SAME_INSTANT_REL: f64 = 1e-12;
 /// Steps after which a run stops with an error rather than running forever.
 pub const MAX_STEPS: u64 = 200_000_000;
 
+/// Progress check: every this many steps, the loop compares how far time advanced with
+/// what the rest of the run needs ...
+pub const PROGRESS_WINDOW_STEPS: u64 = 10_000;
+/// ... and stops the run (no progress) when, at that rate, it would need more than this
+/// many times [`MAX_STEPS`]: far beyond any run that could finish, while a stiff start
+/// that takes tiny steps for a while and then speeds up is left alone.
+pub const PROGRESS_MAX_STEPS_FACTOR: f64 = 1e4;
+
 /// After an event, zero-crossing signs are read a moment later, at
 /// `t + max(LOOK_AHEAD_STEP_FRACTION * last step, LOOK_AHEAD_MIN_REL * max(1, |t|))`.
 pub const LOOK_AHEAD_STEP_FRACTION: f64 = 1e-6;

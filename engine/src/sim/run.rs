@@ -29,6 +29,13 @@ pub enum SimError {
          raise the step size (or the output step if only that is fine-grained) or shorten the run"
     )]
     StepBudget { t: f64, step_s: f64, span_s: f64, needed: f64, limit: u64 },
+    #[error(
+        "no progress at t = {t} s: {}; the fastest-changing states are {}. Something grows without bound or is \
+         far stiffer than the solver can take (check the model's values, or use an implicit solver)",
+        progress_text(*steps, *advanced_s, *needed),
+        if states.is_empty() { "unknown".to_string() } else { states.join(", ") }
+    )]
+    NoProgress { t: f64, steps: u64, advanced_s: f64, needed: f64, states: Vec<String> },
     #[error("interrupted at t = {t} s")]
     Interrupted { t: f64 },
     #[error("{description} did not converge at t = {t} s (residual {residual:e})")]
@@ -45,10 +52,21 @@ impl SimError {
             | SimError::EventIteration { t, .. }
             | SimError::TooManySteps { t, .. }
             | SimError::StepBudget { t, .. }
+            | SimError::NoProgress { t, .. }
             | SimError::Interrupted { t }
             | SimError::AlgebraicLoop { t, .. }
             | SimError::Block { t, .. } => *t,
         }
+    }
+}
+
+fn progress_text(steps: u64, advanced_s: f64, needed: f64) -> String {
+    if advanced_s <= 0.0 {
+        format!("the last {steps} steps did not advance time")
+    } else {
+        format!(
+            "the last {steps} steps advanced time by {advanced_s:.3e} s: the run would need some {needed:.1e} steps"
+        )
     }
 }
 
@@ -146,6 +164,8 @@ pub fn run(
         due: Vec::new(),
         method: spec.solver.method,
         only_inputs_jumped: false,
+        tolerances: (options.rtol, options.atol),
+        progress: Progress { t: spec.start_time_s, steps: 0 },
     };
     let outcome = lp.run(sys, &mut out, &control);
     let stats = lp.integrator.stats();
@@ -180,6 +200,16 @@ struct Loop {
     method: Method,
     /// The last discrete instant changed no mode or state (see `discrete_instant`).
     only_inputs_jumped: bool,
+    /// The solver's (rtol, atol), to name the states that hold a stalled run back.
+    tolerances: (f64, f64),
+    /// Where the current progress window started (see `check_progress`).
+    progress: Progress,
+}
+
+/// The start of a window of [`defaults::PROGRESS_WINDOW_STEPS`] steps.
+struct Progress {
+    t: f64,
+    steps: u64,
 }
 
 impl Loop {
@@ -223,6 +253,9 @@ impl Loop {
             if steps > defaults::MAX_STEPS {
                 return Err(SimError::TooManySteps { t: self.t, steps: defaults::MAX_STEPS });
             }
+            if steps - self.progress.steps >= defaults::PROGRESS_WINDOW_STEPS {
+                self.check_progress(sys, steps)?;
+            }
             let t_limit = self.schedule.next_time().min(self.stop);
             let stepped = self.integrator.step(sys, t_limit);
             stepped.map_err(|e| self.solver_error(sys, e))?;
@@ -263,6 +296,42 @@ impl Loop {
         }
         out.final_point(sys, self.stop.max(self.t));
         Ok(())
+    }
+
+    /// Stops a run whose steps no longer advance time at a rate that could ever reach
+    /// the stop time (a torque of 1e160 N m: steps of 1e-170 s at t = 0, where the
+    /// solver's underflow bound, relative to |t|, does not apply). Called once per
+    /// window of steps; the window's advance is compared with what the rest of the run
+    /// needs within [`defaults::PROGRESS_MAX_STEPS_FACTOR`] times the step limit.
+    fn check_progress(&mut self, sys: &mut System, steps: u64) -> Result<(), SimError> {
+        let window = steps - self.progress.steps;
+        let advanced_s = self.t - self.progress.t;
+        let remaining_s = self.stop - self.t;
+        let needed = remaining_s / advanced_s.max(f64::MIN_POSITIVE) * window as f64;
+        self.progress = Progress { t: self.t, steps };
+        if needed <= defaults::PROGRESS_MAX_STEPS_FACTOR * defaults::MAX_STEPS as f64 {
+            return Ok(());
+        }
+        Err(SimError::NoProgress { t: self.t, steps: window, advanced_s, needed, states: self.fastest_states(sys) })
+    }
+
+    /// The states that change fastest relative to their error tolerance: those that
+    /// force the solver's steps down. At most three, as `block.state`.
+    fn fastest_states(&mut self, sys: &mut System) -> Vec<String> {
+        if sys.rhs(self.t, &self.x, &mut self.dx).is_err() {
+            return Vec::new();
+        }
+        let (rtol, atol) = self.tolerances;
+        let mut rates: Vec<(f64, usize)> = (0..self.x.len())
+            .map(|i| (self.dx[i].abs() / (atol + rtol * self.x[i].abs()), i))
+            .filter(|(r, _)| *r > 0.0)
+            .collect();
+        rates.sort_by(|a, b| b.0.total_cmp(&a.0));
+        rates
+            .iter()
+            .take(3)
+            .filter_map(|&(_, i)| sys.state_owner(i).map(|(block, state)| format!("{block}.{state}")))
+            .collect()
     }
 
     fn schedule_due(&mut self, t: f64) -> bool {
