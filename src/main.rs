@@ -67,6 +67,10 @@ enum Command {
         /// Pace the run against the wall clock: FACTOR simulated seconds per second (default 1).
         #[arg(long, value_name = "FACTOR", num_args = 0..=1, default_missing_value = "1")]
         realtime: Option<f64>,
+        /// Record an output grid of any size (without it, one predicted above some 3 GB of
+        /// CSV is refused before the run starts).
+        #[arg(long)]
+        allow_large_output: bool,
     },
     /// Validate a model and list its blocks, states and evaluation order.
     Check {
@@ -109,8 +113,34 @@ fn main() -> ExitCode {
     let _ = miette::set_hook(Box::new(|_| Box::new(miette::MietteHandlerOpts::new().wrap_lines(false).build())));
     let library = blocksim_blocks::library();
     let result = match cli.command {
-        Command::Run { model, stop_time, solver, step, set, csv, events, quiet, rerun, connect, rrd, realtime } => {
-            let opts = RunOptions { stop_time, solver, step, csv, events, quiet, rerun, connect, rrd, realtime };
+        Command::Run {
+            model,
+            stop_time,
+            solver,
+            step,
+            set,
+            csv,
+            events,
+            quiet,
+            rerun,
+            connect,
+            rrd,
+            realtime,
+            allow_large_output,
+        } => {
+            let opts = RunOptions {
+                stop_time,
+                solver,
+                step,
+                csv,
+                events,
+                quiet,
+                rerun,
+                connect,
+                rrd,
+                realtime,
+                allow_large_output,
+            };
             return run_command(&model, &set, &opts, &library);
         }
         Command::Check { model, set } => prepare(&model, &set, &library).map(|p| print_check(&p)),
@@ -152,6 +182,7 @@ struct RunOptions {
     connect: Option<String>,
     rrd: Option<PathBuf>,
     realtime: Option<f64>,
+    allow_large_output: bool,
 }
 
 /// The address `--connect` uses when given no URL: a viewer on this machine.
@@ -238,9 +269,11 @@ fn run_command(path: &Path, set: &[Override], opts: &RunOptions, library: &block
     for v in viewers.iter_mut() {
         sinks.push(&mut **v);
     }
-    // Ctrl-C stops the run at the next step; the sinks still get every sample so far.
+    // Ctrl-C, SIGTERM and SIGHUP stop the run at the next step or output row; the sinks
+    // still get every sample so far, and the files are ended and flushed.
     let _ = ctrlc::set_handler(|| INTERRUPTED.store(true, Ordering::Relaxed));
-    let result = run(&mut system, &spec, &model.name, &mut sinks, RunControl { stop: Some(&INTERRUPTED) });
+    let control = RunControl { stop: Some(&INTERRUPTED), allow_large_output: opts.allow_large_output };
+    let result = run(&mut system, &spec, &model.name, &mut sinks, control);
     drop(sinks);
     progress.finish();
 

@@ -342,6 +342,79 @@ fn a_unit_exponent_of_minus_128_is_an_error_not_a_panic() {
         .expect_stderr(&["cannot raise length (m) to the power -128"]);
 }
 
+/// A run of `model` with `args` that finishes; its standard error.
+fn stderr_of_run(model: &str, args: &[&str]) -> String {
+    let mut all = vec!["run", model];
+    all.extend_from_slice(args);
+    let r = run(&all, Duration::from_secs(120));
+    assert!(!r.timed_out && r.code.is_some(), "{r:?}");
+    r.stderr
+}
+
+/// The step against the stability limit: forward Euler on tau y' = u - y is stable up
+/// to h = 2 tau (2 ms), RK4 up to 2.785 tau. Beyond, the decaying mode grows by
+/// |R(-h/tau)| every step, and the run says so, with the limit.
+#[test]
+fn an_explicit_step_beyond_the_stability_limit_is_a_warning_with_the_limit() {
+    let model = common::model_path("tests/models/physics/stiff_decay.toml").to_string_lossy().into_owned();
+    for (solver, stable, unstable, limit, growth) in
+        [("euler", "1.9 ms", "2.5 ms", "2 ms", "1.500e0"), ("rk4", "2.7 ms", "2.9 ms", "2.785 ms", "1.187e0")]
+    {
+        let err = stderr_of_run(&model, &["--solver", solver, "--step", stable, "--quiet"]);
+        assert!(!err.contains("warning"), "{solver} at {stable}: {err}");
+        let err = stderr_of_run(&model, &["--solver", solver, "--step", unstable, "--quiet"]);
+        let warning = err.lines().find(|l| l.starts_with("warning: lag:")).unwrap_or_else(|| panic!("{err}"));
+        for part in [
+            &format!("the {solver} step of {unstable} is beyond the method's stability limit") as &str,
+            "eigenvalue -1.000e3 1/s, in lag.",
+            &format!("multiplies by {growth} instead"),
+            &format!("stays bounded for steps up to {limit}"),
+        ] {
+            assert!(warning.contains(part), "{solver}: expected `{part}` in {warning}");
+        }
+        assert!(err.contains("use an implicit solver"), "{err}");
+    }
+    // Implicit methods are stable there, and variable-step ones shorten their steps.
+    for solver in ["backward_euler", "trapezoidal", "ode14x"] {
+        let err = stderr_of_run(&model, &["--solver", solver, "--step", "10 ms", "--quiet"]);
+        assert!(!err.contains("warning"), "{solver}: {err}");
+    }
+    assert!(!stderr_of_run(&model, &["--solver", "dopri5", "--quiet"]).contains("warning"));
+}
+
+/// The case: amt4 under Euler at its 1 ms step ends with pressures of -2e8 bar.
+/// The warning names hydraulic states and a stable step; at its own solver, none.
+#[test]
+fn euler_on_amt4_says_its_step_is_unstable() {
+    let amt4 = common::model_path("models/amt4.toml").to_string_lossy().into_owned();
+    let err = stderr_of_run(&amt4, &["--solver", "euler", "--quiet"]);
+    let warning =
+        err.lines().find(|l| l.contains("beyond the method's stability limit")).unwrap_or_else(|| panic!("{err}"));
+    assert!(warning.contains("at t = 0 s the euler step of 1 ms"), "{warning}");
+    assert!(!stderr_of_run(&amt4, &["--quiet"]).contains("warning"));
+}
+
+/// A fixed step longer than a sample period runs at the period: 10 ms with the 1 ms
+/// controller of sampled_pi takes 300 steps over 0.3 s, not 30. The run says so; a step
+/// that does not divide the period is irregular, and says so too.
+#[test]
+fn a_fixed_step_that_sample_hits_shorten_is_a_warning() {
+    let model = example("sampled_pi");
+    let r = run(&["run", &model, "--solver", "rk4", "--step", "10 ms"], Duration::from_secs(60));
+    r.expect_code(0).expect_stderr(&[
+        "warning: integral, sampler: the fixed step of 10 ms is longer than the sample period of 1 ms",
+        "it steps at 1 ms at most (10 times as many steps as the step says)",
+        "help: write step = \"1 ms\"",
+    ]);
+    assert!(r.stdout.contains(" 300 steps "), "{}", r.stdout);
+    let r = run(&["run", &model, "--solver", "rk4", "--step", "0.4 ms", "--quiet"], Duration::from_secs(60));
+    r.expect_code(0).expect_stderr(&["the sample period of 1 ms is not a multiple of the fixed step of 400 us"]);
+    for step in ["1 ms", "0.5 ms"] {
+        let err = stderr_of_run(&model, &["--solver", "rk4", "--step", step, "--quiet"]);
+        assert!(!err.contains("warning"), "{step}: {err}");
+    }
+}
+
 // ---- 3. nothing is lost ---------------------------------------------------------------
 
 #[test]
@@ -366,6 +439,52 @@ fn ctrl_c_stops_cleanly_and_keeps_every_sample() {
     let t = data.expect_failed_at(1e-3, "interrupted at t = ");
     assert!(t > 0.0 && t < 100.0, "{t}");
     assert_eq!(t, time_after(&r.stderr, "interrupted at t = "));
+}
+
+/// 1e7 s on a 10 ms grid is 1e9 rows (the 33 GB CSV): refused before the run
+/// starts, with the estimate, and the CSV says so.
+#[test]
+fn a_runaway_output_is_refused_up_front_with_the_estimate() {
+    let dir = scratch("runaway_refused");
+    let csv = dir.join("out.csv");
+    let r = run(&["run", &fault("runaway_output"), "--csv", s(&csv), "--quiet"], Duration::from_secs(30));
+    r.expect_code(1).expect_stderr(&[
+        "would record 1.000e9 rows of 3 values",
+        "3.00e9 values, some 45 GB as CSV",
+        "more than the limit of 2e8 values",
+        "--allow-large-output",
+    ]);
+    assert!(r.elapsed < Duration::from_secs(5), "took {:?} to refuse", r.elapsed);
+    let data = Csv::read(&csv);
+    assert!(data.rows.is_empty(), "{} rows written", data.rows.len());
+    assert!(data.error.is_some_and(|e| e.contains("more than the limit")));
+}
+
+/// Allowed, the same run writes 2e7 rows per solver step; SIGTERM (and Ctrl-C, above)
+/// must still stop it within a moment, with the CSV complete up to where it stopped and
+/// ended with the reason.
+#[test]
+fn sigterm_stops_a_run_inside_a_long_step() {
+    let dir = scratch("runaway_sigterm");
+    let csv = dir.join("out.csv");
+    let child = spawn(&["run", &fault("runaway_output"), "--allow-large-output", "--csv", s(&csv), "--quiet"]);
+    let mut sent_at = None;
+    let r = supervise(child, Duration::from_secs(30), &mut |pid, elapsed| {
+        if sent_at.is_none() && elapsed > Duration::from_millis(400) {
+            sent_at = Some(elapsed);
+            let ok = Command::new("kill").args(["-TERM", &pid.to_string()]).status().map(|s| s.success());
+            assert!(matches!(ok, Ok(true)), "kill -TERM {pid}: {ok:?}");
+        }
+    });
+    let sent_at = sent_at.unwrap_or_else(|| panic!("the run ended before SIGTERM: {r:?}"));
+    r.expect_code(1).expect_stderr(&["interrupted at t = "]);
+    assert!(r.elapsed - sent_at < Duration::from_secs(2), "took {:?} to stop", r.elapsed - sent_at);
+    let data = Csv::read(&csv);
+    let t = data.expect_failed_at(0.01, "interrupted at t = ");
+    // Stopped inside the first long step (2e5 s), not at its end.
+    assert!(t > 0.0 && t < 2e5, "{t}");
+    assert_eq!(t, time_after(&r.stderr, "interrupted at t = "));
+    assert!(data.column("flywheel.w").iter().all(|w| *w == 100.0));
 }
 
 #[test]

@@ -61,6 +61,19 @@ pub const SAME_INSTANT_REL: f64 = 1e-12;
 /// Steps after which a run stops with an error rather than running forever.
 pub const MAX_STEPS: u64 = 200_000_000;
 
+/// An output grid that would record more values than this (rows times columns, the
+/// time included) is refused before the run starts unless allowed: some 3 GB of CSV,
+/// far beyond any shipped model (amt4_us06: 6,000 rows).
+pub const MAX_OUTPUT_VALUES: f64 = 2e8;
+
+/// An explicit fixed-step run checks its step against the stability limit at the start
+/// and every this many steps (a mode change shows within them; each check costs a
+/// Jacobian and a dense eigenvalue problem).
+pub const STABILITY_CHECK_STEPS: u64 = 500;
+/// States whose share of an unstable mode (in units of their tolerance) is at least this
+/// fraction of the largest are named in the warning.
+pub const STABILITY_MODE_SHARE: f64 = 0.1;
+
 /// Progress check: every this many steps, the loop compares how far time advanced with
 /// what the rest of the run needs ...
 pub const PROGRESS_WINDOW_STEPS: u64 = 10_000;

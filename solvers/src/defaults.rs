@@ -101,3 +101,12 @@ pub const SPARSE_LU_MAX_FILL: f64 = 0.3;
 /// increment (`JacobianEvaluator::with_increment_floor`, to which the integrators pass
 /// their absolute tolerance); the floor without one.
 pub const DEFAULT_FD_INCREMENT_FLOOR: f64 = DEFAULT_ATOL;
+
+/// A step makes a damped mode grow when it multiplies it by more than `1 +` this each
+/// step (an e-fold in a thousand steps): beyond round-off in the eigenvalues, and far
+/// below the factors of an unstable stiff mode (9 for Euler at five times its limit).
+pub const STABILITY_MARGIN: f64 = 1e-3;
+
+/// The stability check of explicit fixed steps solves a dense eigenvalue problem
+/// (O(n^3)); above this many states it is skipped rather than cost more than the run.
+pub const STABILITY_MAX_DENSE_STATES: usize = 400;

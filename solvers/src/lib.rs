@@ -43,6 +43,7 @@ pub mod options;
 pub mod radau5;
 pub mod rk4;
 pub mod root;
+pub mod stability;
 pub mod tableau;
 pub mod trapezoidal;
 
@@ -53,6 +54,7 @@ pub use jacobian::{Jacobian, JacobianEvaluator, Sparsity};
 pub use method::Method;
 pub use options::SolverOptions;
 pub use root::{locate_root, RootBracket};
+pub use stability::{least_stable_mode, unstable_mode, UnstableMode};
 pub use tableau::{ErrorEstimator, ExplicitTableau, Interpolant};
 
 /// Builds an integrator for `method` and a system of `dimension` states. Validates the

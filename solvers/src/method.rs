@@ -101,7 +101,17 @@ impl Method {
     /// True if the method solves implicit equations with a Jacobian (and so handles stiff
     /// systems and, where noted, algebraic components).
     pub fn is_implicit(self) -> bool {
-        !matches!(self, Method::Euler | Method::Rk4 | Method::Dopri5)
+        self.explicit_tableau().is_none()
+    }
+
+    /// The Butcher tableau of an explicit method; `None` for an implicit one.
+    pub fn explicit_tableau(self) -> Option<&'static crate::ExplicitTableau> {
+        match self {
+            Method::Euler => Some(&crate::euler::TABLEAU),
+            Method::Rk4 => Some(&crate::rk4::TABLEAU),
+            Method::Dopri5 => Some(&crate::dopri5::TABLEAU),
+            Method::Ode14x | Method::BackwardEuler | Method::Trapezoidal | Method::Radau5 | Method::Bdf => None,
+        }
     }
 }
 

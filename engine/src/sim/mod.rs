@@ -11,6 +11,7 @@
 mod events;
 mod run;
 mod schedule;
+mod stability;
 
 pub use run::{run, RunControl, RunResult, SimError};
 pub use schedule::same_instant;

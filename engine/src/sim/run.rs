@@ -6,7 +6,8 @@ use std::time::{Duration, Instant};
 use blocksim_solvers::{locate_root, new_integrator, Integrator, Method, OdeSystem, SolverError, SolverStats};
 
 use super::events::{ChatterMonitor, Crossings};
-use super::schedule::{same_instant, Schedule};
+use super::schedule::{same_instant, seconds_text, Schedule};
+use super::stability::StabilityWatch;
 use crate::block::{Direction, EventCause};
 use crate::compile::System;
 use crate::defaults;
@@ -36,6 +37,13 @@ pub enum SimError {
         if states.is_empty() { "unknown".to_string() } else { states.join(", ") }
     )]
     NoProgress { t: f64, steps: u64, advanced_s: f64, needed: f64, states: Vec<String> },
+    #[error(
+        "the output grid of {} over {span_s:e} s would record {rows:.3e} rows of {columns} values \
+         ({:.2e} values, some {} as CSV), more than the limit of {limit:.0e} values; raise the output step, log \
+         fewer signals or shorten the run (or allow it: `--allow-large-output`)",
+        seconds_text(*output_step_s), *rows * *columns as f64, csv_size_text(*rows * *columns as f64)
+    )]
+    OutputTooLarge { t: f64, output_step_s: f64, span_s: f64, rows: f64, columns: usize, limit: f64 },
     #[error("interrupted at t = {t} s")]
     Interrupted { t: f64 },
     #[error("{description} did not converge at t = {t} s (residual {residual:e})")]
@@ -52,6 +60,7 @@ impl SimError {
             | SimError::EventIteration { t, .. }
             | SimError::TooManySteps { t, .. }
             | SimError::StepBudget { t, .. }
+            | SimError::OutputTooLarge { t, .. }
             | SimError::NoProgress { t, .. }
             | SimError::Interrupted { t }
             | SimError::AlgebraicLoop { t, .. }
@@ -70,11 +79,26 @@ fn progress_text(steps: u64, advanced_s: f64, needed: f64) -> String {
     }
 }
 
+/// Roughly what `values` numbers take as CSV text (shortest round-trip digits and a
+/// separator: some 15 bytes each).
+fn csv_size_text(values: f64) -> String {
+    let bytes = values * 15.0;
+    let (size, unit) = [(1e12, "TB"), (1e9, "GB"), (1e6, "MB"), (1e3, "kB")]
+        .into_iter()
+        .find(|(scale, _)| bytes >= *scale)
+        .unwrap_or((1.0, "B"));
+    format!("{:.0} {unit}", bytes / size)
+}
+
 /// Outside control of a run.
 #[derive(Default)]
 pub struct RunControl<'a> {
-    /// Set (e.g. by a Ctrl-C handler) to stop the run cleanly at the next step.
+    /// Set (e.g. by a Ctrl-C or SIGTERM handler) to stop the run cleanly: it is checked
+    /// before every step and every output row, so even a step that spans many rows of
+    /// the output grid stops promptly.
     pub stop: Option<&'a AtomicBool>,
+    /// Record an output grid above [`defaults::MAX_OUTPUT_VALUES`] instead of refusing it.
+    pub allow_large_output: bool,
 }
 
 #[derive(Debug, Clone)]
@@ -117,7 +141,7 @@ pub fn run(
         options.max_step = (spec.stop_time_s - spec.start_time_s) * defaults::MAX_STEP_FRACTION;
     }
     let signals: Vec<SignalInfo> = sys.logged.iter().map(|(s, _)| s.clone()).collect();
-    let mut out = Output::new(sinks, signals.len(), spec.output.step_s, spec.start_time_s);
+    let mut out = Output::new(sinks, signals.len(), spec.output.step_s, spec.start_time_s, control.stop);
     out.begin(&RunInfo {
         model_name,
         signals: &signals,
@@ -145,6 +169,23 @@ pub fn run(
             return out.finish(spec, wall, SolverStats::default(), Vec::new(), spec.start_time_s, Err(err));
         }
     }
+    // So is an output grid that would fill the disk (1e7 s at 10 ms: a 33 GB CSV).
+    if let (false, Some(output_step_s)) = (control.allow_large_output, spec.output.step_s) {
+        let span_s = spec.stop_time_s - spec.start_time_s;
+        let rows = (span_s / output_step_s).floor() + 1.0;
+        let columns = signals.len() + 1;
+        if rows * columns as f64 > defaults::MAX_OUTPUT_VALUES {
+            let limit = defaults::MAX_OUTPUT_VALUES;
+            let err = SimError::OutputTooLarge { t: spec.start_time_s, output_step_s, span_s, rows, columns, limit };
+            return out.finish(spec, wall, SolverStats::default(), Vec::new(), spec.start_time_s, Err(err));
+        }
+    }
+    let schedule = Schedule::new(sys, spec.start_time_s);
+    let fixed_step_s = options.step.filter(|_| spec.solver.method.is_fixed_step());
+    if let Some(step_s) = fixed_step_s {
+        out.warnings.extend(schedule.fixed_step_warnings(sys, step_s));
+    }
+    let longest_step_s = fixed_step_s.map(|h| schedule.shortest_period().map_or(h, |p| h.min(p)));
     let directions: Vec<Direction> = (0..sys.n_zero_crossings).map(|i| sys.zero_crossing_direction(i)).collect();
     let mut lp = Loop {
         x: sys.initial_states(),
@@ -152,7 +193,7 @@ pub fn run(
         dx: vec![0.0; sys.n_states],
         z: vec![0.0; sys.n_zero_crossings],
         z_trial: vec![0.0; sys.n_zero_crossings],
-        schedule: Schedule::new(sys, spec.start_time_s),
+        schedule,
         crossings: Crossings::new(directions),
         chatter: ChatterMonitor::default(),
         t: spec.start_time_s,
@@ -166,10 +207,15 @@ pub fn run(
         only_inputs_jumped: false,
         tolerances: (options.rtol, options.atol),
         progress: Progress { t: spec.start_time_s, steps: 0 },
+        stability: StabilityWatch::new(spec.solver.method, longest_step_s, (options.rtol, options.atol)),
     };
-    let outcome = lp.run(sys, &mut out, &control);
+    let outcome = lp.run(sys, &mut out);
     let stats = lp.integrator.stats();
-    let t_end = lp.t;
+    // Interrupted while writing the grid rows of a step: the rows reach past the step's start.
+    let t_end = match outcome {
+        Err(SimError::Interrupted { t }) => t,
+        _ => lp.t,
+    };
     out.finish(spec, wall, stats, lp.events, t_end, outcome)
 }
 
@@ -204,6 +250,8 @@ struct Loop {
     tolerances: (f64, f64),
     /// Where the current progress window started (see `check_progress`).
     progress: Progress,
+    /// An explicit fixed step's stability limit, watched (`None` for other methods).
+    stability: Option<StabilityWatch>,
 }
 
 /// The start of a window of [`defaults::PROGRESS_WINDOW_STEPS`] steps.
@@ -227,7 +275,7 @@ impl Loop {
         SimError::Solver { method: self.method.name(), t: self.integrator.t().max(self.t), message }
     }
 
-    fn run(&mut self, sys: &mut System, out: &mut Output, control: &RunControl) -> Result<(), SimError> {
+    fn run(&mut self, sys: &mut System, out: &mut Output) -> Result<(), SimError> {
         let t0 = self.t;
         self.consistent(sys)?;
         // Start: modes consistent with the initial values, then the hits due at the start.
@@ -243,10 +291,11 @@ impl Loop {
         sys.eval_outputs(t0, &self.x);
         out.record(sys, t0);
         self.restart(sys)?;
+        self.watch_stability(sys, out, 0);
 
         let mut steps: u64 = 0;
         while self.t < self.stop && !same_instant(self.t, self.stop) {
-            if control.stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
+            if out.stop_requested() {
                 return Err(SimError::Interrupted { t: self.t });
             }
             steps += 1;
@@ -272,7 +321,7 @@ impl Loop {
                 continue;
             }
 
-            out.grid_until(sys, self.integrator.as_ref(), &mut self.x_trial, t_new);
+            out.grid_until(sys, self.integrator.as_ref(), &mut self.x_trial, t_new)?;
             self.t = t_new;
             self.x.copy_from_slice(self.integrator.x());
             self.crossings.accept(&self.z_trial);
@@ -293,6 +342,7 @@ impl Loop {
             if restart {
                 self.restart(sys)?;
             }
+            self.watch_stability(sys, out, steps);
         }
         out.final_point(sys, self.stop.max(self.t));
         Ok(())
@@ -332,6 +382,12 @@ impl Loop {
             .take(3)
             .filter_map(|&(_, i)| sys.state_owner(i).map(|(block, state)| format!("{block}.{state}")))
             .collect()
+    }
+
+    fn watch_stability(&mut self, sys: &mut System, out: &mut Output, steps: u64) {
+        if let Some(warning) = self.stability.as_mut().and_then(|w| w.check(sys, self.t, &self.x, steps)) {
+            out.warnings.push(warning);
+        }
     }
 
     fn schedule_due(&mut self, t: f64) -> bool {
@@ -450,7 +506,7 @@ impl Loop {
     /// Handle the zero-crossing event at `t_event` inside the last step.
     fn zero_crossing_event(&mut self, sys: &mut System, out: &mut Output, located: Located) -> Result<(), SimError> {
         let t_event = located.t;
-        out.grid_until(sys, self.integrator.as_ref(), &mut self.x_trial, t_event);
+        out.grid_until(sys, self.integrator.as_ref(), &mut self.x_trial, t_event)?;
         self.integrator.interpolate(t_event, &mut self.x);
         self.t = t_event;
         sys.zero_crossings_at(t_event, &self.x, &mut self.z_trial);
@@ -708,8 +764,13 @@ fn event_failure(sys: &mut System) -> Result<(), SimError> {
 /// The sinks, the output grid and the row buffers.
 struct Output<'s, 'k> {
     sinks: &'s mut [&'k mut dyn Sink],
+    /// The run's stop request ([`RunControl::stop`]).
+    stop: Option<&'s AtomicBool>,
     alive: Vec<bool>,
-    warnings: Vec<String>,
+    /// Sinks that failed, and why.
+    sink_warnings: Vec<String>,
+    /// What the run noticed ([`RunResult::warnings`]).
+    warnings: Vec<crate::Warning>,
     row: Vec<f64>,
     left: Vec<f64>,
     step: Option<f64>,
@@ -721,11 +782,19 @@ struct Output<'s, 'k> {
 }
 
 impl<'s, 'k> Output<'s, 'k> {
-    fn new(sinks: &'s mut [&'k mut dyn Sink], n: usize, step: Option<f64>, origin: f64) -> Self {
+    fn new(
+        sinks: &'s mut [&'k mut dyn Sink],
+        n: usize,
+        step: Option<f64>,
+        origin: f64,
+        stop: Option<&'s AtomicBool>,
+    ) -> Self {
         let alive = vec![true; sinks.len()];
         Output {
             sinks,
+            stop,
             alive,
+            sink_warnings: Vec::new(),
             warnings: Vec::new(),
             row: vec![0.0; n],
             left: vec![0.0; n],
@@ -737,12 +806,16 @@ impl<'s, 'k> Output<'s, 'k> {
         }
     }
 
+    fn stop_requested(&self) -> bool {
+        self.stop.is_some_and(|s| s.load(Ordering::Relaxed))
+    }
+
     fn each(&mut self, f: &mut dyn FnMut(&mut dyn Sink) -> std::io::Result<()>) {
         for (i, s) in self.sinks.iter_mut().enumerate() {
             if self.alive[i] {
                 if let Err(e) = f(&mut **s) {
                     self.alive[i] = false;
-                    self.warnings.push(format!("{} stopped receiving data: {e}", s.describe()));
+                    self.sink_warnings.push(format!("{} stopped receiving data: {e}", s.describe()));
                 }
             }
         }
@@ -784,14 +857,19 @@ impl<'s, 'k> Output<'s, 'k> {
     }
 
     /// Grid points before `t` not yet recorded, from the dense output of the last step.
-    fn grid_until(&mut self, sys: &mut System, integ: &dyn Integrator, x: &mut [f64], t: f64) {
+    /// One step may span millions of rows, so a stop request is answered row by row; the
+    /// rows written so far are kept and the run ends at the last of them.
+    fn grid_until(&mut self, sys: &mut System, integ: &dyn Integrator, x: &mut [f64], t: f64) -> Result<(), SimError> {
         if self.step.is_none() {
-            return;
+            return Ok(());
         }
         loop {
             let tg = self.grid_time(self.next_k);
             if tg >= t || same_instant(tg, t) {
-                break;
+                return Ok(());
+            }
+            if self.stop_requested() {
+                return Err(SimError::Interrupted { t: self.last_recorded });
             }
             integ.interpolate(tg, x);
             sys.eval_outputs(tg, x);
@@ -857,8 +935,8 @@ impl<'s, 'k> Output<'s, 'k> {
             end_time_s: t_end,
             wall_time: wall.elapsed(),
             outcome,
-            sink_warnings: self.warnings,
-            warnings: Vec::new(),
+            sink_warnings: self.sink_warnings,
+            warnings: self.warnings,
         }
     }
 }

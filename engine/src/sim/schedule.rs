@@ -4,6 +4,7 @@
 use crate::block::SampleTime;
 use crate::compile::System;
 use crate::defaults::SAME_INSTANT_REL;
+use crate::Warning;
 
 /// Whether two times are the same instant (time events and hits computed as
 /// offset + k*period may differ in the last bits).
@@ -75,6 +76,65 @@ impl Schedule {
         out.extend((0..self.time_events.len()).filter(|&b| self.time_events[b].is_some_and(|te| same_instant(te, t))));
     }
 
+    /// The shortest sample period, if any block is sampled: the longest step a fixed-step
+    /// solver really takes is the shorter of its own step and this.
+    pub fn shortest_period(&self) -> Option<f64> {
+        self.rates.iter().map(|r| r.sample.period_s).reduce(f64::min)
+    }
+
+    /// What the sample hits do to a fixed step of `step_s`: the solver stops at every
+    /// hit, so a rate faster than the step limits every step to its period (a 10 ms step
+    /// with 1 ms controllers runs at 1 ms), and a period that is not a multiple of the
+    /// step shortens some steps to land on the hits. Either way the run is not the one
+    /// the step says, so each is a warning naming the blocks.
+    pub fn fixed_step_warnings(&self, sys: &System, step_s: f64) -> Vec<Warning> {
+        let names = |rates: &[&Rate]| -> Vec<String> {
+            rates.iter().flat_map(|r| r.blocks.iter().map(|&b| sys.info[b].name.clone())).collect()
+        };
+        let mut warnings = Vec::new();
+        let faster: Vec<&Rate> = self
+            .rates
+            .iter()
+            .filter(|r| r.sample.period_s < step_s && !same_instant(r.sample.period_s, step_s))
+            .collect();
+        if let Some(period_s) = faster.iter().map(|r| r.sample.period_s).reduce(f64::min) {
+            let message = format!(
+                "the fixed step of {} is longer than the sample period of {}: the solver stops at every sample \
+                 hit, so it steps at {} at most ({} times as many steps as the step says)",
+                seconds_text(step_s),
+                seconds_text(period_s),
+                seconds_text(period_s),
+                short_number(step_s / period_s),
+            );
+            warnings.push(Warning::new(names(&faster), message).with_help(format!(
+                "write step = \"{}\" (or a divisor of it) to run what the model says",
+                seconds_text(period_s)
+            )));
+        }
+        let misaligned: Vec<&Rate> = self
+            .rates
+            .iter()
+            .filter(|r| r.sample.period_s > step_s && !same_instant(r.sample.period_s, step_s))
+            .filter(|r| {
+                let ratio = r.sample.period_s / step_s;
+                (ratio - ratio.round()).abs() > SAME_INSTANT_REL * ratio
+            })
+            .collect();
+        if let Some(rate) = misaligned.first() {
+            let message = format!(
+                "the sample period of {} is not a multiple of the fixed step of {}: the solver shortens steps to \
+                 land on the sample hits, so the steps are irregular",
+                seconds_text(rate.sample.period_s),
+                seconds_text(step_s),
+            );
+            warnings.push(
+                Warning::new(names(&misaligned), message)
+                    .with_help("choose a step that divides every sample period, e.g. their greatest common divisor"),
+            );
+        }
+        warnings
+    }
+
     /// Mark the blocks with a sample hit at `t` in `self.hits` and advance their rates;
     /// returns whether there was any hit.
     pub fn take_hits(&mut self, t: f64) -> bool {
@@ -93,9 +153,33 @@ impl Schedule {
     }
 }
 
+/// A time for a message, in the unit a reader would write it in ("10 ms", "0.5 us").
+pub fn seconds_text(t_s: f64) -> String {
+    let (scale, unit) = [(1.0, "s"), (1e-3, "ms"), (1e-6, "us"), (1e-9, "ns")]
+        .into_iter()
+        .find(|(scale, _)| t_s.abs() >= *scale)
+        .unwrap_or((1e-9, "ns"));
+    format!("{} {unit}", short_number(t_s / scale))
+}
+
+/// Three decimals at most, without trailing zeros: 1, 2.5, 1.667.
+fn short_number(value: f64) -> String {
+    let text = format!("{value:.3}");
+    text.trim_end_matches('0').trim_end_matches('.').to_string()
+}
+
 #[cfg(test)]
 mod tests {
-    use super::same_instant;
+    use super::{same_instant, seconds_text};
+
+    #[test]
+    fn times_read_in_the_unit_one_would_write() {
+        assert_eq!(seconds_text(0.01), "10 ms");
+        assert_eq!(seconds_text(1e-3), "1 ms");
+        assert_eq!(seconds_text(2.5e-6), "2.5 us");
+        assert_eq!(seconds_text(3.0), "3 s");
+        assert_eq!(seconds_text(1.0 / 600.0), "1.667 ms");
+    }
 
     #[test]
     fn infinity_is_never_now() {
