@@ -368,7 +368,7 @@ fn an_explicit_step_beyond_the_stability_limit_is_a_warning_with_the_limit() {
             &format!("the {solver} step of {unstable} is beyond the method's stability limit") as &str,
             "eigenvalue -1.000e3 1/s, in lag.",
             &format!("multiplies by {growth} instead"),
-            &format!("stays bounded for steps up to {limit}"),
+            &format!("all stay bounded for steps up to {limit}"),
         ] {
             assert!(warning.contains(part), "{solver}: expected `{part}` in {warning}");
         }

@@ -20,14 +20,17 @@ use crate::jacobian::{Jacobian, JacobianEvaluator};
 use crate::method::Method;
 use crate::tableau::ExplicitTableau;
 
-/// The mode a step amplifies most among those the system damps.
+/// The mode a step amplifies most among those the system damps, and the step all of
+/// them need.
 #[derive(Debug, Clone)]
 pub struct UnstableMode {
     /// Its eigenvalue of the Jacobian, 1/s.
     pub eigenvalue: Complex<f64>,
     /// `|R(h lambda)|`: what one step multiplies the mode by.
     pub amplification: f64,
-    /// The longest step at which this mode does not grow, s.
+    /// How many damped modes the step makes grow, this one included.
+    pub growing_modes: usize,
+    /// The longest step at which none of them grows, s.
     pub stable_step_s: f64,
     /// The magnitude of each state's entry in the mode's eigenvector, largest 1: which
     /// states the mode lives in.
@@ -83,25 +86,31 @@ pub fn least_stable_mode(tableau: &ExplicitTableau, jacobian: &DMatrix<f64>, ste
     }
     let schur = nalgebra::linalg::Schur::try_new(jacobian.clone(), f64::EPSILON, 100 * n)?;
     let growth = |lambda: Complex<f64>, h: f64| stability_function(tableau, lambda * h).norm();
-    let (eigenvalue, amplification) = schur
+    let growing: Vec<(Complex<f64>, f64)> = schur
         .complex_eigenvalues()
         .iter()
         .filter(|lambda| lambda.re < 0.0)
         .map(|&lambda| (lambda, growth(lambda, step_s)))
         .filter(|(_, g)| *g > 1.0 + STABILITY_MARGIN)
-        .max_by(|a, b| a.1.total_cmp(&b.1))?;
-    // A damped mode is stable for short enough steps (R(z) = 1 + z + O(z^2)), so the
-    // longest stable step lies between 0 and `step_s`.
-    let (mut stable, mut unstable) = (0.0, step_s);
-    for _ in 0..60 {
-        let mid = 0.5 * (stable + unstable);
-        if growth(eigenvalue, mid) > 1.0 {
-            unstable = mid;
-        } else {
-            stable = mid;
+        .collect();
+    let &(eigenvalue, amplification) = growing.iter().max_by(|a, b| a.1.total_cmp(&b.1))?;
+    // A damped mode is stable for short enough steps (R(z) = 1 + z + O(z^2)), so each
+    // mode's longest stable step lies between 0 and `step_s`; the run needs the shortest.
+    let stable_step = |lambda: Complex<f64>| {
+        let (mut stable, mut unstable) = (0.0, step_s);
+        for _ in 0..60 {
+            let mid = 0.5 * (stable + unstable);
+            if growth(lambda, mid) > 1.0 {
+                unstable = mid;
+            } else {
+                stable = mid;
+            }
         }
-    }
-    Some(UnstableMode { eigenvalue, amplification, stable_step_s: stable, shape: mode_shape(jacobian, eigenvalue) })
+        stable
+    };
+    let stable_step_s = growing.iter().map(|&(lambda, _)| stable_step(lambda)).fold(step_s, f64::min);
+    let shape = mode_shape(jacobian, eigenvalue);
+    Some(UnstableMode { eigenvalue, amplification, growing_modes: growing.len(), stable_step_s, shape })
 }
 
 /// The eigenvector of `eigenvalue` by inverse iteration on `J - lambda I` (shifted off the
@@ -165,6 +174,18 @@ mod tests {
         assert!(least_stable_mode(&crate::rk4::TABLEAU, &jacobian, 2.7e-3).is_none());
         let mode = least_stable_mode(&crate::rk4::TABLEAU, &jacobian, 2.9e-3).expect("unstable");
         assert!((mode.stable_step_s - 2.7853e-3).abs() < 1e-6, "{}", mode.stable_step_s);
+    }
+
+    /// The step every mode needs, not only the worst one's: with Euler at 10 ms the
+    /// decay -300 1/s grows most (x2 a step, stable to 6.7 ms), but the oscillation
+    /// -1 +- 100i 1/s (x1.41) is stable only to 2 / (1 + 100^2) s = 0.2 ms.
+    #[test]
+    fn the_stable_step_is_the_one_every_mode_needs() {
+        let jacobian = DMatrix::from_row_slice(3, 3, &[-300.0, 0.0, 0.0, 0.0, -1.0, 100.0, 0.0, -100.0, -1.0]);
+        let mode = least_stable_mode(&crate::euler::TABLEAU, &jacobian, 1e-2).expect("unstable");
+        assert!((mode.eigenvalue.re + 300.0).abs() < 1e-9 && (mode.amplification - 2.0).abs() < 1e-9);
+        assert_eq!(mode.growing_modes, 3);
+        assert!((mode.stable_step_s - 2.0 / 10_001.0).abs() < 1e-12, "{}", mode.stable_step_s);
     }
 
     /// A lightly damped oscillator (zeta = 0.05, 100 rad/s) couples its two states: both

@@ -81,12 +81,16 @@ impl StabilityWatch {
         };
         let message = format!(
             "at t = {t} s the {} step of {} is beyond the method's stability limit: the model damps a mode \
-             (eigenvalue {eigenvalue}, in {}) that each step multiplies by {:.3e} instead, so the results from \
-             about here on are numerical noise; it stays bounded for steps up to {}",
+             (eigenvalue {eigenvalue}, in {}) that each step multiplies by {:.3e} instead{}, so the results \
+             from about here on are numerical noise; all stay bounded for steps up to {}",
             self.method.name(),
             seconds_text(self.step_s),
             if states.is_empty() { "unnamed states".to_string() } else { states.join(", ") },
             mode.amplification,
+            match mode.growing_modes {
+                1 => String::new(),
+                n => format!(" (and {} more damped modes grow)", n - 1),
+            },
             seconds_text(mode.stable_step_s),
         );
         Warning::new(blocks, message).with_help(format!(
