@@ -812,6 +812,18 @@ fn a_sleeve_resting_on_its_ring_synchronises_when_the_force_rises_from_zero() {
 }
 
 #[test]
+fn an_engaged_dog_on_its_release_threshold_releases_when_the_pull_starts() {
+    let out = physics("dog_engaged_pull_from_zero");
+    let released = event_time(&out, "sync", "right dog released");
+    assert!((released - 0.05).abs() < 1e-9, "released when the pull leaves 0 N at 50 ms, not at {released} s");
+    // Pulled by F = k (t - t0) alone, the sleeve (no damping) moves back from x_dog as
+    // k (t - t0)^3 / (6 m) and is back at the ring, 5 mm away, after (30 m mm / k)^(1/3).
+    let neutral = event_time(&out, "sync", "sleeve back in neutral");
+    let expected = 0.05 + (6.0 * 0.5 * 5e-3 / 2000.0_f64).cbrt();
+    assert!((neutral - expected).abs() < 1e-7, "back in neutral at {neutral} s, closed form {expected} s");
+}
+
+#[test]
 fn a_piston_on_its_stop_stays_there_when_pushed_into_it_from_zero_force() {
     let out = physics("piston_on_stop_force_from_zero");
     let at_stop = event_time(&out, "piston", "at lower stop");
