@@ -449,7 +449,7 @@ fn a_runaway_output_is_refused_up_front_with_the_estimate() {
     let csv = dir.join("out.csv");
     let r = run(&["run", &fault("runaway_output"), "--csv", s(&csv), "--quiet"], Duration::from_secs(30));
     r.expect_code(1).expect_stderr(&[
-        "would record 1.000e9 rows of 3 values",
+        "recording every 10 ms over 1e7 s would write 1.000e9 rows of 3 values",
         "3.00e9 values, some 45 GB as CSV",
         "more than the limit of 2e8 values",
         "--allow-large-output",
@@ -458,6 +458,11 @@ fn a_runaway_output_is_refused_up_front_with_the_estimate() {
     let data = Csv::read(&csv);
     assert!(data.rows.is_empty(), "{} rows written", data.rows.len());
     assert!(data.error.is_some_and(|e| e.contains("more than the limit")));
+    // Without an output grid a fixed-step run records every step: 1.5e8 steps (within
+    // the step limit) of 3 values.
+    let stiff = common::model_path("tests/models/physics/stiff_decay.toml").to_string_lossy().into_owned();
+    let r = run(&["run", &stiff, "--step", "1 us", "--stop-time", "150 s", "--quiet"], Duration::from_secs(30));
+    r.expect_code(1).expect_stderr(&["recording every 1 us over 1.5e2 s would write 1.500e8 rows of 3 values"]);
 }
 
 /// Allowed, the same run writes 2e7 rows per solver step; SIGTERM (and Ctrl-C, above)

@@ -38,12 +38,12 @@ pub enum SimError {
     )]
     NoProgress { t: f64, steps: u64, advanced_s: f64, needed: f64, states: Vec<String> },
     #[error(
-        "the output grid of {} over {span_s:e} s would record {rows:.3e} rows of {columns} values \
+        "recording every {} over {span_s:e} s would write {rows:.3e} rows of {columns} values \
          ({:.2e} values, some {} as CSV), more than the limit of {limit:.0e} values; raise the output step, log \
          fewer signals or shorten the run (or allow it: `--allow-large-output`)",
-        seconds_text(*output_step_s), *rows * *columns as f64, csv_size_text(*rows * *columns as f64)
+        seconds_text(*interval_s), *rows * *columns as f64, csv_size_text(*rows * *columns as f64)
     )]
-    OutputTooLarge { t: f64, output_step_s: f64, span_s: f64, rows: f64, columns: usize, limit: f64 },
+    OutputTooLarge { t: f64, interval_s: f64, span_s: f64, rows: f64, columns: usize, limit: f64 },
     #[error("interrupted at t = {t} s")]
     Interrupted { t: f64 },
     #[error("{description} did not converge at t = {t} s (residual {residual:e})")]
@@ -161,27 +161,28 @@ pub fn run(
     };
     // A fixed-step run's step count is known: refuse one that would hit the step limit
     // now rather than after hours.
-    if let (true, Some(step_s)) = (spec.solver.method.is_fixed_step(), options.step) {
-        let span_s = spec.stop_time_s - spec.start_time_s;
+    let span_s = spec.stop_time_s - spec.start_time_s;
+    let fixed_step_s = options.step.filter(|_| spec.solver.method.is_fixed_step());
+    if let Some(step_s) = fixed_step_s {
         let needed = span_s / step_s;
         if needed > defaults::MAX_STEPS as f64 {
             let err = SimError::StepBudget { t: spec.start_time_s, step_s, span_s, needed, limit: defaults::MAX_STEPS };
             return out.finish(spec, wall, SolverStats::default(), Vec::new(), spec.start_time_s, Err(err));
         }
     }
-    // So is an output grid that would fill the disk (1e7 s at 10 ms: a 33 GB CSV).
-    if let (false, Some(output_step_s)) = (control.allow_large_output, spec.output.step_s) {
-        let span_s = spec.stop_time_s - spec.start_time_s;
-        let rows = (span_s / output_step_s).floor() + 1.0;
+    // So is an output that would fill the disk (1e7 s on a 10 ms grid: a 33 GB CSV). Its
+    // size is known for an output grid, and without one for a fixed step (every step is
+    // a row); a variable step's is not.
+    if let (false, Some(interval_s)) = (control.allow_large_output, spec.output.step_s.or(fixed_step_s)) {
+        let rows = (span_s / interval_s).floor() + 1.0;
         let columns = signals.len() + 1;
         if rows * columns as f64 > defaults::MAX_OUTPUT_VALUES {
             let limit = defaults::MAX_OUTPUT_VALUES;
-            let err = SimError::OutputTooLarge { t: spec.start_time_s, output_step_s, span_s, rows, columns, limit };
+            let err = SimError::OutputTooLarge { t: spec.start_time_s, interval_s, span_s, rows, columns, limit };
             return out.finish(spec, wall, SolverStats::default(), Vec::new(), spec.start_time_s, Err(err));
         }
     }
     let schedule = Schedule::new(sys, spec.start_time_s);
-    let fixed_step_s = options.step.filter(|_| spec.solver.method.is_fixed_step());
     if let Some(step_s) = fixed_step_s {
         out.warnings.extend(schedule.fixed_step_warnings(sys, step_s));
     }
