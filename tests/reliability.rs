@@ -640,3 +640,53 @@ fn deeply_nested_values_and_expressions_are_refused() {
         r.expect_code(2).expect_stderr(&[why]);
     }
 }
+
+// ---- 7. no silent wrong physics: friction, grounds, initial speeds, tie-ups -------------
+// (issue "No silent wrong physics", item 6 a-d; models in tests/models/faults/)
+
+/// `file:line:column` of the first line of fault model `name` that starts with `line`,
+/// at the column of `line`'s value (after `= `), as errors name it.
+#[track_caller]
+fn fault_location(name: &str, line: &str) -> String {
+    let path = fault(name);
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
+    let (k, l) = text.lines().enumerate().find(|(_, l)| l.starts_with(line)).unwrap_or_else(|| panic!("no `{line}`"));
+    let column = l.find("= ").map_or(1, |c| c + 3);
+    format!("tests/models/faults/{name}.toml:{}:{column}", k + 1)
+}
+
+/// `blocksim check` and `blocksim run` of fault model `name` (with `--set` overrides).
+fn check_and_run(name: &str, sets: &[&str]) -> (Run, Run) {
+    let dir = scratch(name);
+    let model = fault(name);
+    let mut extra = Vec::new();
+    for s in sets {
+        extra.extend(["--set", *s]);
+    }
+    let check: Vec<&str> = ["check", model.as_str()].into_iter().chain(extra.iter().copied()).collect();
+    let csv = dir.join("out.csv");
+    let run_args: Vec<&str> =
+        ["run", model.as_str(), "--csv", s(&csv), "--quiet"].into_iter().chain(extra.iter().copied()).collect();
+    (run(&check, Duration::from_secs(30)), run(&run_args, Duration::from_secs(30)))
+}
+
+#[test]
+fn a_friction_element_without_friction_is_an_error_naming_block_and_parameter() {
+    for (name, block, param) in [
+        ("clutch_without_kinetic_friction", "clutch", "mu_k"),
+        ("clutch_without_static_friction", "clutch", "mu_s"),
+        ("clutch_with_zero_friction_table", "clutch", "mu_table"),
+        ("synchroniser_without_cone_friction", "sync", "mu"),
+        ("actuator_without_clutch_friction", "actuator", "mu"),
+    ] {
+        let (check, run) = check_and_run(name, &[]);
+        for r in [&check, &run] {
+            r.expect_code(2).expect_stderr(&[
+                &fault_location(name, &format!("{param} =")),
+                &format!("in block `{block}`"),
+                &format!("{param} = 0"),
+                "help:",
+            ]);
+        }
+    }
+}

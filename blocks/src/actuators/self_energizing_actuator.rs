@@ -73,7 +73,7 @@ pub const SPEC: BlockSpec = BlockSpec {
             "mu",
             ParamKind::Scalar(Some(Dim::DIMENSIONLESS)),
             "0.35",
-            "clutch friction coefficient; >= 0 (seed 003, eq. 16)",
+            "clutch friction coefficient; > 0 (seed 003, eq. 16)",
         ),
         ParamSpec::optional(
             "k_contact",
@@ -179,6 +179,13 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     let rc = positive(ctx, "Rc", "the clutch radius")?;
     let gear_ratio = positive(ctx, "N_ae", "the gear ratio")?;
     let mu = non_negative(ctx, "mu", "the friction coefficient")?;
+    if mu == 0.0 {
+        let why = format!("mu = 0: block `{}` actuates a clutch without friction: no clutch torque", ctx.block_name);
+        return Err(ctx.error("mu", why).with_help(
+            "give the clutch's friction coefficient (seed 003: 0.35); for the non-energizing reference \
+             set self_energizing = false",
+        ));
+    }
     Ok(Box::new(SelfEnergizingActuator {
         lead: 2.0 * rp * alpha.tan() / gear_ratio,
         gear_ratio,

@@ -26,12 +26,17 @@ pub const SPEC: BlockSpec = BlockSpec {
         clutch slips on in the direction of lambda); breakaway when T_s - |lambda| falls through \
         zero (it slips in the direction of lambda); opening and closing at the zero crossings of F.",
     params: &[
-        ParamSpec::optional("mu_k", ParamKind::Scalar(Some(Dim::DIMENSIONLESS)), "0.3", "kinetic friction coefficient"),
+        ParamSpec::optional(
+            "mu_k",
+            ParamKind::Scalar(Some(Dim::DIMENSIONLESS)),
+            "0.3",
+            "kinetic friction coefficient, > 0",
+        ),
         ParamSpec::optional(
             "mu_s",
             ParamKind::Scalar(Some(Dim::DIMENSIONLESS)),
             "0",
-            "static friction coefficient for breakaway; 0: equal to mu_k",
+            "static friction coefficient for breakaway, > 0; left out: equal to mu_k",
         ),
         ParamSpec::optional("n", ParamKind::Integer, "2", "number of friction surfaces, >= 1"),
         ParamSpec::optional(
@@ -107,13 +112,33 @@ struct DryClutch {
 fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     let mu_kinetic = ctx.scalar("mu_k")?;
     let mut mu_static = ctx.scalar("mu_s")?;
-    if mu_static == 0.0 {
-        mu_static = mu_kinetic;
-    }
     for (name, v) in [("mu_k", mu_kinetic), ("mu_s", mu_static)] {
         if !(v >= 0.0 && v.is_finite()) {
             return Err(ctx.error(name, format!("a friction coefficient must be finite and >= 0, not {v}")));
         }
+    }
+    let uses_mu_k = ctx.list("mu_table")?.is_empty();
+    if mu_kinetic == 0.0 && (uses_mu_k || !ctx.is_set("mu_s")) {
+        let what = if uses_mu_k { "no torque while it slips" } else { "no torque when locked (mu_s defaults to mu_k)" };
+        return Err(ctx
+            .error("mu_k", format!("mu_k = 0: block `{}` is a clutch that transmits {what}", ctx.block_name))
+            .with_help(
+                "give the lining's friction coefficient (dry organic linings about 0.3, wet clutches about \
+                 0.12); a clutch that should pass no torque is an open one: drive its normal_force with 0",
+            ));
+    }
+    if mu_static == 0.0 {
+        if ctx.is_set("mu_s") {
+            return Err(ctx
+                .error(
+                    "mu_s",
+                    format!("mu_s = 0: block `{}` is a clutch that breaks away under any torque", ctx.block_name),
+                )
+                .with_help(
+                    "give the static friction coefficient (>= mu_k as a rule), or leave mu_s out to take mu_k",
+                ));
+        }
+        mu_static = mu_kinetic;
     }
     let surfaces = ctx.integer("n")?;
     if surfaces < 1 {
@@ -150,6 +175,17 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     }
     if mu_table.iter().any(|m| !(*m >= 0.0 && m.is_finite())) {
         return Err(ctx.error("mu_table", "friction coefficients must be finite and >= 0"));
+    }
+    if !mu_table.is_empty() && mu_table.iter().all(|m| *m == 0.0) {
+        return Err(ctx
+            .error(
+                "mu_table",
+                format!(
+                    "mu_table = 0 at every slip speed: block `{}` is a clutch that transmits no torque while it slips",
+                    ctx.block_name
+                ),
+            )
+            .with_help("give the lining's friction coefficient at each slip speed of mu_slip"));
     }
     let locked = ctx.boolean("locked")?;
     let mechanics = Mechanics {

@@ -230,7 +230,14 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     }
     let mu = ctx.scalar("mu")?;
     if !(mu > 0.0 && mu.is_finite()) {
-        return Err(ctx.error("mu", format!("the cone friction coefficient must be positive, not {mu}")));
+        let why = if mu == 0.0 {
+            format!("mu = 0: block `{}` has a cone without friction, which cannot synchronise", ctx.block_name)
+        } else {
+            format!("the cone friction coefficient mu must be positive and finite, not {mu}")
+        };
+        return Err(ctx
+            .error("mu", why)
+            .with_help("give the cone's friction coefficient f_s (seed 004: 0.08 to 0.1 by the oil)"));
     }
     let alpha = ctx.scalar("alpha")?;
     if !(alpha > 0.0 && alpha < std::f64::consts::FRAC_PI_2) {
