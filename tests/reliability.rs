@@ -690,3 +690,88 @@ fn a_friction_element_without_friction_is_an_error_naming_block_and_parameter() 
         }
     }
 }
+
+// ---- 7b. no silent wrong physics: tie-ups ----------------------------------------------
+// (issue "No silent wrong physics", item 6 c; models in tests/models/faults/)
+
+/// `model`'s text with `from` replaced by `to`, written to the scratch directory `test`.
+#[track_caller]
+fn fault_variant(test: &str, model: &str, from: &str, to: &str) -> PathBuf {
+    let text = std::fs::read_to_string(fault(model)).unwrap_or_else(|e| panic!("{model}: {e}"));
+    assert!(text.contains(from), "no `{from}` in {model}");
+    let path = scratch(test).join(format!("{model}.toml"));
+    std::fs::write(&path, text.replacen(from, to, 1)).unwrap();
+    path
+}
+
+#[test]
+fn a_gear_loop_that_locks_shafts_against_each_other_is_an_error_naming_couplings_and_shafts() {
+    for (name, block, first, second) in [
+        ("gear_tie_up", "first", "`first` (mesh, ratio 2)", "`second` (mesh, ratio 3)"),
+        ("clutch_tie_up_at_start", "mesh", "`mesh` (mesh, ratio 2)", "`bypass` (lock-up, ratio 1)"),
+    ] {
+        let (check, run) = check_and_run(name, &[]);
+        for r in [&check, &run] {
+            r.expect_code(2).expect_stderr(&[
+                // At the first coupling of the loop.
+                &format!("{}: tie-up: the engaged couplings", fault_location(name, &format!("[blocks.{block}]"))),
+                first,
+                second,
+                "so they allow only standstill of shafts `input.flange",
+                "output.flange_a",
+                "help:",
+            ]);
+        }
+    }
+    // A loop whose ratios agree (two equal gears in parallel) is redundant, not a tie-up.
+    let equal = fault_variant("equal_gears_in_parallel", "gear_tie_up", "ratio = 3", "ratio = 2");
+    let r = run(&["check", s(&equal)], Duration::from_secs(30));
+    r.expect_code(0);
+    assert!(!r.stderr.contains("tie-up"), "{}", r.stderr);
+    // A clutch parallel to the gear that starts open is no tie-up either.
+    let open = fault_variant("open_clutch_parallel_to_a_gear", "clutch_tie_up_at_start", "locked = true\n", "");
+    let r = run(&["check", s(&open)], Duration::from_secs(30));
+    r.expect_code(0);
+    assert!(!r.stderr.contains("tie-up"), "{}", r.stderr);
+}
+
+#[test]
+fn a_clutch_that_locks_into_a_tie_up_mid_run_stops_the_run_naming_time_couplings_and_shafts() {
+    let (failed, csv) = run_fault("clutch_tie_up_mid_run", &[]);
+    failed.expect_code(1).expect_stderr(&[
+        "tie-up: the engaged couplings `mesh` (mesh, ratio 2), `bypass` (lock-up, ratio 1)",
+        "standstill of shafts `input.flange",
+        "output.flange_a",
+    ]);
+    // At the lock-up, t = 100 rad/s / (24 rad/s^2).
+    let t = time_after(&failed.stderr, "at t = ");
+    assert!((t - 100.0 / 24.0).abs() < 1e-6, "t = {t}; {}", failed.stderr);
+    assert!(csv.error.as_deref().is_some_and(|e| e.contains("tie-up")), "{:?}", csv.error);
+    assert!(csv.rows.iter().all(|r| r[0] <= t), "samples after the tie-up at {t}");
+}
+
+#[test]
+fn shipped_models_have_no_tie_up() {
+    let models = common::repo_root().join("models");
+    // Every model, not the subsystems they share (models/lib/).
+    let mut dirs = vec![models.clone()];
+    let mut files = Vec::new();
+    while let Some(dir) = dirs.pop() {
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_dir() && !path.ends_with("lib") {
+                dirs.push(path);
+            } else if path.extension().is_some_and(|e| e == "toml") {
+                files.push(path);
+            }
+        }
+    }
+    assert!(files.len() >= 10, "only {} models", files.len());
+    for path in files {
+        // (Some are parts meant for a bigger model and fail `check` on an unconnected
+        // input; what matters here is only what their rotational network reports.)
+        let r = run(&["check", s(&path)], Duration::from_secs(60));
+        assert!(!r.timed_out && !r.stderr.contains("panicked"), "{}: {}", path.display(), r.stderr);
+        assert!(!r.stderr.contains("tie-up"), "{}: {}", path.display(), r.stderr);
+    }
+}

@@ -15,7 +15,7 @@ use crate::block::Block;
 use crate::build::BuildCtx;
 use crate::error::{suggestion, ModelError, ModelErrorKind};
 use crate::library::Library;
-use crate::mechanics::network::FlangeLookup;
+use crate::mechanics::network::{BuiltNetwork, FlangeLookup};
 use crate::mechanics::NetworkBuilder;
 use crate::model::{Endpoint, FlatModel};
 use crate::sink::SignalInfo;
@@ -88,7 +88,8 @@ pub fn compile(model: &FlatModel, library: &Library) -> Result<System, ModelErro
         network.connect(a, b);
     }
     let mut counts = Counts { states: n_states, signals: n_signals, inputs: n_inputs, zero_crossings: n_zc };
-    let (mechanics_summary, network_wires) = attach_network(network, model, &mut infos, &mut blocks, &mut counts)?;
+    let AttachedNetwork { summary: mechanics_summary, wires: network_wires } =
+        attach_network(network, model, &mut infos, &mut blocks, &mut counts)?;
     let Counts { states: n_states, signals: n_signals, inputs: n_inputs, zero_crossings: n_zc } = counts;
 
     // Only the model's blocks can be named in connections, not the network block.
@@ -205,17 +206,25 @@ struct Counts {
 /// A connection to make: (block, output) -> (block, input), and where it was written.
 type Wire = ((usize, usize), (usize, usize), Span);
 
+/// What [`attach_network`] adds to the system besides the network block.
+#[derive(Default)]
+struct AttachedNetwork {
+    /// Shafts, couplings and degrees of freedom, for `blocksim check`.
+    summary: Option<String>,
+    /// The connections between the network and the mechanical blocks.
+    wires: Vec<Wire>,
+}
+
 /// Add the rotational network block for the model's mechanical blocks, if it has any.
-/// Returns its summary for `blocksim check` and the connections between it and them.
 fn attach_network(
     network: NetworkBuilder,
     model: &FlatModel,
     infos: &mut Vec<BlockInfo>,
     blocks: &mut Vec<Box<dyn Block>>,
     counts: &mut Counts,
-) -> Result<(Option<String>, Vec<Wire>), ModelError> {
+) -> Result<AttachedNetwork, ModelError> {
     if network.is_empty() {
-        return Ok((None, Vec::new()));
+        return Ok(AttachedNetwork::default());
     }
     let sources = &model.sources;
     if let Some(fb) = model.blocks.iter().find(|b| b.name == NETWORK_BLOCK) {
@@ -228,9 +237,14 @@ fn attach_network(
         .with_help("rename this block"));
     }
     let span = model.flanges.first().map_or(infos[0].span, |f| f.a.span);
-    let (net, wires) = network.build().map_err(|why| {
-        ModelError::at(ModelErrorKind::BadConnection, sources, span, why)
-            .with_label("in the rotational network of these flanges")
+    let BuiltNetwork { network: net, wires } = network.build().map_err(|why| {
+        // Point at the first block the error names, else at the first flange connection.
+        let at = why.blocks().first().and_then(|b| infos.iter().find(|i| i.name == *b)).map(|i| i.span);
+        let label = if at.is_some() { "this block" } else { "in the rotational network of these flanges" };
+        let help = why.help();
+        ModelError::at(ModelErrorKind::BadConnection, sources, at.unwrap_or(span), why.to_string())
+            .with_label(label)
+            .with_help_opt(help.map(str::to_string))
     })?;
     let ports = net.ports();
     let ns = net.num_states();
@@ -259,7 +273,7 @@ fn attach_network(
         .into_iter()
         .map(|w| ((w.from.0.unwrap_or(net_index), w.from.1), (w.to.0.unwrap_or(net_index), w.to.1), span))
         .collect();
-    Ok((Some(summary), wires))
+    Ok(AttachedNetwork { summary: Some(summary), wires })
 }
 
 /// Name of the block the engine adds for the rotational network.

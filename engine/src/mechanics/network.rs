@@ -26,6 +26,84 @@ pub struct Wire {
     pub to: (Option<usize>, usize),
 }
 
+/// Why the rotational network cannot be built, or cannot switch to a mode.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum NetworkError {
+    #[error(
+        "`{flange}` and `{other_flange}` are on one shaft but set different initial {what}s ({value} and {other_value}, SI units)"
+    )]
+    ConflictingInitialValue { what: &'static str, flange: String, value: f64, other_flange: String, other_value: f64 },
+    #[error(
+        "the rotational network has {shafts} shafts and {couplings} couplings; at most {MAX_NETWORK_SIZE} in all are supported"
+    )]
+    TooLarge { shafts: usize, couplings: usize },
+    #[error(
+        "shaft {} has no inertia and no engaged coupling to one, so its acceleration is undefined; \
+         connect it to an `inertia` (a small one will do)",
+        quoted(shafts)
+    )]
+    MasslessShaft { shafts: Vec<String> },
+    #[error("the rotational network's equations are singular in this mode (couplings that fight each other?)")]
+    Singular,
+    /// Engaged couplings around a loop whose ratios do not multiply to 1: together they
+    /// allow only standstill of shafts that no ground holds.
+    #[error(
+        "tie-up: the engaged couplings {} lock shafts against each other (their ratios around the loop do not agree), \
+         so they allow only standstill of shaft{} {}",
+        couplings.iter().map(TiedCoupling::to_string).collect::<Vec<_>>().join(", "),
+        if shafts.len() == 1 { "" } else { "s" },
+        quoted(shafts)
+    )]
+    TieUp { couplings: Vec<TiedCoupling>, shafts: Vec<String> },
+}
+
+impl NetworkError {
+    /// What to do about it, if there is something to suggest.
+    pub fn help(&self) -> Option<&'static str> {
+        match self {
+            NetworkError::TieUp { .. } => Some(
+                "a loop of rigid couplings turns only if the ratios multiply to 1 around it: open one of them \
+                 (a clutch that starts slipping: no `locked = true`) or remove one of the parallel paths",
+            ),
+            _ => None,
+        }
+    }
+
+    /// The blocks it names, first the one to point at.
+    pub fn blocks(&self) -> Vec<&str> {
+        match self {
+            NetworkError::TieUp { couplings, .. } => couplings.iter().map(|c| c.block.as_str()).collect(),
+            _ => Vec::new(),
+        }
+    }
+}
+
+/// One coupling of a tie-up, as its error names it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TiedCoupling {
+    pub block: String,
+    /// The coupling's name within its block ("mesh", "lock-up").
+    pub coupling: String,
+    pub ratio: f64,
+}
+
+impl std::fmt::Display for TiedCoupling {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "`{}` ({}, ratio {})", self.block, self.coupling, self.ratio)
+    }
+}
+
+/// `a`, `b`, each in backticks.
+fn quoted(names: &[String]) -> String {
+    names.iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(", ")
+}
+
+/// The network block and its connections to the elements.
+pub struct BuiltNetwork {
+    pub network: RotationalNetwork,
+    pub wires: Vec<Wire>,
+}
+
 struct Element {
     /// The compiler's index of the block.
     block: usize,
@@ -106,7 +184,7 @@ impl NetworkBuilder {
     }
 
     /// The network block and the connections to make between it and the elements.
-    pub fn build(mut self) -> Result<(RotationalNetwork, Vec<Wire>), String> {
+    pub fn build(mut self) -> Result<BuiltNetwork, NetworkError> {
         let n_flanges = self.parent.len();
         // Shafts numbered in order of their first flange.
         let mut shaft_of_root = vec![usize::MAX; n_flanges];
@@ -139,14 +217,19 @@ impl NetworkBuilder {
                 ] {
                     if let Some(v) = value {
                         match slot {
-                            Some((prev, by)) if *prev != v => {
-                                return Err(format!(
-                                    "`{}.{}` and `{by}` are on one shaft but set different initial {what}s ({v} and {prev}, SI units)",
-                                    e.name, f.name
-                                ))
+                            Some(prev) if prev.value != v => {
+                                return Err(NetworkError::ConflictingInitialValue {
+                                    what,
+                                    flange: format!("{}.{}", e.name, f.name),
+                                    value: v,
+                                    other_flange: prev.flange_label(),
+                                    other_value: prev.value,
+                                })
                             }
                             Some(_) => {}
-                            None => *slot = Some((v, format!("{}.{}", e.name, f.name))),
+                            None => {
+                                *slot = Some(InitialValue { value: v, block: e.name.clone(), flange: f.name.clone() })
+                            }
                         }
                     }
                 }
@@ -159,6 +242,8 @@ impl NetworkBuilder {
                 let k = couplings.len();
                 couplings.push(Coupling {
                     label: format!("{} {}", e.name, decl.name),
+                    block: e.name.clone(),
+                    name: decl.name.clone(),
                     kind: decl.kind,
                     a: shaft_of_flange[e.first_flange + decl.a],
                     b: decl.b.map(|b| shaft_of_flange[e.first_flange + b]),
@@ -175,9 +260,7 @@ impl NetworkBuilder {
             }
         }
         if n + m > MAX_NETWORK_SIZE {
-            return Err(format!(
-                "the rotational network has {n} shafts and {m} couplings; at most {MAX_NETWORK_SIZE} in all are supported"
-            ));
+            return Err(NetworkError::TooLarge { shafts: n, couplings: m });
         }
         let engaged: Vec<bool> =
             self.elements.iter().flat_map(|e| e.mechanics.couplings.iter().map(|c| c.engaged_at_start)).collect();
@@ -191,11 +274,49 @@ impl NetworkBuilder {
             kkt_inverse: Vec::new(),
             initial_speeds: Vec::new(),
         };
+        net.check_tie_up()?;
         net.factor()?;
-        let mut w0: Vec<f64> = net.shafts.iter().map(|s| s.initial_speed_rad_s.as_ref().map_or(0.0, |v| v.0)).collect();
+        let mut w0: Vec<f64> =
+            net.shafts.iter().map(|s| s.initial_speed_rad_s.as_ref().map_or(0.0, |v| v.value)).collect();
         net.project(&mut w0, &[])?;
         net.initial_speeds = w0;
-        Ok((net, wires))
+        Ok(BuiltNetwork { network: net, wires })
+    }
+}
+
+/// An initial value (speed or angle) a block sets on a shaft.
+#[derive(Debug, Clone)]
+struct InitialValue {
+    value: f64,
+    block: String,
+    flange: String,
+}
+
+impl InitialValue {
+    fn flange_label(&self) -> String {
+        format!("{}.{}", self.block, self.flange)
+    }
+}
+
+/// Union-find over shafts, for groups of shafts joined by couplings.
+struct ShaftGroups(Vec<usize>);
+
+impl ShaftGroups {
+    fn new(n: usize) -> Self {
+        ShaftGroups((0..n).collect())
+    }
+
+    fn root(&mut self, mut i: usize) -> usize {
+        while self.0[i] != i {
+            self.0[i] = self.0[self.0[i]];
+            i = self.0[i];
+        }
+        i
+    }
+
+    fn join(&mut self, a: usize, b: usize) {
+        let (ra, rb) = (self.root(a), self.root(b));
+        self.0[ra.max(rb)] = ra.min(rb);
     }
 }
 
@@ -206,8 +327,8 @@ struct Shaft {
     inertia_kg_m2: f64,
     /// Global flange indices whose torques act on it.
     torque_inputs: Vec<usize>,
-    initial_speed_rad_s: Option<(f64, String)>,
-    initial_angle_rad: Option<(f64, String)>,
+    initial_speed_rad_s: Option<InitialValue>,
+    initial_angle_rad: Option<InitialValue>,
 }
 
 impl Shaft {
@@ -218,7 +339,11 @@ impl Shaft {
 
 #[derive(Debug, Clone)]
 struct Coupling {
+    /// `block name`, for the event log and `blocksim check`.
     label: String,
+    block: String,
+    /// Within its block ("mesh", "lock-up").
+    name: String,
     kind: CouplingKind,
     a: usize,
     b: Option<usize>,
@@ -253,14 +378,20 @@ impl RotationalNetwork {
         self.active = self.independent(&self.engaged);
     }
 
-    /// Which of the `engaged` couplings are independent of those before them: Gaussian
-    /// elimination on their kinematic rows.
+    /// Which of the `engaged` couplings are independent of those before them.
     fn independent(&self, engaged: &[bool]) -> Vec<bool> {
+        self.reduced_rows(&|k| engaged[k]).independent
+    }
+
+    /// Gaussian elimination on the kinematic rows of the couplings `include` picks, in
+    /// order: a basis of their row space in reduced row echelon form, and which rows are
+    /// independent of those before them.
+    fn reduced_rows(&self, include: &dyn Fn(usize) -> bool) -> ReducedRows {
         let n = self.shafts.len();
         let mut basis: Vec<Vec<f64>> = Vec::new();
         let mut independent = vec![false; self.couplings.len()];
         for (k, c) in self.couplings.iter().enumerate() {
-            if !engaged[k] {
+            if !include(k) {
                 continue;
             }
             let mut row = vec![0.0; n];
@@ -293,7 +424,70 @@ impl RotationalNetwork {
                 independent[k] = true;
             }
         }
-        independent
+        ReducedRows { basis, independent }
+    }
+
+    /// A tie-up among the engaged couplings: two-flange velocity couplings (gears, locked
+    /// clutches, engaged dogs) that on their own hold some shaft at standstill. Only a
+    /// ground may do that; a loop of couplings does it when the ratios around it do not
+    /// multiply to 1 (gears of ratios 2 and 3 between the same two shafts, a locked clutch
+    /// parallel to a gear). A redundant loop (two equal gears in parallel) is consistent:
+    /// it leaves the motion free and is no tie-up.
+    fn check_tie_up(&self) -> Result<(), NetworkError> {
+        let between_shafts = |k: usize| {
+            self.engaged[k] && self.couplings[k].kind == CouplingKind::Velocity && self.couplings[k].b.is_some()
+        };
+        let basis = self.reduced_rows(&between_shafts).basis;
+        // In reduced row echelon form, a shaft's speed is forced to 0 exactly when a basis
+        // row is that shaft's unit vector.
+        let mut still = vec![false; self.shafts.len()];
+        for row in &basis {
+            let scale = row.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+            let mut nonzero = row.iter().enumerate().filter(|(_, v)| v.abs() > REDUNDANT_ROW_TOLERANCE * scale);
+            if let (Some((i, _)), None) = (nonzero.next(), nonzero.next()) {
+                still[i] = true;
+            }
+        }
+        if !still.iter().any(|s| *s) {
+            return Ok(());
+        }
+        let on_still: Vec<usize> = (0..self.couplings.len())
+            .filter(|&k| {
+                between_shafts(k) && still[self.couplings[k].a] && self.couplings[k].b.is_some_and(|b| still[b])
+            })
+            .collect();
+        // Name the couplings that close a loop, not those hanging off it (a gear from a
+        // tied-up shaft to one more shaft is held still too, but it is not the cause).
+        let in_loop = |k: usize| {
+            let mut groups = ShaftGroups::new(self.shafts.len());
+            for &j in on_still.iter().filter(|&&j| j != k) {
+                groups.join(self.couplings[j].a, self.couplings[j].b.unwrap_or(self.couplings[j].a));
+            }
+            let c = &self.couplings[k];
+            let b = c.b.unwrap_or(c.a);
+            groups.root(c.a) == groups.root(b)
+        };
+        let mut tied: Vec<usize> = on_still.iter().copied().filter(|&k| in_loop(k)).collect();
+        if tied.is_empty() {
+            tied = on_still;
+        }
+        let mut shafts: Vec<usize> = tied
+            .iter()
+            .flat_map(|&k| [self.couplings[k].a, self.couplings[k].b.unwrap_or(self.couplings[k].a)])
+            .collect();
+        shafts.sort_unstable();
+        shafts.dedup();
+        Err(NetworkError::TieUp {
+            couplings: tied
+                .iter()
+                .map(|&k| TiedCoupling {
+                    block: self.couplings[k].block.clone(),
+                    coupling: self.couplings[k].name.clone(),
+                    ratio: self.couplings[k].ratio,
+                })
+                .collect(),
+            shafts: shafts.iter().map(|&i| self.shafts[i].label()).collect(),
+        })
     }
 
     /// Degrees of freedom with the given couplings engaged.
@@ -328,7 +522,7 @@ impl RotationalNetwork {
     }
 
     /// Factor the current mode.
-    fn factor(&mut self) -> Result<(), String> {
+    fn factor(&mut self) -> Result<(), NetworkError> {
         self.find_active();
         let k = self.kkt(false, &|j| self.active[j]);
         let size = self.size();
@@ -338,11 +532,11 @@ impl RotationalNetwork {
                 self.kkt_inverse.extend((0..size * size).map(|e| inv[(e / size, e % size)]));
                 Ok(())
             }
-            _ => Err(self.singular_message()),
+            _ => Err(self.singular_error()),
         }
     }
 
-    fn singular_message(&self) -> String {
+    fn singular_error(&self) -> NetworkError {
         let massless: Vec<String> = self
             .shafts
             .iter()
@@ -351,23 +545,19 @@ impl RotationalNetwork {
                 s.inertia_kg_m2 == 0.0
                     && !self.couplings.iter().enumerate().any(|(k, c)| self.active[k] && (c.a == *i || c.b == Some(*i)))
             })
-            .map(|(_, s)| format!("`{}`", s.label()))
+            .map(|(_, s)| s.label())
             .collect();
         if massless.is_empty() {
-            "the rotational network's equations are singular in this mode (couplings that fight each other?)".into()
+            NetworkError::Singular
         } else {
-            format!(
-                "shaft {} has no inertia and no engaged coupling to one, so its acceleration is undefined; \
-                 connect it to an `inertia` (a small one will do)",
-                massless.join(", ")
-            )
+            NetworkError::MasslessShaft { shafts: massless }
         }
     }
 
     /// Project shaft speeds `w` onto the active velocity couplings with angular momentum
     /// conserved, if any of them is not in `already` (active before). Returns the largest
     /// speed change.
-    fn project(&self, w: &mut [f64], already: &[bool]) -> Result<f64, String> {
+    fn project(&self, w: &mut [f64], already: &[bool]) -> Result<f64, NetworkError> {
         let n = self.shafts.len();
         let velocity = |j: usize| self.active[j] && self.couplings[j].kind == CouplingKind::Velocity;
         if !(0..self.couplings.len()).any(|j| velocity(j) && !already.get(j).copied().unwrap_or(false)) {
@@ -380,7 +570,7 @@ impl RotationalNetwork {
         }
         // A massless shaft carries no momentum: keep its speed where nothing fixes it.
         let lu = k.lu();
-        let sol = lu.solve(&rhs).ok_or_else(|| self.singular_message())?;
+        let sol = lu.solve(&rhs).ok_or_else(|| self.singular_error())?;
         let mut change = 0.0f64;
         for i in 0..n {
             change = change.max((sol[i] - w[i]).abs());
@@ -507,7 +697,7 @@ impl Block for RotationalNetwork {
     fn initial_states(&self, x0: &mut [f64]) {
         let n = self.shafts.len();
         for (i, s) in self.shafts.iter().enumerate() {
-            x0[i] = s.initial_angle_rad.as_ref().map_or(0.0, |v| v.0);
+            x0[i] = s.initial_angle_rad.as_ref().map_or(0.0, |v| v.value);
             x0[n + i] = self.initial_speeds[i];
         }
     }
@@ -555,8 +745,10 @@ impl Block for RotationalNetwork {
         if !changed {
             return;
         }
-        if let Err(e) = self.factor() {
-            ev.fail(e);
+        // A coupling that engages mid-run can close an inconsistent loop as well.
+        let tie_up = if newly.is_empty() { Ok(()) } else { self.check_tie_up() };
+        if let Err(e) = tie_up.and_then(|_| self.factor()) {
+            ev.fail(e.to_string());
             return;
         }
         let n = self.shafts.len();
@@ -568,9 +760,15 @@ impl Block for RotationalNetwork {
             Ok(_) if !released.is_empty() => ev.changed(format!("{} released", released.join(", "))),
             // An efficiency factor changed: the force distribution only.
             Ok(_) => ev.changed("gear efficiency by direction of power flow"),
-            Err(e) => ev.fail(e),
+            Err(e) => ev.fail(e.to_string()),
         }
     }
+}
+
+/// The result of [`RotationalNetwork::reduced_rows`].
+struct ReducedRows {
+    basis: Vec<Vec<f64>>,
+    independent: Vec<bool>,
 }
 
 #[cfg(test)]
@@ -619,7 +817,7 @@ mod tests {
         let (b, gb) = (nb.flange_index(1, "flange").unwrap(), nb.flange_index(2, "flange_b").unwrap());
         nb.connect(a, ga);
         nb.connect(b, gb);
-        nb.build().expect("a valid network").0
+        nb.build().expect("a valid network").network
     }
 
     /// Inputs of the network block: a torque per flange, then per coupling (engaged,
@@ -671,7 +869,7 @@ mod tests {
             nb.connect(a, fa);
             nb.connect(b, fb);
         }
-        let (net, _) = nb.build().expect("redundant couplings are allowed");
+        let net = nb.build().expect("redundant couplings are allowed").network;
         assert_eq!(net.active, vec![true, false]);
         assert!(net.summary().contains("redundant at start"), "{}", net.summary());
         let mut u = vec![6.0, 0.0, 0.0, 0.0, 0.0, 0.0];
@@ -692,7 +890,7 @@ mod tests {
         nb.add_element(1, "clutch", m, &p);
         let (a, fa) = (nb.flange_index(0, "flange").unwrap(), nb.flange_index(1, "flange_a").unwrap());
         nb.connect(a, fa);
-        let err = nb.build().err().expect("clutch.flange_b has no inertia");
+        let err = nb.build().err().expect("clutch.flange_b has no inertia").to_string();
         assert!(err.contains("`clutch.flange_b`") && err.contains("no inertia"), "{err}");
     }
 
@@ -705,9 +903,67 @@ mod tests {
         }
         let (a, b) = (nb.flange_index(0, "flange").unwrap(), nb.flange_index(1, "flange").unwrap());
         nb.connect(a, b);
-        let err = nb.build().err().expect("conflicting initial speeds");
+        let err = nb.build().err().expect("conflicting initial speeds").to_string();
         assert!(err.contains("j1.flange") && err.contains("j0.flange") && err.contains("initial speed"), "{err}");
         assert_eq!(nb_lookup_error(), FlangeLookup::NoSuchFlange { known: vec!["flange".into()] });
+    }
+
+    /// Shafts (blocks 0..) of inertia 1 with the initial speeds `w0`, and two-flange
+    /// couplings (blocks after them) `(shaft a, shaft b or none for a ground, ratio)`, all
+    /// engaged.
+    fn chain(w0: &[Option<f64>], couplings: &[(usize, Option<usize>, f64)]) -> Result<BuiltNetwork, NetworkError> {
+        let mut nb = NetworkBuilder::new();
+        for (k, &w) in w0.iter().enumerate() {
+            let (m, p) = element(&[("flange", 1.0, w)], vec![]);
+            nb.add_element(k, &format!("j{k}"), m, &p);
+        }
+        for (i, &(a, b, ratio)) in couplings.iter().enumerate() {
+            let k = w0.len() + i;
+            let flanges: &[(&str, f64, Option<f64>)] = if b.is_some() {
+                &[("flange_a", 0.0, None), ("flange_b", 0.0, None)]
+            } else {
+                &[("flange_a", 0.0, None)]
+            };
+            let (m, p) = element(flanges, vec![coupling(0, b.map(|_| 1), ratio, true)]);
+            nb.add_element(k, &format!("c{i}"), m, &p);
+            let (fa, sa) = (nb.flange_index(k, "flange_a").unwrap(), nb.flange_index(a, "flange").unwrap());
+            nb.connect(fa, sa);
+            if let Some(b) = b {
+                let (fb, sb) = (nb.flange_index(k, "flange_b").unwrap(), nb.flange_index(b, "flange").unwrap());
+                nb.connect(fb, sb);
+            }
+        }
+        nb.build()
+    }
+
+    fn tied_blocks(result: Result<BuiltNetwork, NetworkError>) -> Vec<String> {
+        match result {
+            Err(NetworkError::TieUp { couplings, .. }) => couplings.into_iter().map(|c| c.block).collect(),
+            Err(e) => panic!("{e}"),
+            Ok(_) => panic!("no tie-up found"),
+        }
+    }
+
+    #[test]
+    fn a_loop_whose_ratios_do_not_agree_is_a_tie_up_naming_only_the_loop() {
+        // Gears 2 and 3 between shafts 0 and 1, and a gear on to shaft 2 hanging off it.
+        let r = chain(&[Some(0.0), None, None], &[(0, Some(1), 2.0), (0, Some(1), 3.0), (1, Some(2), 4.0)]);
+        assert_eq!(tied_blocks(r), ["c0", "c1"]);
+        // A triangle 0 -> 1 -> 2 -> 0 of ratios 2, 2, 2 (product 8, not 1).
+        let r = chain(&[None, None, None], &[(0, Some(1), 2.0), (1, Some(2), 2.0), (2, Some(0), 2.0)]);
+        assert_eq!(tied_blocks(r), ["c0", "c1", "c2"]);
+        // Both flanges of a gear on one shaft.
+        assert_eq!(tied_blocks(chain(&[None], &[(0, Some(0), 2.0)])), ["c0"]);
+    }
+
+    #[test]
+    fn consistent_loops_and_grounded_trains_are_no_tie_up() {
+        // Ratios 2 and 1/2 around a loop of three shafts multiply to 1.
+        assert!(chain(&[None, None, None], &[(0, Some(1), 2.0), (1, Some(2), 0.5), (0, Some(2), 1.0)]).is_ok());
+        // Two equal gears in parallel: redundant.
+        assert!(chain(&[None, None], &[(0, Some(1), 2.0), (0, Some(1), 2.0)]).is_ok());
+        // A ground holding shaft 0 and a gear from it: both shafts at rest, rightly.
+        assert!(chain(&[None, None], &[(0, None, 1.0), (0, Some(1), 3.0)]).is_ok());
     }
 
     fn nb_lookup_error() -> FlangeLookup {
