@@ -691,8 +691,8 @@ fn a_friction_element_without_friction_is_an_error_naming_block_and_parameter() 
     }
 }
 
-// ---- 7b. no silent wrong physics: tie-ups ----------------------------------------------
-// (issue "No silent wrong physics", item 6 c; models in tests/models/faults/)
+// ---- 7b. no silent wrong physics: changed initial speeds and tie-ups ---------------------
+// (issue "No silent wrong physics", item 6 b-d; models in tests/models/faults/)
 
 /// `model`'s text with `from` replaced by `to`, written to the scratch directory `test`.
 #[track_caller]
@@ -702,6 +702,51 @@ fn fault_variant(test: &str, model: &str, from: &str, to: &str) -> PathBuf {
     let path = scratch(test).join(format!("{model}.toml"));
     std::fs::write(&path, text.replacen(from, to, 1)).unwrap();
     path
+}
+
+#[test]
+fn a_spinning_shaft_held_by_grounds_warns_naming_block_speeds_and_grounds() {
+    let (check, run) = check_and_run("spinning_shaft_on_two_grounds", &[]);
+    for r in [&check, &run] {
+        r.expect_code(0).expect_stderr(&[
+            "warning: body, ground_a, ground_b: declared initial speed changed at the start: `body` 100 rad/s -> 0 rad/s",
+            "`ground_a` (ground), `ground_b` (ground)",
+            "help: `ground_a`, `ground_b` hold its shaft at rest",
+        ]);
+    }
+}
+
+#[test]
+fn inconsistent_initial_speeds_across_a_gear_warn_with_declared_and_projected_speeds() {
+    let name = "gear_with_inconsistent_speeds";
+    let (check, simulated) = check_and_run(name, &[]);
+    for r in [&check, &simulated] {
+        r.expect_code(0).expect_stderr(&[
+            "warning: input, output, mesh: declared initial speeds changed at the start: \
+             `input` 10 rad/s -> 12 rad/s, `output` 10 rad/s -> 6 rad/s",
+            "the engaged couplings `mesh` (mesh) do not allow the declared speeds, so the start projects them",
+        ]);
+    }
+    // The run starts from the speeds the warning gives.
+    let csv_path = scratch("gear_with_inconsistent_speeds_csv").join("out.csv");
+    run(&["run", &fault(name), "--csv", s(&csv_path), "--quiet"], Duration::from_secs(30)).expect_code(0);
+    let csv = Csv::read(&csv_path);
+    let (w_in, w_out) = (csv.column("input.w")[0], csv.column("output.w")[0]);
+    assert!((w_in - 12.0).abs() < 1e-9 && (w_out - 6.0).abs() < 1e-9, "{w_in}, {w_out}");
+
+    // Speeds the gear allows start as declared, without a word.
+    let (check, _) = check_and_run(name, &["w_out=5 rad/s"]);
+    check.expect_code(0);
+    assert!(!check.stderr.contains("warning"), "{}", check.stderr);
+
+    // A speed only one side declares: the declared one changes (momentum is shared with
+    // the undeclared side at rest) and is reported; the undeclared side just follows.
+    let one_sided = fault_variant("one_declared_speed_across_a_gear", name, "w0 = \"w_out\"\n", "");
+    let r = run(&["check", s(&one_sided)], Duration::from_secs(30));
+    r.expect_code(0).expect_stderr(&[
+        "warning: input, mesh: declared initial speed changed at the start: `input` 10 rad/s -> 8 rad/s;",
+    ]);
+    assert!(!r.stderr.contains("`output`"), "{}", r.stderr);
 }
 
 #[test]
@@ -751,7 +796,7 @@ fn a_clutch_that_locks_into_a_tie_up_mid_run_stops_the_run_naming_time_couplings
 }
 
 #[test]
-fn shipped_models_have_no_tie_up() {
+fn shipped_models_start_as_declared_and_without_a_tie_up() {
     let models = common::repo_root().join("models");
     // Every model, not the subsystems they share (models/lib/).
     let mut dirs = vec![models.clone()];
@@ -772,6 +817,8 @@ fn shipped_models_have_no_tie_up() {
         // input; what matters here is only what their rotational network reports.)
         let r = run(&["check", s(&path)], Duration::from_secs(60));
         assert!(!r.timed_out && !r.stderr.contains("panicked"), "{}: {}", path.display(), r.stderr);
-        assert!(!r.stderr.contains("tie-up"), "{}: {}", path.display(), r.stderr);
+        for wrong in ["changed at the start", "tie-up"] {
+            assert!(!r.stderr.contains(wrong), "{}: {}", path.display(), r.stderr);
+        }
     }
 }

@@ -65,3 +65,13 @@ pub const MAX_STEPS: u64 = 200_000_000;
 /// `t + max(LOOK_AHEAD_STEP_FRACTION * last step, LOOK_AHEAD_MIN_REL * max(1, |t|))`.
 pub const LOOK_AHEAD_STEP_FRACTION: f64 = 1e-6;
 pub const LOOK_AHEAD_MIN_REL: f64 = 1e-14;
+
+/// The start projects the declared initial shaft speeds onto the engaged couplings
+/// (angular momentum conserved); a declared speed it moves by more than
+/// `INITIAL_SPEED_CHANGE_REL * |declared| + INITIAL_SPEED_CHANGE_ABS_RAD_S` is reported as a
+/// changed initial condition. Speeds the couplings allow come back changed only by
+/// round-off, which grows with the spread of the inertias (1e-6 to 1e3 kg m^2 in one
+/// driveline) but stays far below this; and a micro-rad/s is no different start for any
+/// driveline.
+pub const INITIAL_SPEED_CHANGE_REL: f64 = 1e-6;
+pub const INITIAL_SPEED_CHANGE_ABS_RAD_S: f64 = 1e-6;

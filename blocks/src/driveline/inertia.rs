@@ -12,8 +12,10 @@ pub const SPEC: BlockSpec = BlockSpec {
     description: "J dw/dt = sum of the torques on its shaft (seed 000, eq. 1-3: every J term). \
         Its flanges `flange`, `flange_a` and `flange_b` are one rigid body: connect whichever reads \
         best. The network sums the inertias of everything on one shaft, so two inertias joined by \
-        `--` act as one of J1 + J2. Sets the shaft's initial speed and angle (blocks on one shaft \
-        must agree).",
+        `--` act as one of J1 + J2. Sets the shaft's initial angle, and its initial speed if `w0` \
+        is given (blocks on one shaft must agree; a shaft no block sets a speed on starts at 0). \
+        The start projects the speeds onto the engaged couplings with angular momentum conserved, \
+        and warns when that changes a given `w0`.",
     params: &[
         ParamSpec::required("J", ParamKind::Scalar(Some(Dim::INERTIA)), "moment of inertia (kg m^2), > 0"),
         ParamSpec::optional("w0", ParamKind::Scalar(Some(Dim::ANGULAR_SPEED)), "0 rad/s", "initial speed"),
@@ -40,7 +42,9 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     let body = FlangeDecl {
         name: "flange".into(),
         inertia_kg_m2: inertia,
-        initial_speed_rad_s: Some(w0),
+        // Only a given w0 is one the start may warn about changing; without it the shaft
+        // follows whatever it is coupled to.
+        initial_speed_rad_s: ctx.is_set("w0").then_some(w0),
         initial_angle_rad: Some(phi0),
     };
     let mechanics = Mechanics {

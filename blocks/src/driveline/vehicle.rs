@@ -145,7 +145,7 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     }
     let wheel = FlangeDecl {
         inertia_kg_m2: mass_kg * radius_m * radius_m + wheel_inertia,
-        initial_speed_rad_s: Some(v0 / radius_m),
+        initial_speed_rad_s: ctx.is_set("v0").then_some(v0 / radius_m),
         ..FlangeDecl::new("wheel")
     };
     let mode = if v0 > 0.0 {

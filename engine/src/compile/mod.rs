@@ -88,7 +88,7 @@ pub fn compile(model: &FlatModel, library: &Library) -> Result<System, ModelErro
         network.connect(a, b);
     }
     let mut counts = Counts { states: n_states, signals: n_signals, inputs: n_inputs, zero_crossings: n_zc };
-    let AttachedNetwork { summary: mechanics_summary, wires: network_wires } =
+    let AttachedNetwork { summary: mechanics_summary, wires: network_wires, warnings } =
         attach_network(network, model, &mut infos, &mut blocks, &mut counts)?;
     let Counts { states: n_states, signals: n_signals, inputs: n_inputs, zero_crossings: n_zc } = counts;
 
@@ -191,6 +191,7 @@ pub fn compile(model: &FlatModel, library: &Library) -> Result<System, ModelErro
     let logged = logged_signals(model, &infos)?;
     let mut system = System::new(blocks, infos, order, loops, input_slots, n_states, n_signals + n_guess, n_zc, logged);
     system.mechanics_summary = mechanics_summary;
+    system.warnings.extend(warnings);
     system.order_mode_checks(&graph::data_flow_order(&block_connections, &system.order));
     Ok(system)
 }
@@ -213,6 +214,8 @@ struct AttachedNetwork {
     summary: Option<String>,
     /// The connections between the network and the mechanical blocks.
     wires: Vec<Wire>,
+    /// Declared initial speeds the start-up projection changed.
+    warnings: Vec<crate::Warning>,
 }
 
 /// Add the rotational network block for the model's mechanical blocks, if it has any.
@@ -237,7 +240,7 @@ fn attach_network(
         .with_help("rename this block"));
     }
     let span = model.flanges.first().map_or(infos[0].span, |f| f.a.span);
-    let BuiltNetwork { network: net, wires } = network.build().map_err(|why| {
+    let BuiltNetwork { network: net, wires, warnings } = network.build().map_err(|why| {
         // Point at the first block the error names, else at the first flange connection.
         let at = why.blocks().first().and_then(|b| infos.iter().find(|i| i.name == *b)).map(|i| i.span);
         let label = if at.is_some() { "this block" } else { "in the rotational network of these flanges" };
@@ -273,7 +276,7 @@ fn attach_network(
         .into_iter()
         .map(|w| ((w.from.0.unwrap_or(net_index), w.from.1), (w.to.0.unwrap_or(net_index), w.to.1), span))
         .collect();
-    Ok(AttachedNetwork { summary: Some(summary), wires })
+    Ok(AttachedNetwork { summary: Some(summary), wires, warnings })
 }
 
 /// Name of the block the engine adds for the rotational network.

@@ -32,9 +32,11 @@
 //! The matrix `[J F'; G 0]` changes only at events, so it is factored (inverted: it is
 //! small) once per mode and each evaluation is a product. When a coupling engages, the
 //! speeds are projected onto the new constraints with angular momentum conserved:
-//! `[J G'; G 0] [w+; mu] = [J w-; 0]` (DESIGN.md, "Rigid couplings"). Engaged couplings
-//! that hold a shaft still with no ground doing so (a loop whose ratios do not multiply to
-//! 1: a tie-up) are an error, at the start and when a coupling engages mid-run.
+//! `[J G'; G 0] [w+; mu] = [J w-; 0]` (DESIGN.md, "Rigid couplings"). The start projects
+//! the declared initial speeds the same way, and every declared speed it changes is a
+//! warning. Engaged couplings that hold a shaft still with no ground doing so (a loop
+//! whose ratios do not multiply to 1: a tie-up) are an error, at the start and when a
+//! coupling engages mid-run.
 
 pub(crate) mod network;
 

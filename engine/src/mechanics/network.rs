@@ -5,7 +5,9 @@ use nalgebra::DMatrix;
 
 use super::{CouplingKind, MechanicalPorts, Mechanics};
 use crate::block::{Block, Ctx, EventCtx, Port, Ports};
+use crate::defaults::{INITIAL_SPEED_CHANGE_ABS_RAD_S, INITIAL_SPEED_CHANGE_REL};
 use crate::dim::Dim;
+use crate::Warning;
 
 /// Largest shafts + couplings count of one network: each evaluation keeps its
 /// right-hand side in a stack buffer of this size.
@@ -98,10 +100,13 @@ fn quoted(names: &[String]) -> String {
     names.iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(", ")
 }
 
-/// The network block and its connections to the elements.
+/// The network block, its connections to the elements, and what building it noticed.
 pub struct BuiltNetwork {
     pub network: RotationalNetwork,
     pub wires: Vec<Wire>,
+    /// Declared initial speeds the start-up projection changed, one per group of
+    /// coupled shafts.
+    pub warnings: Vec<Warning>,
 }
 
 struct Element {
@@ -276,11 +281,13 @@ impl NetworkBuilder {
         };
         net.check_tie_up()?;
         net.factor()?;
-        let mut w0: Vec<f64> =
-            net.shafts.iter().map(|s| s.initial_speed_rad_s.as_ref().map_or(0.0, |v| v.value)).collect();
+        let declared: Vec<Option<f64>> =
+            net.shafts.iter().map(|s| s.initial_speed_rad_s.as_ref().map(|v| v.value)).collect();
+        let mut w0: Vec<f64> = declared.iter().map(|d| d.unwrap_or(0.0)).collect();
         net.project(&mut w0, &[])?;
+        let warnings = net.changed_initial_speeds(&declared, &w0);
         net.initial_speeds = w0;
-        Ok(BuiltNetwork { network: net, wires })
+        Ok(BuiltNetwork { network: net, wires, warnings })
     }
 }
 
@@ -318,6 +325,18 @@ impl ShaftGroups {
         let (ra, rb) = (self.root(a), self.root(b));
         self.0[ra.max(rb)] = ra.min(rb);
     }
+}
+
+/// A speed for messages: six significant digits, and 0 below the size of a change that
+/// is reported (projection round-off).
+fn speed_text(rad_s: f64) -> String {
+    if rad_s.abs() < INITIAL_SPEED_CHANGE_ABS_RAD_S {
+        return "0 rad/s".into();
+    }
+    let decimals = (5 - rad_s.abs().log10().floor() as i32).max(0) as usize;
+    let digits = format!("{rad_s:.decimals$}");
+    let digits = if digits.contains('.') { digits.trim_end_matches('0').trim_end_matches('.') } else { &digits };
+    format!("{digits} rad/s")
 }
 
 #[derive(Debug, Clone, Default)]
@@ -488,6 +507,76 @@ impl RotationalNetwork {
                 .collect(),
             shafts: shafts.iter().map(|&i| self.shafts[i].label()).collect(),
         })
+    }
+
+    /// One warning per group of coupled shafts in which the start-up projection changed a
+    /// declared initial speed (`declared`, per shaft) to `projected`. A shaft no block
+    /// sets a speed on simply follows, and is not reported.
+    fn changed_initial_speeds(&self, declared: &[Option<f64>], projected: &[f64]) -> Vec<Warning> {
+        let changed: Vec<bool> = declared
+            .iter()
+            .zip(projected)
+            .map(|(d, p)| {
+                d.is_some_and(|d| (p - d).abs() > INITIAL_SPEED_CHANGE_REL * d.abs() + INITIAL_SPEED_CHANGE_ABS_RAD_S)
+            })
+            .collect();
+        if !changed.iter().any(|c| *c) {
+            return Vec::new();
+        }
+        let projecting = |k: usize| self.engaged[k] && self.couplings[k].kind == CouplingKind::Velocity;
+        let mut groups = ShaftGroups::new(self.shafts.len());
+        for (_, c) in self.couplings.iter().enumerate().filter(|(k, _)| projecting(*k)) {
+            groups.join(c.a, c.b.unwrap_or(c.a));
+        }
+        let mut warnings = Vec::new();
+        for root in 0..self.shafts.len() {
+            let in_group: Vec<usize> = (0..self.shafts.len()).filter(|&i| groups.root(i) == root).collect();
+            let moved: Vec<usize> = in_group.iter().copied().filter(|&i| changed[i]).collect();
+            if moved.is_empty() {
+                continue;
+            }
+            let couplings: Vec<&Coupling> = (0..self.couplings.len())
+                .filter(|&k| projecting(k) && groups.root(self.couplings[k].a) == root)
+                .map(|k| &self.couplings[k])
+                .collect();
+            let setters: Vec<&InitialValue> =
+                moved.iter().filter_map(|&i| self.shafts[i].initial_speed_rad_s.as_ref()).collect();
+            let mut subjects: Vec<String> = setters.iter().map(|v| v.block.clone()).collect();
+            for c in &couplings {
+                if !subjects.contains(&c.block) {
+                    subjects.push(c.block.clone());
+                }
+            }
+            let speeds: Vec<String> = moved
+                .iter()
+                .zip(&setters)
+                .map(|(&i, v)| format!("`{}` {} -> {}", v.block, speed_text(v.value), speed_text(projected[i])))
+                .collect();
+            let named: Vec<String> = couplings.iter().map(|c| format!("`{}` ({})", c.block, c.name)).collect();
+            let message = format!(
+                "declared initial speed{} changed at the start: {}; the engaged couplings {} do not allow the \
+                 declared speeds, so the start projects them onto the couplings with angular momentum conserved",
+                if moved.len() == 1 { "" } else { "s" },
+                speeds.join(", "),
+                named.join(", ")
+            );
+            let grounds: Vec<String> =
+                couplings.iter().filter(|c| c.b.is_none()).map(|c| format!("`{}`", c.block)).collect();
+            let help = if grounds.is_empty() {
+                "declare speeds the couplings allow (w_a = ratio * w_b across each), or only one of them and let the \
+                 others follow"
+                    .to_string()
+            } else {
+                format!(
+                    "{} hold{} {} at rest: drop the initial speed, or the ground",
+                    grounds.join(", "),
+                    if grounds.len() == 1 { "s" } else { "" },
+                    if moved.len() == 1 { "its shaft" } else { "their shafts" }
+                )
+            };
+            warnings.push(Warning::new(subjects, message).with_help(help));
+        }
+        warnings
     }
 
     /// Degrees of freedom with the given couplings engaged.
@@ -869,7 +958,9 @@ mod tests {
             nb.connect(a, fa);
             nb.connect(b, fb);
         }
-        let net = nb.build().expect("redundant couplings are allowed").network;
+        let built = nb.build().expect("redundant couplings are allowed");
+        assert!(built.warnings.is_empty(), "{:?}", built.warnings);
+        let net = built.network;
         assert_eq!(net.active, vec![true, false]);
         assert!(net.summary().contains("redundant at start"), "{}", net.summary());
         let mut u = vec![6.0, 0.0, 0.0, 0.0, 0.0, 0.0];
@@ -964,6 +1055,30 @@ mod tests {
         assert!(chain(&[None, None], &[(0, Some(1), 2.0), (0, Some(1), 2.0)]).is_ok());
         // A ground holding shaft 0 and a gear from it: both shafts at rest, rightly.
         assert!(chain(&[None, None], &[(0, None, 1.0), (0, Some(1), 3.0)]).is_ok());
+    }
+
+    #[test]
+    fn every_declared_initial_speed_the_start_changes_is_a_warning() {
+        // Declared and consistent: no warning, the speeds start as declared.
+        let built = chain(&[Some(30.0), Some(10.0)], &[(0, Some(1), 3.0)]).unwrap();
+        assert!(built.warnings.is_empty(), "{:?}", built.warnings);
+        // Declared and inconsistent: both move, keeping the momentum along the motion the
+        // gear allows, w = s (3, 1): 3 * 30 + 30 = (9 + 1) s, s = 12.
+        let built = chain(&[Some(30.0), Some(30.0)], &[(0, Some(1), 3.0)]).unwrap();
+        let [w] = &built.warnings[..] else { panic!("{:?}", built.warnings) };
+        assert_eq!(w.subjects, ["j0", "j1", "c0"]);
+        assert!(w.message.contains("`j0` 30 rad/s -> 36 rad/s, `j1` 30 rad/s -> 12 rad/s"), "{w}");
+        // Only one declared: it changes (3 * 30 = 10 s, s = 9) and is reported, the other
+        // follows unreported.
+        let built = chain(&[Some(30.0), None], &[(0, Some(1), 3.0)]).unwrap();
+        let [w] = &built.warnings[..] else { panic!("{:?}", built.warnings) };
+        assert_eq!(w.subjects, ["j0", "c0"]);
+        assert!(w.message.contains("`j0` 30 rad/s -> 27 rad/s;"), "{w}");
+        // Two groups of coupled shafts: one warning each, naming its own couplings.
+        let built = chain(&[Some(5.0), Some(7.0), Some(1.0)], &[(0, None, 1.0), (1, Some(2), 1.0)]).unwrap();
+        let subjects: Vec<&[String]> = built.warnings.iter().map(|w| &w.subjects[..]).collect();
+        assert_eq!(subjects, [&["j0", "c0"][..], &["j1", "j2", "c1"][..]]);
+        assert!(built.warnings[0].help.as_deref().is_some_and(|h| h.starts_with("`c0` holds its shaft at rest")));
     }
 
     fn nb_lookup_error() -> FlangeLookup {
