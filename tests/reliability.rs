@@ -857,3 +857,185 @@ fn a_run_that_cannot_advance_time_stops_and_names_the_states() {
     r.expect_code(1).expect_stderr(&["no progress at t = 0 s", "did not advance time", "engine.flange"]);
     assert!(r.elapsed < Duration::from_secs(20), "took {:?}", r.elapsed);
 }
+
+// ---- 7. no silent wrong physics: friction, grounds, initial speeds, tie-ups -------------
+// (issue "No silent wrong physics", item 6 a-d; models in tests/models/faults/)
+
+/// `file:line:column` of the first line of fault model `name` that starts with `line`,
+/// at the column of `line`'s value (after `= `), as errors name it.
+#[track_caller]
+fn fault_location(name: &str, line: &str) -> String {
+    let path = fault(name);
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
+    let (k, l) = text.lines().enumerate().find(|(_, l)| l.starts_with(line)).unwrap_or_else(|| panic!("no `{line}`"));
+    let column = l.find("= ").map_or(1, |c| c + 3);
+    format!("tests/models/faults/{name}.toml:{}:{column}", k + 1)
+}
+
+/// `blocksim check` and `blocksim run` of fault model `name` (with `--set` overrides).
+fn check_and_run(name: &str, sets: &[&str]) -> (Run, Run) {
+    let dir = scratch(name);
+    let model = fault(name);
+    let mut extra = Vec::new();
+    for s in sets {
+        extra.extend(["--set", *s]);
+    }
+    let check: Vec<&str> = ["check", model.as_str()].into_iter().chain(extra.iter().copied()).collect();
+    let csv = dir.join("out.csv");
+    let run_args: Vec<&str> =
+        ["run", model.as_str(), "--csv", s(&csv), "--quiet"].into_iter().chain(extra.iter().copied()).collect();
+    (run(&check, Duration::from_secs(30)), run(&run_args, Duration::from_secs(30)))
+}
+
+#[test]
+fn a_friction_element_without_friction_is_an_error_naming_block_and_parameter() {
+    for (name, block, param) in [
+        ("clutch_without_kinetic_friction", "clutch", "mu_k"),
+        ("clutch_without_static_friction", "clutch", "mu_s"),
+        ("clutch_with_zero_friction_table", "clutch", "mu_table"),
+        ("synchroniser_without_cone_friction", "sync", "mu"),
+        ("actuator_without_clutch_friction", "actuator", "mu"),
+    ] {
+        let (check, run) = check_and_run(name, &[]);
+        for r in [&check, &run] {
+            r.expect_code(2).expect_stderr(&[
+                &fault_location(name, &format!("{param} =")),
+                &format!("in block `{block}`"),
+                &format!("{param} = 0"),
+                "help:",
+            ]);
+        }
+    }
+}
+
+// ---- 7b. no silent wrong physics: changed initial speeds and tie-ups ---------------------
+// (issue "No silent wrong physics", item 6 b-d; models in tests/models/faults/)
+
+/// `model`'s text with `from` replaced by `to`, written to the scratch directory `test`.
+#[track_caller]
+fn fault_variant(test: &str, model: &str, from: &str, to: &str) -> PathBuf {
+    let text = std::fs::read_to_string(fault(model)).unwrap_or_else(|e| panic!("{model}: {e}"));
+    assert!(text.contains(from), "no `{from}` in {model}");
+    let path = scratch(test).join(format!("{model}.toml"));
+    std::fs::write(&path, text.replacen(from, to, 1)).unwrap();
+    path
+}
+
+#[test]
+fn a_spinning_shaft_held_by_grounds_warns_naming_block_speeds_and_grounds() {
+    let (check, run) = check_and_run("spinning_shaft_on_two_grounds", &[]);
+    for r in [&check, &run] {
+        r.expect_code(0).expect_stderr(&[
+            "warning: body, ground_a, ground_b: declared initial speed changed at the start: `body` 100 rad/s -> 0 rad/s",
+            "`ground_a` (ground), `ground_b` (ground)",
+            "help: `ground_a`, `ground_b` hold its shaft at rest",
+        ]);
+    }
+}
+
+#[test]
+fn inconsistent_initial_speeds_across_a_gear_warn_with_declared_and_projected_speeds() {
+    let name = "gear_with_inconsistent_speeds";
+    let (check, simulated) = check_and_run(name, &[]);
+    for r in [&check, &simulated] {
+        r.expect_code(0).expect_stderr(&[
+            "warning: input, output, mesh: declared initial speeds changed at the start: \
+             `input` 10 rad/s -> 12 rad/s, `output` 10 rad/s -> 6 rad/s",
+            "the engaged couplings `mesh` (mesh) do not allow the declared speeds, so the start projects them",
+        ]);
+    }
+    // The run starts from the speeds the warning gives.
+    let csv_path = scratch("gear_with_inconsistent_speeds_csv").join("out.csv");
+    run(&["run", &fault(name), "--csv", s(&csv_path), "--quiet"], Duration::from_secs(30)).expect_code(0);
+    let csv = Csv::read(&csv_path);
+    let (w_in, w_out) = (csv.column("input.w")[0], csv.column("output.w")[0]);
+    assert!((w_in - 12.0).abs() < 1e-9 && (w_out - 6.0).abs() < 1e-9, "{w_in}, {w_out}");
+
+    // Speeds the gear allows start as declared, without a word.
+    let (check, _) = check_and_run(name, &["w_out=5 rad/s"]);
+    check.expect_code(0);
+    assert!(!check.stderr.contains("warning"), "{}", check.stderr);
+
+    // A speed only one side declares: the declared one changes (momentum is shared with
+    // the undeclared side at rest) and is reported; the undeclared side just follows.
+    let one_sided = fault_variant("one_declared_speed_across_a_gear", name, "w0 = \"w_out\"\n", "");
+    let r = run(&["check", s(&one_sided)], Duration::from_secs(30));
+    r.expect_code(0).expect_stderr(&[
+        "warning: input, mesh: declared initial speed changed at the start: `input` 10 rad/s -> 8 rad/s;",
+    ]);
+    assert!(!r.stderr.contains("`output`"), "{}", r.stderr);
+}
+
+#[test]
+fn a_gear_loop_that_locks_shafts_against_each_other_is_an_error_naming_couplings_and_shafts() {
+    for (name, block, first, second) in [
+        ("gear_tie_up", "first", "`first` (mesh, ratio 2)", "`second` (mesh, ratio 3)"),
+        ("clutch_tie_up_at_start", "mesh", "`mesh` (mesh, ratio 2)", "`bypass` (lock-up, ratio 1)"),
+    ] {
+        let (check, run) = check_and_run(name, &[]);
+        for r in [&check, &run] {
+            r.expect_code(2).expect_stderr(&[
+                // At the first coupling of the loop.
+                &format!("{}: tie-up: the engaged couplings", fault_location(name, &format!("[blocks.{block}]"))),
+                first,
+                second,
+                "so they allow only standstill of shafts `input.flange",
+                "output.flange_a",
+                "help:",
+            ]);
+        }
+    }
+    // A loop whose ratios agree (two equal gears in parallel) is redundant, not a tie-up.
+    let equal = fault_variant("equal_gears_in_parallel", "gear_tie_up", "ratio = 3", "ratio = 2");
+    let r = run(&["check", s(&equal)], Duration::from_secs(30));
+    r.expect_code(0);
+    assert!(!r.stderr.contains("tie-up"), "{}", r.stderr);
+    // A clutch parallel to the gear that starts open is no tie-up either.
+    let open = fault_variant("open_clutch_parallel_to_a_gear", "clutch_tie_up_at_start", "locked = true\n", "");
+    let r = run(&["check", s(&open)], Duration::from_secs(30));
+    r.expect_code(0);
+    assert!(!r.stderr.contains("tie-up"), "{}", r.stderr);
+}
+
+#[test]
+fn a_clutch_that_locks_into_a_tie_up_mid_run_stops_the_run_naming_time_couplings_and_shafts() {
+    let (failed, csv) = run_fault("clutch_tie_up_mid_run", &[]);
+    failed.expect_code(1).expect_stderr(&[
+        "tie-up: the engaged couplings `mesh` (mesh, ratio 2), `bypass` (lock-up, ratio 1)",
+        "standstill of shafts `input.flange",
+        "output.flange_a",
+    ]);
+    // At the lock-up, t = 100 rad/s / (24 rad/s^2).
+    let t = time_after(&failed.stderr, "at t = ");
+    assert!((t - 100.0 / 24.0).abs() < 1e-6, "t = {t}; {}", failed.stderr);
+    assert!(csv.error.as_deref().is_some_and(|e| e.contains("tie-up")), "{:?}", csv.error);
+    assert!(csv.rows.iter().all(|r| r[0] <= t), "samples after the tie-up at {t}");
+}
+
+#[test]
+fn shipped_models_start_as_declared_and_without_a_tie_up() {
+    let models = common::repo_root().join("models");
+    // Every model, not the subsystems they share (models/lib/).
+    let mut dirs = vec![models.clone()];
+    let mut files = Vec::new();
+    while let Some(dir) = dirs.pop() {
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_dir() && !path.ends_with("lib") {
+                dirs.push(path);
+            } else if path.extension().is_some_and(|e| e == "toml") {
+                files.push(path);
+            }
+        }
+    }
+    assert!(files.len() >= 10, "only {} models", files.len());
+    for path in files {
+        // (Some are parts meant for a bigger model and fail `check` on an unconnected
+        // input; what matters here is only what their rotational network reports.)
+        let r = run(&["check", s(&path)], Duration::from_secs(60));
+        assert!(!r.timed_out && !r.stderr.contains("panicked"), "{}: {}", path.display(), r.stderr);
+        for wrong in ["changed at the start", "tie-up"] {
+            assert!(!r.stderr.contains(wrong), "{}: {}", path.display(), r.stderr);
+        }
+    }
+}
