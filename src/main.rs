@@ -103,7 +103,65 @@ enum Command {
 const EXIT_RUN_FAILED: u8 = 1;
 const EXIT_BAD_INPUT: u8 = 2;
 
+/// Standard output has failed: nothing more is written to it.
+static STDOUT_CLOSED: AtomicBool = AtomicBool::new(false);
+/// It failed for another reason than a reader that went away.
+static STDOUT_FAILED: AtomicBool = AtomicBool::new(false);
+
+/// Standard output, as every command writes it (`out!`, `outln!`). `println!` panics
+/// when the reader has gone (`blocksim blocks | head -1`); here a closed pipe only ends
+/// the output: the rest is dropped, and what goes to standard error (a failed run's
+/// reason) and the exit code still come out. Any other write error is reported once and
+/// fails the command.
+fn write_stdout(args: std::fmt::Arguments) {
+    use std::io::Write;
+    if STDOUT_CLOSED.load(Ordering::Relaxed) {
+        return;
+    }
+    let mut out = std::io::stdout().lock();
+    if let Err(e) = out.write_fmt(args) {
+        stdout_error(e);
+    }
+}
+
+/// Flush what is still buffered, through the same handling: at exit, the standard
+/// library would drop a flush error silently.
+fn flush_stdout() {
+    use std::io::Write;
+    if !STDOUT_CLOSED.load(Ordering::Relaxed) {
+        if let Err(e) = std::io::stdout().lock().flush() {
+            stdout_error(e);
+        }
+    }
+}
+
+fn stdout_error(e: std::io::Error) {
+    STDOUT_CLOSED.store(true, Ordering::Relaxed);
+    if e.kind() != std::io::ErrorKind::BrokenPipe {
+        STDOUT_FAILED.store(true, Ordering::Relaxed);
+        eprintln!("error: cannot write to standard output: {e}");
+    }
+}
+
+macro_rules! out {
+    ($($arg:tt)*) => { write_stdout(format_args!($($arg)*)) };
+}
+
+macro_rules! outln {
+    () => { write_stdout(format_args!("\n")) };
+    ($($arg:tt)*) => { write_stdout(format_args!("{}\n", format_args!($($arg)*))) };
+}
+
 fn main() -> ExitCode {
+    let code = command();
+    flush_stdout();
+    if STDOUT_FAILED.load(Ordering::Relaxed) {
+        return ExitCode::from(EXIT_RUN_FAILED);
+    }
+    code
+}
+
+fn command() -> ExitCode {
     let cli = Cli::parse();
     // Messages carry file:line:column; wrapping them at 80 columns would split that.
     let _ = miette::set_hook(Box::new(|_| Box::new(miette::MietteHandlerOpts::new().wrap_lines(false).build())));
@@ -115,7 +173,7 @@ fn main() -> ExitCode {
         }
         Command::Check { model, set } => prepare(&model, &set, &library).map(|p| print_check(&p)),
         Command::Graph { model, set } => {
-            prepare(&model, &set, &library).map(|p| print!("{}", blocksim_engine::compile::to_dot(&p.system)))
+            prepare(&model, &set, &library).map(|p| out!("{}", blocksim_engine::compile::to_dot(&p.system)))
         }
         Command::Blocks { block_type, markdown } => return blocks_command(block_type.as_deref(), markdown, &library),
         Command::Compare { reference, actual, rtol, atol } => {
@@ -254,11 +312,11 @@ fn run_command(path: &Path, set: &[Override], opts: &RunOptions, library: &block
     if !opts.quiet {
         print_summary(&result, opts.csv.as_deref());
         if let Some(p) = &opts.rrd {
-            println!("recording written to {}", p.display());
+            outln!("recording written to {}", p.display());
         }
         if let Some(p) = &pacer {
             if p.max_lag() > Duration::from_millis(100) {
-                println!("real time x{}: fell behind by up to {:.2} s", p.factor(), p.max_lag().as_secs_f64());
+                outln!("real time x{}: fell behind by up to {:.2} s", p.factor(), p.max_lag().as_secs_f64());
             }
         }
     }
@@ -334,15 +392,15 @@ fn create_parent(path: &Path) -> std::io::Result<()> {
 }
 
 fn print_events(result: &RunResult) {
-    println!("events ({}):", result.events.len());
+    outln!("events ({}):", result.events.len());
     for e in &result.events {
-        println!("  t = {:<14} {:<24} {}", format!("{:.9}", e.t), e.block, e.message);
+        outln!("  t = {:<14} {:<24} {}", format!("{:.9}", e.t), e.block, e.message);
     }
 }
 
 fn print_summary(r: &RunResult, csv: Option<&Path>) {
     let s = r.stats;
-    println!(
+    outln!(
         "{}: t = {} .. {} s, {} steps ({} rejected), {} RHS evaluations, {} events, {} samples",
         r.method.name(),
         r.start_time_s,
@@ -353,16 +411,16 @@ fn print_summary(r: &RunResult, csv: Option<&Path>) {
         r.events.len(),
         r.samples
     );
-    println!("wall time {:.3} s, real-time factor {:.1}", r.wall_time.as_secs_f64(), r.real_time_factor());
+    outln!("wall time {:.3} s, real-time factor {:.1}", r.wall_time.as_secs_f64(), r.real_time_factor());
     if let Some(p) = csv {
-        println!("signals written to {}", p.display());
+        outln!("signals written to {}", p.display());
     }
 }
 
 fn print_check(p: &Prepared) {
     let sys = &p.system;
     print_warnings(p.model.warnings.iter().chain(&sys.warnings));
-    println!(
+    outln!(
         "model {} ({}): {} blocks, {} states, {} zero-crossing functions",
         p.model.name,
         p.model.path.display(),
@@ -371,9 +429,9 @@ fn print_check(p: &Prepared) {
         sys.n_zero_crossings
     );
     if !p.model.description.is_empty() {
-        println!("  {}", p.model.description);
+        outln!("  {}", p.model.description);
     }
-    println!("\nblocks:");
+    outln!("\nblocks:");
     for b in &sys.info {
         // The links between mechanical blocks and their network are the engine's wiring.
         let inputs: Vec<&str> = b.ports.inputs.iter().filter(|x| !x.internal).map(|x| x.name.as_str()).collect();
@@ -388,7 +446,7 @@ fn print_check(p: &Prepared) {
         if b.has_modes {
             extra.push("modes".into());
         }
-        println!(
+        outln!(
             "  {:<24} {:<16} in [{}] out [{}] {}",
             b.name,
             b.type_name,
@@ -411,44 +469,44 @@ fn print_check(p: &Prepared) {
             }
         })
         .collect();
-    println!("\nevaluation order: {}", order.join(" -> "));
+    outln!("\nevaluation order: {}", order.join(" -> "));
     for l in &sys.loops {
-        println!("{}", l.description);
+        outln!("{}", l.description);
     }
     if let Some(summary) = &sys.mechanics_summary {
-        println!("\nrotational network:\n{}", summary.trim_end());
+        outln!("\nrotational network:\n{}", summary.trim_end());
     }
     if sys.has_algebraic_states() {
         let n = sys.algebraic.iter().filter(|&&a| a).count();
-        println!("{n} algebraic variable(s): a DAE, run it with an implicit solver");
+        outln!("{n} algebraic variable(s): a DAE, run it with an implicit solver");
     }
     match &p.model.simulation {
-        Some(s) => println!(
+        Some(s) => outln!(
             "\nsimulation: {} .. {} s with {}{}",
             s.start_time_s,
             s.stop_time_s,
             s.solver.method.name(),
             s.output.step_s.map(|h| format!(", output every {h} s")).unwrap_or_default()
         ),
-        None => println!("\nno [simulation]: a subsystem file"),
+        None => outln!("\nno [simulation]: a subsystem file"),
     }
-    println!("ok");
+    outln!("ok");
 }
 
 fn blocks_command(name: Option<&str>, markdown: bool, library: &blocksim_engine::Library) -> ExitCode {
     if markdown {
-        print!("{}", reference::render_markdown(library));
+        out!("{}", reference::render_markdown(library));
         return ExitCode::SUCCESS;
     }
     match name {
         None => {
-            print!("{}", reference::render_index(library));
-            println!("\n`blocksim blocks TYPE` shows one block's equations, ports and parameters.");
+            out!("{}", reference::render_index(library));
+            outln!("\n`blocksim blocks TYPE` shows one block's equations, ports and parameters.");
             ExitCode::SUCCESS
         }
         Some(n) => match library.get(n) {
             Some(ty) => {
-                print!("{}", reference::render_block(ty.spec));
+                out!("{}", reference::render_block(ty.spec));
                 ExitCode::SUCCESS
             }
             None => usage_error(format!("no block type `{n}`"), suggestion(n, library.names())),
@@ -459,9 +517,9 @@ fn blocks_command(name: Option<&str>, markdown: bool, library: &blocksim_engine:
 fn compare_command(reference: &Path, actual: &Path, tol: Tolerances) -> ExitCode {
     match compare_files(reference, actual, tol) {
         Ok(c) => {
-            println!("{}", c.report());
+            outln!("{}", c.report());
             if c.passed() {
-                println!("ok: every signal within rtol {} / atol {}", tol.rtol, tol.atol);
+                outln!("ok: every signal within rtol {} / atol {}", tol.rtol, tol.atol);
                 ExitCode::SUCCESS
             } else {
                 ExitCode::from(EXIT_RUN_FAILED)

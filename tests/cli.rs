@@ -181,7 +181,10 @@ fn integer_parameters_take_expressions_that_set_reaches() {
     let out = blocksim(&["run", p, "--set", "n=2.5", "--quiet"]);
     assert_eq!(out.status.code(), Some(2));
     let err = stderr(&out);
-    assert!(err.contains("must be a whole number") && err.contains(&format!("model.toml:{}", line_col(&text, "\"n\""))), "{err}");
+    assert!(
+        err.contains("must be a whole number") && err.contains(&format!("model.toml:{}", line_col(&text, "\"n\""))),
+        "{err}"
+    );
 }
 
 #[test]
@@ -321,4 +324,51 @@ fn an_input_driven_twice_is_an_error_at_the_second_connection() {
          [blocks.g]\ntype = \"gain\"\nk = 1\n\n[connections]\ns = [\"a.out -> g.in\", \"b.out -> g.in\"]\n"
     );
     expect_error("twice", &text, "g.in\"]", &["input `g.in` is already driven", "use a `sum` block"]);
+}
+
+/// `blocksim ... | head` closes the pipe before blocksim has written everything: the
+/// rest of the output goes nowhere, quietly (no panic, no backtrace), and the exit code
+/// is still the command's own.
+#[test]
+fn a_closed_stdout_pipe_ends_quietly() {
+    use std::io::BufRead;
+    use std::process::Stdio;
+    let ball = common::model_path("models/examples/bouncing_ball.toml");
+    let m = ball.to_str().unwrap();
+    let exe = env!("CARGO_BIN_EXE_blocksim");
+    for (args, code) in [
+        (&["blocks"][..], 0),
+        (&["blocks", "--markdown"], 0),
+        (&["check", m], 0),
+        (&["graph", m], 0),
+        (&["run", m, "--events", "--stop-time", "2 s"], 0),
+        // A failed run still says why on standard error and exits 1.
+        (&["run", m, "--events", "--stop-time", "20"], 1),
+    ] {
+        // The read end is closed before blocksim starts, so its first write fails.
+        let (reader, writer) = std::io::pipe().unwrap();
+        drop(reader);
+        let out = Command::new(exe).args(args).env("NO_COLOR", "1").stdout(writer).output().expect("run blocksim");
+        let err = stderr(&out);
+        assert!(!err.contains("panicked") && !err.contains("Broken pipe"), "{args:?}:\n{err}");
+        assert_eq!(out.status.code(), Some(code), "{args:?}:\n{err}");
+        if code == 1 {
+            assert!(err.contains("chattering"), "{args:?}:\n{err}");
+        }
+    }
+    // As `head -1` does: one line read, then the pipe closed while blocksim still writes
+    // (the Markdown reference is larger than a pipe's buffer).
+    let mut child = Command::new(exe)
+        .args(["blocks", "--markdown"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("run blocksim");
+    let mut first = String::new();
+    std::io::BufReader::new(child.stdout.take().unwrap()).read_line(&mut first).unwrap();
+    assert_eq!(first, "# blocksim block reference\n");
+    let out = child.wait_with_output().unwrap();
+    let err = stderr(&out);
+    assert!(!err.contains("panicked"), "{err}");
+    assert_eq!(out.status.code(), Some(0), "{err}");
 }
