@@ -372,3 +372,32 @@ fn a_closed_stdout_pipe_ends_quietly() {
     assert!(!err.contains("panicked"), "{err}");
     assert_eq!(out.status.code(), Some(0), "{err}");
 }
+
+/// A bare number is SI, in a model file and on the command line alike; but where the
+/// model writes the parameter in other units, `--set rate=30` most likely means those
+/// units, so it is a warning that says what it is taken as and how to write the unit.
+#[test]
+fn a_bare_number_in_set_for_a_parameter_with_units_is_a_warning() {
+    let text = format!(
+        "{SIM}[parameters]\nrate = \"10 bar/s\"\nplain = 4\nlength = \"2 m\"\n\n[blocks.c]\ntype = \"constant\"\nvalue = \"rate\"\n\n\
+         [blocks.d]\ntype = \"constant\"\nvalue = \"plain*length\"\n"
+    );
+    let path = model("bare_set", &[("model.toml", &text)]);
+    let p = path.to_str().unwrap();
+    let out = blocksim(&["check", p, "--set", "rate=30"]);
+    let err = stderr(&out);
+    assert!(out.status.success(), "{err}");
+    let warning = err.lines().find(|l| l.starts_with("warning:")).unwrap_or_else(|| panic!("no warning in:\n{err}"));
+    assert!(warning.contains("--set rate=30") && warning.contains("`rate`") && warning.contains("30 Pa/s"), "{err}");
+    assert!(err.contains("--set rate=\"30 bar/s\""), "{err}");
+    // The same run also warns: the value is what a run uses.
+    let out = blocksim(&["run", p, "--set", "rate=30", "--quiet"]);
+    assert!(out.status.success() && stderr(&out).contains("30 Pa/s"), "{}", stderr(&out));
+    // With a unit, or where the model itself writes a bare number or an SI unit, the
+    // number means what it says.
+    for set in ["rate=30 bar/s", "plain=5", "length=3"] {
+        let out = blocksim(&["check", p, "--set", set]);
+        assert!(out.status.success(), "{set}: {}", stderr(&out));
+        assert!(!stderr(&out).contains("warning"), "{set}: {}", stderr(&out));
+    }
+}

@@ -47,6 +47,7 @@ pub fn load_model(path: &Path, overrides: &[Override]) -> Result<FlatModel, Mode
         flanges: Vec::new(),
         roots: HashMap::new(),
         expanded: HashMap::new(),
+        warnings: Vec::new(),
     };
     let text = read_model_file(path).map_err(|e| match e {
         ReadError::Io(e) => {
@@ -62,7 +63,8 @@ pub fn load_model(path: &Path, overrides: &[Override]) -> Result<FlatModel, Mode
         let value = expr::eval_text(&o.value, &|_| None).map_err(|e| {
             ModelError::plain(e.kind, format!("--set {}={}: {}", o.name, o.value, e.message)).with_help_opt(e.help)
         })?;
-        cli.insert(o.name.clone(), ParamOverride { value, span: None, origin: format!("--set {}", o.name) });
+        let origin = format!("--set {}={}", o.name, o.value);
+        cli.insert(o.name.clone(), ParamOverride { value, span: None, origin });
     }
 
     let canonical = path.canonicalize().unwrap_or_else(|_| path.to_path_buf());
@@ -88,7 +90,7 @@ pub fn load_model(path: &Path, overrides: &[Override]) -> Result<FlatModel, Mode
         signals: loader.signals,
         flanges: loader.flanges,
         parameters: instance.scope,
-        warnings: Vec::new(),
+        warnings: loader.warnings,
     })
 }
 
@@ -102,6 +104,7 @@ struct Loader {
     /// Blocks one instance of a file expands to (`None`: it cannot be counted, e.g. a
     /// missing file or a cycle, which instantiating it reports properly).
     expanded: HashMap<FileId, Option<u64>>,
+    warnings: Vec<crate::Warning>,
 }
 
 enum ReadError {
@@ -221,7 +224,7 @@ impl Loader {
     ) -> Result<Instance, ModelError> {
         let root_table = self.table(root, "a model file")?;
         let params = root_table.get("parameters").map(|(_, v)| v);
-        let scope = Arc::new(parameters::evaluate(params, overrides, &self.sources, root.span)?);
+        let scope = Arc::new(parameters::evaluate(params, overrides, &self.sources, root.span, &mut self.warnings)?);
         let base_dir = self.sources.file(file).path.parent().map(Path::to_path_buf).unwrap_or_default();
 
         let mut names = LocalNames { prefix: prefix.to_string(), plain: IndexSet::new(), subsystems: IndexMap::new() };

@@ -5,11 +5,14 @@
 use indexmap::IndexMap;
 
 use crate::build::Scope;
+use crate::dim::Dim;
 use crate::error::{suggestion, ModelError, ModelErrorKind};
 use crate::expr;
 use crate::quantity::Quantity;
 use crate::source::{SourceMap, Span};
+use crate::units;
 use crate::value::{Spanned, Table, Value};
+use crate::Warning;
 
 /// A value that replaces a parameter's own, already evaluated where it was written.
 #[derive(Debug, Clone)]
@@ -21,18 +24,26 @@ pub struct ParamOverride {
     pub origin: String,
 }
 
+impl ParamOverride {
+    fn is_from_command_line(&self) -> bool {
+        self.span.is_none()
+    }
+}
+
 enum State {
     Pending,
     InProgress,
     Done(Quantity),
 }
 
-/// Evaluate `table` with `overrides` applied. Every override must name an entry.
+/// Evaluate `table` with `overrides` applied. Every override must name an entry. What
+/// is allowed but likely not meant is added to `warnings`.
 pub fn evaluate(
     table: Option<&Spanned<Value>>,
     overrides: &IndexMap<String, ParamOverride>,
     sources: &SourceMap,
     table_span_for_errors: Span,
+    warnings: &mut Vec<Warning>,
 ) -> Result<Scope, ModelError> {
     let empty = Table::new();
     let entries = match table.map(|t| &t.value) {
@@ -64,6 +75,7 @@ pub fn evaluate(
         overrides,
         sources,
         state: entries.keys().map(|k| (k.as_str(), State::Pending)).collect(),
+        warnings,
     };
     let mut scope = Scope::new();
     for name in entries.keys() {
@@ -78,6 +90,7 @@ struct Evaluator<'a> {
     overrides: &'a IndexMap<String, ParamOverride>,
     sources: &'a SourceMap,
     state: IndexMap<&'a str, State>,
+    warnings: &'a mut Vec<Warning>,
 }
 
 impl<'a> Evaluator<'a> {
@@ -117,6 +130,11 @@ impl<'a> Evaluator<'a> {
                             None => ModelError::plain(ModelErrorKind::Dimension, msg),
                         };
                         return Err(err);
+                    }
+                }
+                if ov.is_from_command_line() && ov.value.dim.is_none() {
+                    if let Some(w) = bare_number_warning(name, ov, own, value) {
+                        self.warnings.push(w);
                     }
                 }
                 Quantity { value: ov.value.value, dim: ov.value.dim.or(own.dim) }
@@ -165,4 +183,60 @@ impl<'a> Evaluator<'a> {
             )),
         }
     }
+}
+
+/// `--set NAME=NUMBER` is SI, as a bare number in a model file is; but where the model
+/// writes the parameter in another unit (`rate = "10 bar/s"`), a number typed on the
+/// command line most likely means that unit, and taking it as SI would be silently off
+/// by the unit's scale. `None` when the number means the same either way: the model's
+/// value is itself a bare number or a ratio, or is written in the SI unit.
+fn bare_number_warning(name: &str, ov: &ParamOverride, own: Quantity, written: &Spanned<Value>) -> Option<Warning> {
+    let dim = own.dim?;
+    let text = written.value.as_str()?;
+    let unit = written_unit(text);
+    let scale = unit.and_then(|u| units::parse_unit(u).ok()).map(|(scale, _)| scale);
+    match scale {
+        Some(1.0) => return None,
+        None if dim.is_dimensionless() => return None,
+        _ => {}
+    }
+    let v = ov.value.value;
+    let taken = if dim.is_dimensionless() {
+        format!("{v} (radians for an angle, a fraction rather than a percentage)")
+    } else {
+        format!("{v} {}", si_unit_text(dim))
+    };
+    let message = format!(
+        "a bare number on the command line is in SI units: `{name}` is taken as {taken}, where the model writes \"{}\"",
+        text.trim()
+    );
+    let (set_name, set_value) = ov.origin.split_once('=').unwrap_or((&ov.origin, ""));
+    let help = match unit {
+        Some(u) => format!("if you meant {u}, write {set_name}=\"{set_value} {u}\""),
+        None => format!("write the unit to be sure, e.g. {set_name}=\"{set_value} {}\"", si_unit_text(dim)),
+    };
+    Some(Warning::new(vec![ov.origin.clone()], message).with_help(help))
+}
+
+/// The unit of a value written as a number and a unit (`"10 bar/s"` -> `bar/s`); `None`
+/// for an expression or a bare number.
+fn written_unit(text: &str) -> Option<&str> {
+    let (number, unit) = text.trim().split_once(char::is_whitespace)?;
+    let unit = unit.trim();
+    (number.parse::<f64>().is_ok() && units::parse_quantity(text).is_ok()).then_some(unit)
+}
+
+/// The SI unit to show for `dim`: its own if it has a name, else a named one per second
+/// or times a second (a pressure rate is "Pa/s", not "kg/m/s^3").
+fn si_unit_text(dim: Dim) -> String {
+    if dim.name().is_some() {
+        return dim.si_unit();
+    }
+    if let Some(d) = units::checked_mul(dim, Dim::TIME, false).filter(|d| d.name().is_some()) {
+        return format!("{}/s", d.si_unit());
+    }
+    if let Some(d) = units::checked_mul(dim, Dim::TIME, true).filter(|d| d.name().is_some()) {
+        return format!("{}*s", d.si_unit());
+    }
+    dim.si_unit()
 }
