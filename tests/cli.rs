@@ -401,3 +401,47 @@ fn a_bare_number_in_set_for_a_parameter_with_units_is_a_warning() {
         assert!(!stderr(&out).contains("warning"), "{set}: {}", stderr(&out));
     }
 }
+
+/// A `--set` can make a value the model derives from it invalid: `--set
+/// m_vehicle="1800 kg"` on amt4 makes `J_wheel = "J_w - m_vehicle * r_wheel^2"`
+/// negative. The model file shows no mistake at the place the error points, so the
+/// error says which `--set` the rejected value derives from, through which parameters,
+/// across subsystem instances too, and in the evaluation of a parameter itself.
+#[test]
+fn an_invalid_value_derived_from_a_set_names_the_set_and_the_chain() {
+    let amt4 = common::model_path("models/amt4.toml");
+    let out = blocksim(&["check", amt4.to_str().unwrap(), "--set", "m_vehicle=1800 kg"]);
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("amt4.toml:") && err.contains("wheel inertia"), "{err}");
+    assert!(
+        err.contains("`J_wheel` = -29") && err.contains("derives from `m_vehicle`, set by --set m_vehicle=1800 kg"),
+        "{err}"
+    );
+    // The error is about J_wheel: the block's other parameter from m_vehicle is fine.
+    assert!(!err.contains("`m_vehicle` = 1800 kg is set by"), "{err}");
+
+    let top = format!("{SIM}[parameters]\nm = \"1 kg\"\n\n[blocks.wheel]\ntype = \"wheel.toml\"\nmass = \"m\"\n");
+    let wheel = "[parameters]\nmass = \"1 kg\"\nJ = \"0.5 kg*m^2 - mass * (0.5 m)^2\"\n\n\
+                 [blocks.disc]\ntype = \"inertia\"\nJ = \"J\"\n";
+    let path = model("derived_set", &[("model.toml", &top), ("wheel.toml", wheel)]);
+    let p = path.to_str().unwrap();
+    assert!(blocksim(&["check", p]).status.success());
+    let out = blocksim(&["check", p, "--set", "m=3 kg"]);
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("wheel.toml:") && err.contains("inertia must be positive"), "{err}");
+    assert!(
+        err.contains("`wheel/J` = -0.25 kg*m^2 derives from `wheel/mass`, which derives from `m`, set by --set m=3 kg"),
+        "{err}"
+    );
+
+    let text = format!(
+        "{SIM}[parameters]\nn = 3\nratio = \"3 / (n - 2)\"\n\n[blocks.c]\ntype = \"constant\"\nvalue = \"ratio\"\n"
+    );
+    let path = model("derived_set_eval", &[("model.toml", &text)]);
+    let out = blocksim(&["check", path.to_str().unwrap(), "--set", "n=2"]);
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("division by zero") && err.contains("`n` = 2 is set by --set n=2"), "{err}");
+}

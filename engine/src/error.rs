@@ -40,8 +40,13 @@ pub struct ModelErrorData {
     pub location: Option<String>,
     pub label: String,
     pub help: Option<String>,
+    /// What else the reader needs to see the cause, one line each (which `--set` a
+    /// rejected value derives from), shown after the message.
+    pub notes: Vec<String>,
     source: Option<NamedSource<String>>,
     span: Option<(usize, usize)>,
+    /// The span the error points at, with its file, to tell which value it is about.
+    place: Option<Span>,
 }
 
 impl std::ops::Deref for ModelError {
@@ -60,8 +65,10 @@ impl ModelError {
             location: None,
             label: String::new(),
             help: None,
+            notes: Vec::new(),
             source: None,
             span: None,
+            place: None,
         }))
     }
 
@@ -75,8 +82,10 @@ impl ModelError {
             location: Some(sources.location(span)),
             label: String::new(),
             help: None,
+            notes: Vec::new(),
             source: Some(NamedSource::new(name, file.text.clone())),
             span: Some((span.start, span.end.saturating_sub(span.start).max(1))),
+            place: Some(span),
         }))
     }
 
@@ -95,6 +104,20 @@ impl ModelError {
         self
     }
 
+    /// Add a line of context after the message (repeated lines are added once).
+    pub fn with_note(mut self, note: impl Into<String>) -> Self {
+        let note = note.into();
+        if !self.0.notes.contains(&note) {
+            self.0.notes.push(note);
+        }
+        self
+    }
+
+    /// Where in which file the error points, if anywhere.
+    pub fn place(&self) -> Option<Span> {
+        self.0.place
+    }
+
     /// The error as a user sees it on a terminal without colours: location, message,
     /// the labelled snippet and the help line.
     pub fn render(&self) -> String {
@@ -111,9 +134,13 @@ impl ModelError {
 impl fmt::Display for ModelError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match &self.location {
-            Some(loc) => write!(f, "{loc}: {}", self.message),
-            None => write!(f, "{}", self.message),
+            Some(loc) => write!(f, "{loc}: {}", self.message)?,
+            None => write!(f, "{}", self.message)?,
         }
+        for note in &self.notes {
+            write!(f, "\n  note: {note}")?;
+        }
+        Ok(())
     }
 }
 

@@ -17,10 +17,10 @@ use crate::error::{suggestion, ModelError, ModelErrorKind};
 use crate::library::Library;
 use crate::mechanics::network::FlangeLookup;
 use crate::mechanics::NetworkBuilder;
-use crate::model::{Endpoint, FlatModel};
+use crate::model::{Endpoint, FlatBlock, FlatModel};
 use crate::sink::SignalInfo;
 use crate::source::Span;
-use crate::value::Spanned;
+use crate::value::{Spanned, Value};
 
 /// Build and wire the blocks of `model`.
 pub fn compile(model: &FlatModel, library: &Library) -> Result<System, ModelError> {
@@ -42,8 +42,9 @@ pub fn compile(model: &FlatModel, library: &Library) -> Result<System, ModelErro
             .with_label("not a block type")
             .with_help(help)
         })?;
-        let ctx = BuildCtx::new(&fb.name, ty.spec, &fb.params, sources, &fb.scope, &fb.base_dir, fb.span)?;
-        let block = (ty.build)(&ctx)?;
+        let built = BuildCtx::new(&fb.name, ty.spec, &fb.params, sources, &fb.scope, &fb.base_dir, fb.span)
+            .and_then(|ctx| (ty.build)(&ctx));
+        let block = built.map_err(|e| with_derivations(e, fb))?;
         let ports = block.ports();
         if let Some(m) = block.mechanics() {
             if !network.add_element(blocks.len(), &fb.name, m, &ports) {
@@ -192,6 +193,25 @@ pub fn compile(model: &FlatModel, library: &Library) -> Result<System, ModelErro
     system.mechanics_summary = mechanics_summary;
     system.order_mode_checks(&graph::data_flow_order(&block_connections, &system.order));
     Ok(system)
+}
+
+/// `err`, rejecting a parameter of block `fb`, with how each `--set` that reached the
+/// parameter's value did: the value is then not the one the model file shows. The
+/// parameter is the one whose value holds the place the error points at; an error
+/// about the block as a whole (or a place in no parameter) may concern any of them.
+fn with_derivations(err: ModelError, fb: &FlatBlock) -> ModelError {
+    if fb.derivations.is_empty() {
+        return err;
+    }
+    let holds = |v: &Spanned<Value>| {
+        err.place().is_some_and(|p| p.file == v.span.file && v.span.start <= p.start && p.end <= v.span.end)
+    };
+    let written: Vec<&Spanned<Value>> = fb.params.iter().map(|(_, _, v)| v).collect();
+    let pointed: Vec<&Spanned<Value>> = written.iter().copied().filter(|v| holds(v)).collect();
+    let concerned = if pointed.is_empty() { written } else { pointed };
+    let names: Vec<String> = concerned.into_iter().flat_map(crate::model::used_names).collect();
+    let notes = crate::model::derivation_notes(names.iter().map(String::as_str), &fb.scope, &fb.derivations);
+    notes.into_iter().fold(err, ModelError::with_note)
 }
 
 /// Running totals of the system's states, signals, inputs and zero-crossing functions.

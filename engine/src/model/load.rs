@@ -7,7 +7,7 @@ use std::rc::Rc;
 use std::sync::Arc;
 
 use super::connections::{parse_connection, ConnectionText, EndpointText};
-use super::parameters::{self, ParamOverride};
+use super::parameters::{self, Derivation, Derivations, ParamOverride};
 use super::{simulation, Endpoint, FlangeConnection, FlatBlock, FlatModel, SignalConnection};
 use crate::build::Scope;
 use crate::defaults;
@@ -64,7 +64,7 @@ pub fn load_model(path: &Path, overrides: &[Override]) -> Result<FlatModel, Mode
             ModelError::plain(e.kind, format!("--set {}={}: {}", o.name, o.value, e.message)).with_help_opt(e.help)
         })?;
         let origin = format!("--set {}={}", o.name, o.value);
-        cli.insert(o.name.clone(), ParamOverride { value, span: None, origin });
+        cli.insert(o.name.clone(), ParamOverride { value, span: None, origin, derived_from: Vec::new() });
     }
 
     let canonical = path.canonicalize().unwrap_or_else(|_| path.to_path_buf());
@@ -224,7 +224,9 @@ impl Loader {
     ) -> Result<Instance, ModelError> {
         let root_table = self.table(root, "a model file")?;
         let params = root_table.get("parameters").map(|(_, v)| v);
-        let scope = Arc::new(parameters::evaluate(params, overrides, &self.sources, root.span, &mut self.warnings)?);
+        let evaluated = parameters::evaluate(params, overrides, &self.sources, root.span, prefix, &mut self.warnings)?;
+        let scope = Arc::new(evaluated.scope);
+        let derivations = Arc::new(evaluated.derivations);
         let base_dir = self.sources.file(file).path.parent().map(Path::to_path_buf).unwrap_or_default();
 
         let mut names = LocalNames { prefix: prefix.to_string(), plain: IndexSet::new(), subsystems: IndexMap::new() };
@@ -252,8 +254,9 @@ impl Loader {
                     .map(|(k, (ks, v))| (k.clone(), *ks, v.clone()))
                     .collect();
                 if type_name.ends_with(".toml") {
+                    let outer = Outer { scope: &scope, derivations: &derivations };
                     let interface =
-                        self.subsystem(&base_dir, type_name, type_value.span, name, prefix, &params, &scope, stack)?;
+                        self.subsystem(&base_dir, type_name, type_value.span, name, prefix, &params, outer, stack)?;
                     names.subsystems.insert(name.clone(), interface);
                 } else {
                     // Subsystems are checked before they are instantiated; this catches
@@ -273,6 +276,7 @@ impl Loader {
                         span: body.span,
                         params,
                         scope: scope.clone(),
+                        derivations: derivations.clone(),
                         base_dir: base_dir.clone(),
                     });
                 }
@@ -375,7 +379,7 @@ impl Loader {
         name: &str,
         prefix: &str,
         params: &[(String, Span, Spanned<Value>)],
-        scope: &Scope,
+        outer: Outer,
         stack: &mut Vec<PathBuf>,
     ) -> Result<Interface, ModelError> {
         if stack.len() >= defaults::MAX_SUBSYSTEM_DEPTH {
@@ -421,11 +425,16 @@ impl Loader {
         }
         let mut overrides = IndexMap::new();
         for (key, key_span, value) in params {
+            let uses = used_names(value);
             let q = match &value.value {
                 Value::Integer(i) => crate::Quantity::plain(*i as f64),
                 Value::Float(f) => crate::Quantity::plain(*f),
-                Value::String(s) => expr::eval_text(s, &|n| scope.get(n).copied()).map_err(|e| {
-                    self.err(e.kind, value.span.inside_string(e.offset, e.len), e.message).with_help_opt(e.help)
+                Value::String(s) => expr::eval_text(s, &|n| outer.scope.get(n).copied()).map_err(|e| {
+                    let err =
+                        self.err(e.kind, value.span.inside_string(e.offset, e.len), e.message).with_help_opt(e.help);
+                    let notes =
+                        parameters::derivation_notes(uses.iter().map(String::as_str), outer.scope, outer.derivations);
+                    notes.into_iter().fold(err, ModelError::with_note)
                 })?,
                 other => {
                     return Err(self.err(
@@ -435,9 +444,15 @@ impl Loader {
                     ))
                 }
             };
+            let mut derived_from: Vec<Derivation> = Vec::new();
+            for d in uses.iter().flat_map(|n| outer.derivations.get(n.as_str())).flatten() {
+                if !derived_from.iter().any(|r| r.origin == d.origin) {
+                    derived_from.push(d.clone());
+                }
+            }
             overrides.insert(
                 key.clone(),
-                ParamOverride { value: q, span: Some(*key_span), origin: format!("block `{name}`") },
+                ParamOverride { value: q, span: Some(*key_span), origin: format!("block `{name}`"), derived_from },
             );
         }
         stack.push(canonical);
@@ -596,6 +611,40 @@ impl Loader {
         Err(self
             .err(ModelErrorKind::BadConnection, span, format!("no block named `{}`", ep.block))
             .with_help_opt(suggestion(&ep.block, all)))
+    }
+}
+
+/// The parameters of the including file that a subsystem instance's keys are evaluated in.
+#[derive(Clone, Copy)]
+struct Outer<'a> {
+    scope: &'a Scope,
+    derivations: &'a Derivations,
+}
+
+/// The names an expression value uses, in order of first use; none for a number or
+/// for text that does not parse (evaluating it reports that).
+pub(crate) fn used_names(value: &Spanned<Value>) -> Vec<String> {
+    let mut names = Vec::new();
+    collect_names(value, &mut names);
+    names
+}
+
+/// The names used by every expression in `value`, arrays and tables included (a
+/// block's table of breakpoints, an `equations` block's outputs).
+fn collect_names(value: &Spanned<Value>, names: &mut Vec<String>) {
+    match &value.value {
+        Value::String(text) => {
+            if let Ok(parsed) = expr::parse(text) {
+                for n in parsed.variables() {
+                    if !names.iter().any(|m| m == n) {
+                        names.push(n.to_string());
+                    }
+                }
+            }
+        }
+        Value::Array(items) => items.iter().for_each(|v| collect_names(v, names)),
+        Value::Table(t) => t.values().for_each(|(_, v)| collect_names(v, names)),
+        _ => {}
     }
 }
 

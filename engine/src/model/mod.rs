@@ -13,7 +13,9 @@ mod parameters;
 mod simulation;
 
 pub use connections::{parse_connection, ConnectionText, EndpointText};
+pub(crate) use load::used_names;
 pub use load::{load_model, Override};
+pub use parameters::{derivation_notes, Derivation, Derivations};
 pub use simulation::{OutputSpec, SimulationSpec, SolverSpec};
 
 use crate::build::Scope;
@@ -35,6 +37,8 @@ pub struct FlatBlock {
     pub params: Vec<(String, Span, Spanned<Value>)>,
     /// `[parameters]` of the file this block is written in.
     pub scope: Arc<Scope>,
+    /// Which of them a `--set` reached, and how.
+    pub derivations: Arc<Derivations>,
     pub base_dir: PathBuf,
 }
 

@@ -22,6 +22,93 @@ pub struct ParamOverride {
     pub span: Option<Span>,
     /// How to name the override's origin in messages (`--set Je=0.3`, `block sync1`).
     pub origin: String,
+    /// The `--set`s its value derives from (a subsystem instance's key written as an
+    /// expression of the including file's parameters).
+    pub derived_from: Vec<Derivation>,
+}
+
+/// How a `--set` reached a parameter. A value a block rejects may be one the model's
+/// author never wrote: `--set m_vehicle="1800 kg"` makes `J_wheel = "J_w - m_vehicle *
+/// r_wheel^2"` negative. The error points at `J_wheel`'s use; this says why it changed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Derivation {
+    /// The parameter, then each one it derives from, ending with the one the `--set`
+    /// names; those of a subsystem instance are named `instance/name`.
+    pub through: Vec<String>,
+    /// The override as typed: `--set m_vehicle=1800 kg`.
+    pub origin: String,
+}
+
+impl Derivation {
+    fn from_override(parameter: String, origin: &str) -> Self {
+        Derivation { through: vec![parameter], origin: origin.to_string() }
+    }
+
+    /// The same override, reaching `parameter` through this one.
+    fn reaching(&self, parameter: String) -> Self {
+        let mut through = Vec::with_capacity(self.through.len() + 1);
+        through.push(parameter);
+        through.extend(self.through.iter().cloned());
+        Derivation { through, origin: self.origin.clone() }
+    }
+
+    /// One line for an error: "`J_wheel` = -29 kg*m^2 derives from `m_vehicle`, set by
+    /// --set m_vehicle=1800 kg".
+    pub fn describe(&self, value: Option<Quantity>) -> String {
+        let name = self.through.first().map_or("?", String::as_str);
+        let mut text = format!("`{name}`");
+        if let Some(q) = value {
+            text.push_str(&format!(" = {}", show_quantity(q)));
+        }
+        match &self.through[1.min(self.through.len())..] {
+            [] => text.push_str(&format!(" is set by {}", self.origin)),
+            [first, rest @ ..] => {
+                text.push_str(&format!(" derives from `{first}`"));
+                for r in rest {
+                    text.push_str(&format!(", which derives from `{r}`"));
+                }
+                text.push_str(&format!(", set by {}", self.origin));
+            }
+        }
+        text
+    }
+}
+
+/// The parameters of one file that a `--set` reached, each with how: one derivation
+/// for each `--set` that reaches it.
+pub type Derivations = IndexMap<String, Vec<Derivation>>;
+
+/// A file's `[parameters]`, evaluated.
+pub struct Evaluated {
+    pub scope: Scope,
+    pub derivations: Derivations,
+}
+
+/// The notes for an error about an expression that uses `names`: how each that a
+/// `--set` reached got its value.
+pub fn derivation_notes<'n>(
+    names: impl IntoIterator<Item = &'n str>,
+    scope: &Scope,
+    derivations: &Derivations,
+) -> Vec<String> {
+    let mut notes = Vec::new();
+    for name in names {
+        for d in derivations.get(name).into_iter().flatten() {
+            let note = d.describe(scope.get(name).copied());
+            if !notes.contains(&note) {
+                notes.push(note);
+            }
+        }
+    }
+    notes
+}
+
+/// A value as an error shows it: the SI number and unit.
+fn show_quantity(q: Quantity) -> String {
+    match q.dim {
+        Some(d) if !d.is_dimensionless() => format!("{} {}", q.value, d.si_unit()),
+        _ => format!("{}", q.value),
+    }
 }
 
 impl ParamOverride {
@@ -37,14 +124,16 @@ enum State {
 }
 
 /// Evaluate `table` with `overrides` applied. Every override must name an entry. What
-/// is allowed but likely not meant is added to `warnings`.
+/// is allowed but likely not meant is added to `warnings`. `prefix` is the subsystem
+/// instance's (`vehicle/`), empty at the top, to name its parameters in messages.
 pub fn evaluate(
     table: Option<&Spanned<Value>>,
     overrides: &IndexMap<String, ParamOverride>,
     sources: &SourceMap,
     table_span_for_errors: Span,
+    prefix: &str,
     warnings: &mut Vec<Warning>,
-) -> Result<Scope, ModelError> {
+) -> Result<Evaluated, ModelError> {
     let empty = Table::new();
     let entries = match table.map(|t| &t.value) {
         Some(Value::Table(t)) => t,
@@ -75,6 +164,8 @@ pub fn evaluate(
         overrides,
         sources,
         state: entries.keys().map(|k| (k.as_str(), State::Pending)).collect(),
+        derivations: Derivations::new(),
+        prefix,
         warnings,
     };
     let mut scope = Scope::new();
@@ -82,7 +173,7 @@ pub fn evaluate(
         let q = eval.value_of(name)?;
         scope.insert(name.clone(), q);
     }
-    Ok(scope)
+    Ok(Evaluated { scope, derivations: eval.derivations })
 }
 
 struct Evaluator<'a> {
@@ -90,6 +181,8 @@ struct Evaluator<'a> {
     overrides: &'a IndexMap<String, ParamOverride>,
     sources: &'a SourceMap,
     state: IndexMap<&'a str, State>,
+    derivations: Derivations,
+    prefix: &'a str,
     warnings: &'a mut Vec<Warning>,
 }
 
@@ -141,8 +234,39 @@ impl<'a> Evaluator<'a> {
             }
             None => own,
         };
+        let qualified = format!("{}{name}", self.prefix);
+        let reached: Vec<Derivation> = match self.overrides.get(name) {
+            Some(ov) if ov.is_from_command_line() => vec![Derivation::from_override(qualified, &ov.origin)],
+            Some(ov) => ov.derived_from.iter().map(|d| d.reaching(qualified.clone())).collect(),
+            None => {
+                let mut reached: Vec<Derivation> = Vec::new();
+                for dep in self.dependencies(name, value) {
+                    for d in self.derivations.get(dep.as_str()).into_iter().flatten() {
+                        if !reached.iter().any(|r| r.origin == d.origin) {
+                            reached.push(d.reaching(qualified.clone()));
+                        }
+                    }
+                }
+                reached
+            }
+        };
+        if !reached.is_empty() {
+            self.derivations.insert(name.to_string(), reached);
+        }
         self.state.insert(key, State::Done(q));
         Ok(q)
+    }
+
+    /// The other entries `value` uses, in order of first use.
+    fn dependencies(&self, name: &str, value: &Spanned<Value>) -> Vec<String> {
+        let Some(text) = value.value.as_str() else { return Vec::new() };
+        let Ok(parsed) = expr::parse(text) else { return Vec::new() };
+        parsed
+            .variables()
+            .into_iter()
+            .filter(|dep| *dep != name && self.entries.contains_key(*dep))
+            .map(str::to_string)
+            .collect()
     }
 
     fn evaluate_value(&mut self, name: &str, value: &Spanned<Value>) -> Result<Quantity, ModelError> {
@@ -169,10 +293,25 @@ impl<'a> Evaluator<'a> {
                     Some(State::Done(q)) => Some(*q),
                     _ => None,
                 };
-                expr::eval_text(text, &lookup).map_err(|e| {
-                    ModelError::at(e.kind, self.sources, value.span.inside_string(e.offset, e.len), e.message)
-                        .with_label(format!("in parameter `{name}`"))
-                        .with_help_opt(e.help)
+                let result = expr::eval_text(text, &lookup);
+                result.map_err(|e| {
+                    let mut err =
+                        ModelError::at(e.kind, self.sources, value.span.inside_string(e.offset, e.len), e.message)
+                            .with_label(format!("in parameter `{name}`"))
+                            .with_help_opt(e.help);
+                    let scope: Scope = self
+                        .state
+                        .iter()
+                        .filter_map(|(n, s)| match s {
+                            State::Done(q) => Some((n.to_string(), *q)),
+                            _ => None,
+                        })
+                        .collect();
+                    let deps = self.dependencies(name, value);
+                    for note in derivation_notes(deps.iter().map(String::as_str), &scope, &self.derivations) {
+                        err = err.with_note(note);
+                    }
+                    err
                 })
             }
             other => Err(ModelError::at(
