@@ -11,8 +11,8 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use blocksim_engine::error::suggestion;
 use blocksim_engine::{
-    expr, prepare, reference, run, Dim, ModelError, Override, Prepared, RunControl, RunEnd, RunInfo, RunResult, Sink,
-    Warning,
+    expr, prepare, reference, run, start, Dim, ModelError, Override, Prepared, RunControl, RunEnd, RunInfo, RunResult,
+    Sink, Warning,
 };
 use blocksim_solvers::Method;
 use blocksim_viz::{compare_files, CsvSink, Pacer, Tolerances};
@@ -171,7 +171,7 @@ fn command() -> ExitCode {
             let opts = RunOptions { stop_time, solver, step, csv, events, quiet, rerun, connect, rrd, realtime };
             return run_command(&model, &set, &opts, &library);
         }
-        Command::Check { model, set } => prepare(&model, &set, &library).map(|p| print_check(&p)),
+        Command::Check { model, set } => return check_command(&model, &set, &library),
         Command::Graph { model, set } => {
             prepare(&model, &set, &library).map(|p| out!("{}", blocksim_engine::compile::to_dot(&p.system)))
         }
@@ -415,6 +415,31 @@ fn print_summary(r: &RunResult, csv: Option<&Path>) {
     if let Some(p) = csv {
         outln!("signals written to {}", p.display());
     }
+}
+
+/// `check`: the model compiled, then started as a run starts it, so that what a run
+/// would report at its start time (an algebraic loop without a solution, a NaN at
+/// t = 0) fails the check too, with the run's message and exit code. Only a model that
+/// starts is listed: a listing ending in "ok" above an error would contradict it.
+fn check_command(path: &Path, set: &[Override], library: &blocksim_engine::Library) -> ExitCode {
+    let mut p = match prepare(path, set, library) {
+        Ok(p) => p,
+        Err(e) => return report(e),
+    };
+    if let Some(spec) = &p.model.simulation {
+        let started = start(&mut p.system, spec, &p.model.name);
+        if let Err(e) = &started.outcome {
+            print_warnings(p.model.warnings.iter().chain(&p.system.warnings).chain(&started.warnings));
+            eprintln!("error: {e}");
+            eprintln!("  a run of this model fails at its start time, t = {} s", spec.start_time_s);
+            return ExitCode::from(EXIT_RUN_FAILED);
+        }
+        print_check(&p);
+        print_warnings(&started.warnings);
+    } else {
+        print_check(&p);
+    }
+    ExitCode::SUCCESS
 }
 
 fn print_check(p: &Prepared) {

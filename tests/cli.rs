@@ -445,3 +445,39 @@ fn an_invalid_value_derived_from_a_set_names_the_set_and_the_chain() {
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("division by zero") && err.contains("`n` = 2 is set by --set n=2"), "{err}");
 }
+
+/// `check` starts the model as a run does: a model whose run fails at its start time
+/// (an algebraic loop or algebraic equation without a solution, a NaN at t = 0) fails
+/// the check with the run's own error line and exit code, where it used to print "ok".
+/// A model that fails later, or none at all, is listed as before.
+#[test]
+fn check_reports_what_a_run_reports_at_its_start() {
+    let nan = format!(
+        "{SIM}[blocks.root]\ntype = \"equations\"\nstates = {{ x = -1.0 }}\nderivatives = {{ x = \"1\" }}\n\
+         outputs = {{ y = \"sqrt(x)\" }}\n"
+    );
+    let nan = model("check_nan_at_start", &[("model.toml", &nan)]);
+    let faults = common::model_path("tests/models/faults");
+    let failing = [faults.join("newton_divergence.toml"), faults.join("newton_dae.toml"), nan];
+    for path in &failing {
+        let p = path.to_str().unwrap();
+        let run = blocksim(&["run", p, "--quiet"]);
+        let run_error = stderr(&run).lines().find(|l| l.starts_with("error:")).map(str::to_string);
+        let run_error = run_error.unwrap_or_else(|| panic!("{p}: no error from run:\n{}", stderr(&run)));
+        assert!(run_error.contains("at t = 0 s"), "{p}: {run_error}");
+        let check = blocksim(&["check", p]);
+        let err = stderr(&check);
+        assert_eq!(check.status.code(), run.status.code(), "{p}: {err}");
+        assert_eq!(check.status.code(), Some(1), "{p}: {err}");
+        assert!(err.lines().any(|l| l == run_error), "{p}: expected `{run_error}` in:\n{err}");
+        assert!(!stdout(&check).contains("ok"), "{p}: {}", stdout(&check));
+    }
+    let nan_error = stderr(&blocksim(&["check", failing[2].to_str().unwrap()]));
+    assert!(nan_error.contains("output `root.y` is NaN"), "{nan_error}");
+    // Fails at t = 1 s, not at the start; and a model without faults.
+    for later in [faults.join("nan_output.toml"), common::model_path("models/examples/oscillator.toml")] {
+        let check = blocksim(&["check", later.to_str().unwrap()]);
+        assert!(check.status.success(), "{}", stderr(&check));
+        assert!(stdout(&check).ends_with("ok\n"), "{}", stdout(&check));
+    }
+}

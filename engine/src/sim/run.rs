@@ -93,6 +93,35 @@ pub fn run(
     sinks: &mut [&mut dyn Sink],
     control: RunControl,
 ) -> RunResult {
+    run_until(sys, spec, model_name, sinks, control, Extent::Whole)
+}
+
+/// What a run does at its start time, and no more: the solver set up, algebraic
+/// variables made consistent, modes settled, the sample hits and crossings due at the
+/// start handled, and the solver started on the derivatives there. `blocksim check`
+/// runs it, so that a model whose run would fail at its start (an algebraic loop
+/// without a solution, a NaN at t = 0) fails the check with the run's own error.
+pub fn start(sys: &mut System, spec: &SimulationSpec, model_name: &str) -> RunResult {
+    run_until(sys, spec, model_name, &mut [], RunControl::default(), Extent::Start)
+}
+
+/// How far a run goes.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Extent {
+    /// To the stop time.
+    Whole,
+    /// Through the start time's events and the solver's start.
+    Start,
+}
+
+fn run_until(
+    sys: &mut System,
+    spec: &SimulationSpec,
+    model_name: &str,
+    sinks: &mut [&mut dyn Sink],
+    control: RunControl,
+    extent: Extent,
+) -> RunResult {
     let wall = Instant::now();
     let mut options = spec.solver.options;
     if !spec.solver.max_step_given && !spec.solver.method.is_fixed_step() {
@@ -147,7 +176,7 @@ pub fn run(
         method: spec.solver.method,
         only_inputs_jumped: false,
     };
-    let outcome = lp.run(sys, &mut out, &control);
+    let outcome = lp.run(sys, &mut out, &control, extent);
     let stats = lp.integrator.stats();
     let t_end = lp.t;
     out.finish(spec, wall, stats, lp.events, t_end, outcome)
@@ -197,7 +226,13 @@ impl Loop {
         SimError::Solver { method: self.method.name(), t: self.integrator.t().max(self.t), message }
     }
 
-    fn run(&mut self, sys: &mut System, out: &mut Output, control: &RunControl) -> Result<(), SimError> {
+    fn run(
+        &mut self,
+        sys: &mut System,
+        out: &mut Output,
+        control: &RunControl,
+        extent: Extent,
+    ) -> Result<(), SimError> {
         let t0 = self.t;
         self.consistent(sys)?;
         // Start: modes consistent with the initial values, then the hits due at the start.
@@ -213,6 +248,9 @@ impl Loop {
         sys.eval_outputs(t0, &self.x);
         out.record(sys, t0);
         self.restart(sys)?;
+        if extent == Extent::Start {
+            return Ok(());
+        }
 
         let mut steps: u64 = 0;
         while self.t < self.stop && !same_instant(self.t, self.stop) {
