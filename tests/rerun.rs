@@ -5,13 +5,39 @@
 //! warning, never data; the real viewer renders a recording headless.
 //!
 //! Tests that need the `rerun` CLI or the Python SDK (`pip install rerun-sdk==0.36.3`,
-//! done by .ci/run) skip with a message when they are missing, except in CI (`CI=true`),
-//! where a missing viewer is a failure.
+//! done by .ci/run) are ignored when they are missing, except in CI (`CI=true`), where a
+//! missing viewer is a failure. Whether the viewer is there is known only at run time,
+//! and the built-in harness can only ignore a test at compile time (`#[ignore]`): a test
+//! that returned early counted as passed, and the summary said nothing of the skip. So
+//! this file has its own harness (libtest-mimic, `harness = false` in Cargo.toml), whose
+//! tests can end as ignored at run time, with the reason on the test's line.
 
 mod common;
 
 use std::path::Path;
 use std::process::{Command, Output};
+
+use libtest_mimic::{Arguments, Trial};
+
+fn main() {
+    libtest_mimic::run(&Arguments::from_args(), trials()).exit()
+}
+
+#[cfg(feature = "rerun")]
+use with_rerun::trials;
+
+#[cfg(not(feature = "rerun"))]
+fn trials() -> Vec<Trial> {
+    vec![plain("rerun_flags_say_the_build_lacks_rerun", rerun_flags_say_the_build_lacks_rerun)]
+}
+
+/// A test that needs nothing but blocksim; it fails by panicking, as a `#[test]` does.
+fn plain(name: &'static str, test: fn()) -> Trial {
+    Trial::test(name, move || {
+        test();
+        Ok(())
+    })
+}
 
 fn blocksim(args: &[&str]) -> Output {
     blocksim_env(args, &[])
@@ -35,7 +61,6 @@ fn s(p: &Path) -> &str {
 }
 
 #[cfg(not(feature = "rerun"))]
-#[test]
 fn rerun_flags_say_the_build_lacks_rerun() {
     let model = common::model_path("models/examples/oscillator.toml");
     let out = blocksim(&["run", s(&model), "--rrd", "x.rrd", "--quiet"]);
@@ -53,6 +78,11 @@ mod with_rerun {
     use std::time::{Duration, Instant};
 
     use blocksim_viz::{read_csv, CsvTable, RERUN_VERSION};
+    use libtest_mimic::{Completion, Failed};
+
+    fn in_ci() -> bool {
+        std::env::var("CI").is_ok_and(|v| v == "true")
+    }
 
     fn stdout(o: &Output) -> String {
         String::from_utf8_lossy(&o.stdout).into_owned()
@@ -74,9 +104,9 @@ mod with_rerun {
         LOCK.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
     }
 
-    /// Whether the `rerun` CLI and the Python SDK of our version are installed. Outside
-    /// CI a missing one skips the test (with a message); in CI it fails it.
-    fn rerun_installed(test: &str) -> bool {
+    /// `Err` with what is missing unless the `rerun` CLI and the Python SDK of our
+    /// version are installed.
+    fn viewer_missing() -> Result<(), String> {
         let cli = Command::new("rerun").arg("--version").output();
         let cli_ok =
             matches!(&cli, Ok(o) if o.status.success() && String::from_utf8_lossy(&o.stdout).contains(RERUN_VERSION));
@@ -85,16 +115,50 @@ mod with_rerun {
         let py_ok =
             matches!(&py, Ok(o) if o.status.success() && String::from_utf8_lossy(&o.stdout).trim() == RERUN_VERSION);
         if cli_ok && py_ok {
-            return true;
+            return Ok(());
         }
-        let what = format!(
-            "the `rerun` CLI and Python rerun-sdk {RERUN_VERSION} are needed (cli found: {cli_ok}, python module found: {py_ok}); install them with `pip install rerun-sdk=={RERUN_VERSION}`"
-        );
-        if std::env::var("CI").is_ok_and(|v| v == "true") {
-            panic!("{test}: {what} (.ci/run installs them)");
-        }
-        eprintln!("SKIPPED {test}: {what}");
-        false
+        Err(format!(
+            "needs the `rerun` CLI and Python rerun-sdk {RERUN_VERSION} (cli found: {cli_ok}, python module found: {py_ok}); install them with `pip install rerun-sdk=={RERUN_VERSION}`"
+        ))
+    }
+
+    /// A test that needs the viewer. Without one it is ignored, at run time, so that the
+    /// summary counts it as ignored rather than passed; in CI, which installs the viewer,
+    /// a missing one fails it.
+    fn with_viewer(name: &'static str, test: fn() -> Completion) -> Trial {
+        Trial::ignorable_test(name, move || match viewer_missing() {
+            Ok(()) => Ok(test()),
+            Err(what) if in_ci() => Err(Failed::from(format!("{what} (.ci/run installs them)"))),
+            Err(what) => Ok(Completion::ignored_with(what)),
+        })
+    }
+
+    /// Every test of this file.
+    pub fn trials() -> Vec<Trial> {
+        vec![
+            with_viewer("recording_matches_the_csv_of_the_same_run", recording_matches_the_csv_of_the_same_run),
+            with_viewer("the_blueprint_groups_views_as_the_model_says", the_blueprint_groups_views_as_the_model_says),
+            with_viewer("a_failed_run_keeps_its_samples_and_says_why", a_failed_run_keeps_its_samples_and_says_why),
+            with_viewer("streams_over_grpc_to_a_server_on_loopback", streams_over_grpc_to_a_server_on_loopback),
+            with_viewer(
+                "a_viewer_lost_mid_run_costs_one_warning_and_no_data",
+                a_viewer_lost_mid_run_costs_one_warning_and_no_data,
+            ),
+            with_viewer(
+                "rerun_spawns_the_viewer_on_path_and_streams_to_it",
+                rerun_spawns_the_viewer_on_path_and_streams_to_it,
+            ),
+            with_viewer("the_viewer_renders_a_recording_headless", the_viewer_renders_a_recording_headless),
+            plain(
+                "an_unreachable_viewer_is_a_warning_and_the_run_goes_on",
+                an_unreachable_viewer_is_a_warning_and_the_run_goes_on,
+            ),
+            plain("bad_rerun_arguments_are_usage_errors", bad_rerun_arguments_are_usage_errors),
+            plain(
+                "rerun_without_a_viewer_says_how_to_install_one_and_finishes",
+                rerun_without_a_viewer_says_how_to_install_one_and_finishes,
+            ),
+        ]
     }
 
     /// The viewer binary itself. The `rerun` on PATH that pip installs is a Python wrapper
@@ -305,11 +369,7 @@ mod with_rerun {
         let _ = child.wait();
     }
 
-    #[test]
-    fn recording_matches_the_csv_of_the_same_run() {
-        if !rerun_installed("recording_matches_the_csv_of_the_same_run") {
-            return;
-        }
+    fn recording_matches_the_csv_of_the_same_run() -> Completion {
         let _serial = one_rerun_process_at_a_time();
         let dir = scratch("match");
         for model in ["oscillator", "bouncing_ball"] {
@@ -330,6 +390,7 @@ mod with_rerun {
             }
             assert_events_match(&rec, &printed);
         }
+        Completion::Completed
     }
 
     /// The bouncing ball with its signals grouped by the model file.
@@ -346,11 +407,7 @@ mod with_rerun {
         path
     }
 
-    #[test]
-    fn the_blueprint_groups_views_as_the_model_says() {
-        if !rerun_installed("the_blueprint_groups_views_as_the_model_says") {
-            return;
-        }
+    fn the_blueprint_groups_views_as_the_model_says() -> Completion {
         let _serial = one_rerun_process_at_a_time();
         let dir = scratch("groups");
         let rrd = dir.join("ball.rrd");
@@ -374,13 +431,10 @@ mod with_rerun {
         let views = read_rrd(&plain).views;
         assert_eq!(views.keys().collect::<Vec<_>>(), ["events", "signals"]);
         assert_eq!(views["signals"].1, ["+ /ball/height", "+ /ball/velocity", "+ /ball/bounces"]);
+        Completion::Completed
     }
 
-    #[test]
-    fn a_failed_run_keeps_its_samples_and_says_why() {
-        if !rerun_installed("a_failed_run_keeps_its_samples_and_says_why") {
-            return;
-        }
+    fn a_failed_run_keeps_its_samples_and_says_why() -> Completion {
         let _serial = one_rerun_process_at_a_time();
         let dir = scratch("failed");
         let path = common::model_path("models/examples/bouncing_ball.toml");
@@ -393,13 +447,10 @@ mod with_rerun {
         let last = rec.events.last().expect("events");
         assert_eq!((last.0.as_str(), last.2.as_str()), ("/events", "ERROR"));
         assert!(last.3.contains("run failed at t = 12.85") && last.3.contains("chattering"), "{last:?}");
+        Completion::Completed
     }
 
-    #[test]
-    fn streams_over_grpc_to_a_server_on_loopback() {
-        if !rerun_installed("streams_over_grpc_to_a_server_on_loopback") {
-            return;
-        }
+    fn streams_over_grpc_to_a_server_on_loopback() -> Completion {
         let _serial = one_rerun_process_at_a_time();
         let dir = scratch("grpc");
         let received = dir.join("received.rrd");
@@ -414,13 +465,10 @@ mod with_rerun {
         assert_eq!(rec.blueprints, 1);
         assert_matches_csv(&rec, &read_csv(&csv).unwrap());
         assert_events_match(&rec, &printed_events(&stdout(&out)));
+        Completion::Completed
     }
 
-    #[test]
-    fn a_viewer_lost_mid_run_costs_one_warning_and_no_data() {
-        if !rerun_installed("a_viewer_lost_mid_run_costs_one_warning_and_no_data") {
-            return;
-        }
+    fn a_viewer_lost_mid_run_costs_one_warning_and_no_data() -> Completion {
         let _serial = one_rerun_process_at_a_time();
         let dir = scratch("lost");
         let server = Server::start(&dir.join("received.rrd"));
@@ -448,9 +496,9 @@ mod with_rerun {
         assert_eq!(table.times.last(), Some(&2.0));
         rrd_verify(&rrd);
         assert_matches_csv(&read_rrd(&rrd), &table);
+        Completion::Completed
     }
 
-    #[test]
     fn an_unreachable_viewer_is_a_warning_and_the_run_goes_on() {
         let dir = scratch("unreachable");
         let path = common::model_path("models/examples/oscillator.toml");
@@ -465,7 +513,6 @@ mod with_rerun {
         assert_eq!(read_csv(&csv).unwrap().times.len(), 2001);
     }
 
-    #[test]
     fn bad_rerun_arguments_are_usage_errors() {
         let path = common::model_path("models/examples/oscillator.toml");
         let out = blocksim(&["run", s(&path), "--connect", "http://127.0.0.1:9876", "--quiet"]);
@@ -478,7 +525,6 @@ mod with_rerun {
         assert_eq!(out.status.code(), Some(2));
     }
 
-    #[test]
     fn rerun_without_a_viewer_says_how_to_install_one_and_finishes() {
         // `--rerun` streams to a viewer already listening on the default port rather than
         // spawning one: beside a test whose server listens there, this run would stream
@@ -498,16 +544,11 @@ mod with_rerun {
 
     /// `--rerun` starts the `rerun` on PATH and streams to it. The `rerun` here is a
     /// stand-in that runs the real one as a loopback server saving what it gets.
-    #[test]
-    fn rerun_spawns_the_viewer_on_path_and_streams_to_it() {
-        if !rerun_installed("rerun_spawns_the_viewer_on_path_and_streams_to_it") {
-            return;
-        }
+    fn rerun_spawns_the_viewer_on_path_and_streams_to_it() -> Completion {
         let _serial = one_rerun_process_at_a_time();
         if TcpStream::connect(("127.0.0.1", 9876)).is_ok() {
-            assert!(std::env::var("CI").is_err(), "port 9876 is taken in CI");
-            eprintln!("SKIPPED rerun_spawns_the_viewer_on_path_and_streams_to_it: a viewer already listens on 9876");
-            return;
+            assert!(!in_ci(), "port 9876 is taken in CI");
+            return Completion::ignored_with("a viewer already listens on port 9876, where `--rerun` connects");
         }
         let dir = scratch("spawn");
         let bin = dir.join("bin");
@@ -551,16 +592,13 @@ mod with_rerun {
         assert!(!stderr(&out).contains("warning"), "{}", stderr(&out));
         assert!(std::fs::read_to_string(&argsfile).unwrap().contains("--port=9876"));
         assert_matches_csv(&read_rrd(&received), &read_csv(&csv).unwrap());
+        Completion::Completed
     }
 
     /// The real viewer, headless on a software Vulkan driver, renders the recording with
     /// its blueprint; the screenshot must not be blank. `BLOCKSIM_UPDATE_SCREENSHOT=1`
     /// also writes it to docs/viewer_bouncing_ball.png for the README.
-    #[test]
-    fn the_viewer_renders_a_recording_headless() {
-        if !rerun_installed("the_viewer_renders_a_recording_headless") {
-            return;
-        }
+    fn the_viewer_renders_a_recording_headless() -> Completion {
         let _serial = one_rerun_process_at_a_time();
         let dir = scratch("screenshot");
         let model = grouped_ball(&dir);
@@ -590,6 +628,7 @@ mod with_rerun {
         if std::env::var("BLOCKSIM_UPDATE_SCREENSHOT").is_ok_and(|v| v == "1") {
             std::fs::copy(&png, common::repo_root().join("docs/viewer_bouncing_ball.png")).unwrap();
         }
+        Completion::Completed
     }
 
     /// Fails unless the image has real content: many colours, and a good share of pixels
