@@ -11,8 +11,8 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use blocksim_engine::error::suggestion;
 use blocksim_engine::{
-    expr, prepare, reference, run, start, Dim, ModelError, Override, Prepared, RunControl, RunEnd, RunInfo, RunResult,
-    Sink, Warning,
+    expr, prepare, reference, run, run_start, Dim, ModelError, Override, Prepared, RunControl, RunEnd, RunInfo,
+    RunResult, Sink, Warning,
 };
 use blocksim_solvers::Method;
 use blocksim_viz::{compare_files, CsvSink, Pacer, Tolerances};
@@ -427,7 +427,7 @@ fn check_command(path: &Path, set: &[Override], library: &blocksim_engine::Libra
         Err(e) => return report(e),
     };
     if let Some(spec) = &p.model.simulation {
-        let started = start(&mut p.system, spec, &p.model.name);
+        let started = run_start(&mut p.system, spec, &p.model.name);
         if let Err(e) = &started.outcome {
             print_warnings(p.model.warnings.iter().chain(&p.system.warnings).chain(&started.warnings));
             eprintln!("error: {e}");

@@ -55,12 +55,12 @@ impl Derivation {
     /// One line for an error: "`J_wheel` = -29 kg*m^2 derives from `m_vehicle`, set by
     /// --set m_vehicle=1800 kg".
     pub fn describe(&self, value: Option<Quantity>) -> String {
-        let name = self.through.first().map_or("?", String::as_str);
+        let [name, from @ ..] = self.through.as_slice() else { return format!("set by {}", self.origin) };
         let mut text = format!("`{name}`");
         if let Some(q) = value {
             text.push_str(&format!(" = {}", show_quantity(q)));
         }
-        match &self.through[1.min(self.through.len())..] {
+        match from {
             [] => text.push_str(&format!(" is set by {}", self.origin)),
             [first, rest @ ..] => {
                 text.push_str(&format!(" derives from `{first}`"));

@@ -12,5 +12,5 @@ mod events;
 mod run;
 mod schedule;
 
-pub use run::{run, start, RunControl, RunResult, SimError};
+pub use run::{run, run_start, RunControl, RunResult, SimError};
 pub use schedule::same_instant;

@@ -101,7 +101,7 @@ pub fn run(
 /// start handled, and the solver started on the derivatives there. `blocksim check`
 /// runs it, so that a model whose run would fail at its start (an algebraic loop
 /// without a solution, a NaN at t = 0) fails the check with the run's own error.
-pub fn start(sys: &mut System, spec: &SimulationSpec, model_name: &str) -> RunResult {
+pub fn run_start(sys: &mut System, spec: &SimulationSpec, model_name: &str) -> RunResult {
     run_until(sys, spec, model_name, &mut [], RunControl::default(), Extent::Start)
 }
 
