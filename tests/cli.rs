@@ -325,3 +325,159 @@ fn an_input_driven_twice_is_an_error_at_the_second_connection() {
     );
     expect_error("twice", &text, "g.in\"]", &["input `g.in` is already driven", "use a `sum` block"]);
 }
+
+/// `blocksim ... | head` closes the pipe before blocksim has written everything: the
+/// rest of the output goes nowhere, quietly (no panic, no backtrace), and the exit code
+/// is still the command's own.
+#[test]
+fn a_closed_stdout_pipe_ends_quietly() {
+    use std::io::BufRead;
+    use std::process::Stdio;
+    let ball = common::model_path("models/examples/bouncing_ball.toml");
+    let m = ball.to_str().unwrap();
+    let exe = env!("CARGO_BIN_EXE_blocksim");
+    for (args, code) in [
+        (&["blocks"][..], 0),
+        (&["blocks", "--markdown"], 0),
+        (&["check", m], 0),
+        (&["graph", m], 0),
+        (&["run", m, "--events", "--stop-time", "2 s"], 0),
+        // A failed run still says why on standard error and exits 1.
+        (&["run", m, "--events", "--stop-time", "20"], 1),
+    ] {
+        // The read end is closed before blocksim starts, so its first write fails.
+        let (reader, writer) = std::io::pipe().unwrap();
+        drop(reader);
+        let out = Command::new(exe).args(args).env("NO_COLOR", "1").stdout(writer).output().expect("run blocksim");
+        let err = stderr(&out);
+        assert!(!err.contains("panicked") && !err.contains("Broken pipe"), "{args:?}:\n{err}");
+        assert_eq!(out.status.code(), Some(code), "{args:?}:\n{err}");
+        if code == 1 {
+            assert!(err.contains("chattering"), "{args:?}:\n{err}");
+        }
+    }
+    // As `head -1` does: one line read, then the pipe closed while blocksim still writes
+    // (the Markdown reference is larger than a pipe's buffer).
+    let mut child = Command::new(exe)
+        .args(["blocks", "--markdown"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("run blocksim");
+    let mut first = String::new();
+    std::io::BufReader::new(child.stdout.take().unwrap()).read_line(&mut first).unwrap();
+    assert_eq!(first, "# blocksim block reference\n");
+    let out = child.wait_with_output().unwrap();
+    let err = stderr(&out);
+    assert!(!err.contains("panicked"), "{err}");
+    assert_eq!(out.status.code(), Some(0), "{err}");
+}
+
+/// A bare number is SI, in a model file and on the command line alike; but where the
+/// model writes the parameter in other units, `--set rate=30` most likely means those
+/// units, so it is a warning that says what it is taken as and how to write the unit.
+#[test]
+fn a_bare_number_in_set_for_a_parameter_with_units_is_a_warning() {
+    let text = format!(
+        "{SIM}[parameters]\nrate = \"10 bar/s\"\nplain = 4\nlength = \"2 m\"\n\n[blocks.c]\ntype = \"constant\"\nvalue = \"rate\"\n\n\
+         [blocks.d]\ntype = \"constant\"\nvalue = \"plain*length\"\n"
+    );
+    let path = model("bare_set", &[("model.toml", &text)]);
+    let p = path.to_str().unwrap();
+    let out = blocksim(&["check", p, "--set", "rate=30"]);
+    let err = stderr(&out);
+    assert!(out.status.success(), "{err}");
+    let warning = err.lines().find(|l| l.starts_with("warning:")).unwrap_or_else(|| panic!("no warning in:\n{err}"));
+    assert!(warning.contains("--set rate=30") && warning.contains("`rate`") && warning.contains("30 Pa/s"), "{err}");
+    assert!(err.contains("--set rate=\"30 bar/s\""), "{err}");
+    // The same run also warns: the value is what a run uses.
+    let out = blocksim(&["run", p, "--set", "rate=30", "--quiet"]);
+    assert!(out.status.success() && stderr(&out).contains("30 Pa/s"), "{}", stderr(&out));
+    // With a unit, or where the model itself writes a bare number or an SI unit, the
+    // number means what it says.
+    for set in ["rate=30 bar/s", "plain=5", "length=3"] {
+        let out = blocksim(&["check", p, "--set", set]);
+        assert!(out.status.success(), "{set}: {}", stderr(&out));
+        assert!(!stderr(&out).contains("warning"), "{set}: {}", stderr(&out));
+    }
+}
+
+/// A `--set` can make a value the model derives from it invalid: `--set
+/// m_vehicle="1800 kg"` on amt4 makes `J_wheel = "J_w - m_vehicle * r_wheel^2"`
+/// negative. The model file shows no mistake at the place the error points, so the
+/// error says which `--set` the rejected value derives from, through which parameters,
+/// across subsystem instances too, and in the evaluation of a parameter itself.
+#[test]
+fn an_invalid_value_derived_from_a_set_names_the_set_and_the_chain() {
+    let amt4 = common::model_path("models/amt4.toml");
+    let out = blocksim(&["check", amt4.to_str().unwrap(), "--set", "m_vehicle=1800 kg"]);
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("amt4.toml:") && err.contains("wheel inertia"), "{err}");
+    assert!(
+        err.contains("`J_wheel` = -29") && err.contains("derives from `m_vehicle`, set by --set m_vehicle=1800 kg"),
+        "{err}"
+    );
+    // The error is about J_wheel: the block's other parameter from m_vehicle is fine.
+    assert!(!err.contains("`m_vehicle` = 1800 kg is set by"), "{err}");
+
+    let top = format!("{SIM}[parameters]\nm = \"1 kg\"\n\n[blocks.wheel]\ntype = \"wheel.toml\"\nmass = \"m\"\n");
+    let wheel = "[parameters]\nmass = \"1 kg\"\nJ = \"0.5 kg*m^2 - mass * (0.5 m)^2\"\n\n\
+                 [blocks.disc]\ntype = \"inertia\"\nJ = \"J\"\n";
+    let path = model("derived_set", &[("model.toml", &top), ("wheel.toml", wheel)]);
+    let p = path.to_str().unwrap();
+    assert!(blocksim(&["check", p]).status.success());
+    let out = blocksim(&["check", p, "--set", "m=3 kg"]);
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("wheel.toml:") && err.contains("inertia must be positive"), "{err}");
+    assert!(
+        err.contains("`wheel/J` = -0.25 kg*m^2 derives from `wheel/mass`, which derives from `m`, set by --set m=3 kg"),
+        "{err}"
+    );
+
+    let text = format!(
+        "{SIM}[parameters]\nn = 3\nratio = \"3 / (n - 2)\"\n\n[blocks.c]\ntype = \"constant\"\nvalue = \"ratio\"\n"
+    );
+    let path = model("derived_set_eval", &[("model.toml", &text)]);
+    let out = blocksim(&["check", path.to_str().unwrap(), "--set", "n=2"]);
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("division by zero") && err.contains("`n` = 2 is set by --set n=2"), "{err}");
+}
+
+/// `check` starts the model as a run does: a model whose run fails at its start time
+/// (an algebraic loop or algebraic equation without a solution, a NaN at t = 0) fails
+/// the check with the run's own error line and exit code, where it used to print "ok".
+/// A model that fails later, or none at all, is listed as before.
+#[test]
+fn check_reports_what_a_run_reports_at_its_start() {
+    let nan = format!(
+        "{SIM}[blocks.root]\ntype = \"equations\"\nstates = {{ x = -1.0 }}\nderivatives = {{ x = \"1\" }}\n\
+         outputs = {{ y = \"sqrt(x)\" }}\n"
+    );
+    let nan = model("check_nan_at_start", &[("model.toml", &nan)]);
+    let faults = common::model_path("tests/models/faults");
+    let failing = [faults.join("newton_divergence.toml"), faults.join("newton_dae.toml"), nan];
+    for path in &failing {
+        let p = path.to_str().unwrap();
+        let run = blocksim(&["run", p, "--quiet"]);
+        let run_error = stderr(&run).lines().find(|l| l.starts_with("error:")).map(str::to_string);
+        let run_error = run_error.unwrap_or_else(|| panic!("{p}: no error from run:\n{}", stderr(&run)));
+        assert!(run_error.contains("at t = 0 s"), "{p}: {run_error}");
+        let check = blocksim(&["check", p]);
+        let err = stderr(&check);
+        assert_eq!(check.status.code(), run.status.code(), "{p}: {err}");
+        assert_eq!(check.status.code(), Some(1), "{p}: {err}");
+        assert!(err.lines().any(|l| l == run_error), "{p}: expected `{run_error}` in:\n{err}");
+        assert!(!stdout(&check).contains("ok"), "{p}: {}", stdout(&check));
+    }
+    let nan_error = stderr(&blocksim(&["check", failing[2].to_str().unwrap()]));
+    assert!(nan_error.contains("output `root.y` is NaN"), "{nan_error}");
+    // Fails at t = 1 s, not at the start; and a model without faults.
+    for later in [faults.join("nan_output.toml"), common::model_path("models/examples/oscillator.toml")] {
+        let check = blocksim(&["check", later.to_str().unwrap()]);
+        assert!(check.status.success(), "{}", stderr(&check));
+        assert!(stdout(&check).ends_with("ok\n"), "{}", stdout(&check));
+    }
+}

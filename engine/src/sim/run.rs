@@ -135,6 +135,35 @@ pub fn run(
     sinks: &mut [&mut dyn Sink],
     control: RunControl,
 ) -> RunResult {
+    run_until(sys, spec, model_name, sinks, control, Extent::Whole)
+}
+
+/// What a run does at its start time, and no more: the solver set up, algebraic
+/// variables made consistent, modes settled, the sample hits and crossings due at the
+/// start handled, and the solver started on the derivatives there. `blocksim check`
+/// runs it, so that a model whose run would fail at its start (an algebraic loop
+/// without a solution, a NaN at t = 0) fails the check with the run's own error.
+pub fn run_start(sys: &mut System, spec: &SimulationSpec, model_name: &str) -> RunResult {
+    run_until(sys, spec, model_name, &mut [], RunControl::default(), Extent::Start)
+}
+
+/// How far a run goes.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Extent {
+    /// To the stop time.
+    Whole,
+    /// Through the start time's events and the solver's start.
+    Start,
+}
+
+fn run_until(
+    sys: &mut System,
+    spec: &SimulationSpec,
+    model_name: &str,
+    sinks: &mut [&mut dyn Sink],
+    control: RunControl,
+    extent: Extent,
+) -> RunResult {
     let wall = Instant::now();
     let mut options = spec.solver.options;
     if !spec.solver.max_step_given && !spec.solver.method.is_fixed_step() {
@@ -210,7 +239,7 @@ pub fn run(
         progress: Progress { t: spec.start_time_s, steps: 0 },
         stability: StabilityWatch::new(spec.solver.method, longest_step_s, (options.rtol, options.atol)),
     };
-    let outcome = lp.run(sys, &mut out);
+    let outcome = lp.run(sys, &mut out, extent);
     let stats = lp.integrator.stats();
     // Interrupted while writing the grid rows of a step: the rows reach past the step's start.
     let t_end = match outcome {
@@ -276,7 +305,7 @@ impl Loop {
         SimError::Solver { method: self.method.name(), t: self.integrator.t().max(self.t), message }
     }
 
-    fn run(&mut self, sys: &mut System, out: &mut Output) -> Result<(), SimError> {
+    fn run(&mut self, sys: &mut System, out: &mut Output, extent: Extent) -> Result<(), SimError> {
         let t0 = self.t;
         self.consistent(sys)?;
         // Start: modes consistent with the initial values, then the hits due at the start.
@@ -293,6 +322,9 @@ impl Loop {
         out.record(sys, t0);
         self.restart(sys)?;
         self.watch_stability(sys, out, 0);
+        if extent == Extent::Start {
+            return Ok(());
+        }
 
         let mut steps: u64 = 0;
         while self.t < self.stop && !same_instant(self.t, self.stop) {
