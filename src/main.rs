@@ -33,44 +33,11 @@ enum Command {
     /// Simulate a model and write its signals.
     Run {
         model: PathBuf,
-        /// Stop time, with units if you like ("2 s", "500 ms").
-        #[arg(long)]
-        stop_time: Option<String>,
-        /// Solver method (euler, rk4, dopri5).
-        #[arg(long)]
-        solver: Option<String>,
-        /// Fixed step size for fixed-step solvers ("0.1 ms").
-        #[arg(long)]
-        step: Option<String>,
         /// Override a model parameter: NAME=VALUE (repeatable).
         #[arg(long = "set", value_name = "NAME=VALUE")]
         set: Vec<Override>,
-        /// Write every logged signal to this CSV file, as the run goes.
-        #[arg(long)]
-        csv: Option<PathBuf>,
-        /// Print the event log (time, block, what happened).
-        #[arg(long)]
-        events: bool,
-        /// Print nothing but errors.
-        #[arg(long)]
-        quiet: bool,
-        /// Stream the run to a new Rerun viewer (`rerun` on PATH), as it runs.
-        #[arg(long, conflicts_with = "connect")]
-        rerun: bool,
-        /// Stream the run to a Rerun viewer already running at URL (default: this machine's,
-        /// rerun+http://127.0.0.1:9876/proxy).
-        #[arg(long, value_name = "URL", num_args = 0..=1, default_missing_value = DEFAULT_CONNECT_URL)]
-        connect: Option<String>,
-        /// Save the run as a Rerun recording (.rrd), as it runs.
-        #[arg(long, value_name = "FILE")]
-        rrd: Option<PathBuf>,
-        /// Pace the run against the wall clock: FACTOR simulated seconds per second (default 1).
-        #[arg(long, value_name = "FACTOR", num_args = 0..=1, default_missing_value = "1")]
-        realtime: Option<f64>,
-        /// Record an output grid of any size (without it, one predicted above some 3 GB of
-        /// CSV is refused before the run starts).
-        #[arg(long)]
-        allow_large_output: bool,
+        #[command(flatten)]
+        options: RunOptions,
     },
     /// Validate a model and list its blocks, states and evaluation order.
     Check {
@@ -171,36 +138,7 @@ fn command() -> ExitCode {
     let _ = miette::set_hook(Box::new(|_| Box::new(miette::MietteHandlerOpts::new().wrap_lines(false).build())));
     let library = blocksim_blocks::library();
     let result = match cli.command {
-        Command::Run {
-            model,
-            stop_time,
-            solver,
-            step,
-            set,
-            csv,
-            events,
-            quiet,
-            rerun,
-            connect,
-            rrd,
-            realtime,
-            allow_large_output,
-        } => {
-            let opts = RunOptions {
-                stop_time,
-                solver,
-                step,
-                csv,
-                events,
-                quiet,
-                rerun,
-                connect,
-                rrd,
-                realtime,
-                allow_large_output,
-            };
-            return run_command(&model, &set, &opts, &library);
-        }
+        Command::Run { model, set, options } => return run_command(&model, &set, &options, &library),
         Command::Check { model, set } => return check_command(&model, &set, &library),
         Command::Graph { model, set } => {
             prepare(&model, &set, &library).map(|p| out!("{}", blocksim_engine::compile::to_dot(&p.system)))
@@ -229,17 +167,43 @@ fn usage_error(message: String, help: Option<String>) -> ExitCode {
     ExitCode::from(EXIT_BAD_INPUT)
 }
 
+/// What `blocksim run` takes besides the model and its overrides.
+#[derive(clap::Args)]
 struct RunOptions {
+    /// Stop time, with units if you like ("2 s", "500 ms").
+    #[arg(long)]
     stop_time: Option<String>,
+    /// Solver method: euler, rk4, dopri5, ode14x, backward_euler, trapezoidal, radau5 or bdf.
+    #[arg(long)]
     solver: Option<String>,
+    /// Fixed step size for fixed-step solvers ("0.1 ms").
+    #[arg(long)]
     step: Option<String>,
+    /// Write every logged signal to this CSV file, as the run goes.
+    #[arg(long)]
     csv: Option<PathBuf>,
+    /// Print the event log (time, block, what happened).
+    #[arg(long)]
     events: bool,
+    /// Print nothing but errors.
+    #[arg(long)]
     quiet: bool,
+    /// Stream the run to a new Rerun viewer (`rerun` on PATH), as it runs.
+    #[arg(long, conflicts_with = "connect")]
     rerun: bool,
+    /// Stream the run to a Rerun viewer already running at URL (default: this machine's,
+    /// rerun+http://127.0.0.1:9876/proxy).
+    #[arg(long, value_name = "URL", num_args = 0..=1, default_missing_value = DEFAULT_CONNECT_URL)]
     connect: Option<String>,
+    /// Save the run as a Rerun recording (.rrd), as it runs.
+    #[arg(long, value_name = "FILE")]
     rrd: Option<PathBuf>,
+    /// Pace the run against the wall clock: FACTOR simulated seconds per second (default 1).
+    #[arg(long, value_name = "FACTOR", num_args = 0..=1, default_missing_value = "1")]
     realtime: Option<f64>,
+    /// Record an output of any size (without it, one predicted above some 3 GB of
+    /// CSV is refused before the run starts).
+    #[arg(long)]
     allow_large_output: bool,
 }
 
