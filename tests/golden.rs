@@ -38,6 +38,40 @@ fn runnable_models(dir: &Path, out: &mut Vec<PathBuf>) {
     }
 }
 
+/// Every model file a user finds under models/ runs: a file without [simulation] is a
+/// subsystem and lives in models/lib/ (a subsystem elsewhere fails when run as a model).
+/// With the golden test, which runs every file that has [simulation], each one runs.
+#[test]
+fn every_model_file_outside_lib_is_runnable() {
+    let models_dir = common::repo_root().join("models");
+    let mut all = Vec::new();
+    toml_files(&models_dir, &mut all);
+    let mut runnable = Vec::new();
+    runnable_models(&models_dir, &mut runnable);
+    let lib = models_dir.join("lib");
+    let subsystems_outside_lib: Vec<String> = all
+        .iter()
+        .filter(|p| !p.starts_with(&lib) && !runnable.contains(p))
+        .map(|p| p.strip_prefix(&models_dir).unwrap().display().to_string())
+        .collect();
+    assert!(all.len() > 20, "{} model files found", all.len());
+    assert!(
+        subsystems_outside_lib.is_empty(),
+        "model files without [simulation] outside models/lib/: {subsystems_outside_lib:?}"
+    );
+    assert!(runnable.iter().all(|p| !p.starts_with(&lib)), "a runnable model in models/lib/");
+}
+
+fn toml_files(dir: &Path, out: &mut Vec<PathBuf>) {
+    for p in std::fs::read_dir(dir).expect("models/").flatten().map(|e| e.path()) {
+        if p.is_dir() {
+            toml_files(&p, out);
+        } else if p.extension().is_some_and(|e| e == "toml") {
+            out.push(p);
+        }
+    }
+}
+
 #[test]
 fn every_model_matches_its_golden_file() {
     let root = common::repo_root();
