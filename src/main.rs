@@ -53,11 +53,16 @@ enum Command {
         #[arg(long)]
         markdown: bool,
     },
-    /// Print the model's signal graph as Graphviz DOT.
+    /// Draw the model as a block diagram (SVG), or print its compiled signal graph (DOT).
     Graph {
         model: PathBuf,
         #[arg(long = "set", value_name = "NAME=VALUE")]
         set: Vec<Override>,
+        #[arg(long, value_enum, default_value_t = GraphFormat::Svg)]
+        format: GraphFormat,
+        /// Write to this file instead of standard output.
+        #[arg(long, short, value_name = "FILE")]
+        output: Option<PathBuf>,
     },
     /// Compare two CSV results signal by signal.
     Compare {
@@ -137,20 +142,60 @@ fn command() -> ExitCode {
     // Messages carry file:line:column; wrapping them at 80 columns would split that.
     let _ = miette::set_hook(Box::new(|_| Box::new(miette::MietteHandlerOpts::new().wrap_lines(false).build())));
     let library = blocksim_blocks::library();
-    let result = match cli.command {
-        Command::Run { model, set, options } => return run_command(&model, &set, &options, &library),
-        Command::Check { model, set } => return check_command(&model, &set, &library),
-        Command::Graph { model, set } => {
-            prepare(&model, &set, &library).map(|p| out!("{}", blocksim_engine::compile::to_dot(&p.system)))
+    match cli.command {
+        Command::Run { model, set, options } => run_command(&model, &set, &options, &library),
+        Command::Check { model, set } => check_command(&model, &set, &library),
+        Command::Graph { model, set, format, output } => {
+            graph_command(&model, &set, format, output.as_deref(), &library)
         }
-        Command::Blocks { block_type, markdown } => return blocks_command(block_type.as_deref(), markdown, &library),
+        Command::Blocks { block_type, markdown } => blocks_command(block_type.as_deref(), markdown, &library),
         Command::Compare { reference, actual, rtol, atol } => {
-            return compare_command(&reference, &actual, Tolerances { rtol, atol })
+            compare_command(&reference, &actual, Tolerances { rtol, atol })
         }
+    }
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum GraphFormat {
+    /// The block diagram: subsystems as frames, the driveline along its power flow,
+    /// mechanical connections (thick, grey) told apart from signals (blue arrows).
+    Svg,
+    /// The compiled signal graph in Graphviz DOT, internal ports included (dashed edges
+    /// do not feed through, so they never close an algebraic loop).
+    Dot,
+}
+
+fn graph_command(
+    model: &Path,
+    set: &[Override],
+    format: GraphFormat,
+    output: Option<&Path>,
+    library: &blocksim_engine::Library,
+) -> ExitCode {
+    // Compiled, not only loaded: a diagram of a model that does not build would hide its errors.
+    let prepared = match prepare(model, set, library) {
+        Ok(p) => p,
+        Err(e) => return report(e),
     };
-    match result {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => report(e),
+    let text = match format {
+        GraphFormat::Svg => match blocksim_viz::Diagram::layout(&prepared.model) {
+            Ok(diagram) => diagram.to_svg(),
+            Err(e) => {
+                eprintln!("error: {e}");
+                return ExitCode::from(EXIT_RUN_FAILED);
+            }
+        },
+        GraphFormat::Dot => blocksim_engine::compile::to_dot(&prepared.system),
+    };
+    match output {
+        Some(path) => match std::fs::write(path, text) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => usage_error(format!("cannot write {}: {e}", path.display()), None),
+        },
+        None => {
+            outln!("{}", text.trim_end());
+            ExitCode::SUCCESS
+        }
     }
 }
 

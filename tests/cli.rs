@@ -252,7 +252,7 @@ fn check_blocks_graph_and_compare() {
     assert_eq!(out.status.code(), Some(2));
     assert!(stderr(&out).contains("did you mean `saturation`?"));
 
-    let out = blocksim(&["graph", p]);
+    let out = blocksim(&["graph", p, "--format", "dot"]);
     let dot = stdout(&out);
     assert!(dot.starts_with("digraph") && dot.contains("style = dashed"), "{dot}");
 
@@ -480,4 +480,45 @@ fn check_reports_what_a_run_reports_at_its_start() {
         assert!(check.status.success(), "{}", stderr(&check));
         assert!(stdout(&check).ends_with("ok\n"), "{}", stdout(&check));
     }
+}
+
+/// `blocksim graph` draws a diagram one can read: amt4 (37 blocks, three subsystem
+/// instances; its signal graph through Graphviz was 32,767 x 231 px) fits one 4K screen at
+/// 100 % zoom, with every block and every instance's frame in it.
+#[test]
+fn graph_draws_a_readable_svg_diagram() {
+    let model = common::model_path("models/amt4.toml");
+    let m = model.to_str().unwrap();
+    let out = blocksim(&["graph", m]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let svg = stdout(&out);
+    let root = svg.lines().find(|l| l.starts_with("<svg")).expect("an <svg> element");
+    let attr = |name: &str| -> f64 {
+        let start = root.find(&format!(" {name}=\"")).unwrap_or_else(|| panic!("no {name} in {root}")) + name.len() + 3;
+        root[start..].split('"').next().unwrap().parse().unwrap()
+    };
+    let (width, height) = (attr("width"), attr("height"));
+    assert!(width <= 3840.0 && height <= 2160.0, "{width} x {height} px");
+
+    let flat = blocksim_engine::model::load_model(&model, &[]).unwrap();
+    assert_eq!(svg.matches("class=\"block\"").count(), flat.blocks.len());
+    for block in &flat.blocks {
+        assert!(svg.contains(&format!("data-block=\"{}\"", block.name)), "{} is missing", block.name);
+    }
+    for instance in ["unit12", "unit34", "actuation"] {
+        assert!(svg.contains(&format!("data-subsystem=\"{instance}\"")), "{instance}'s frame is missing");
+    }
+    assert!(svg.contains("class=\"mechanical\"") && svg.contains("class=\"signal\""));
+
+    // To a file, the same drawing.
+    let dir = std::env::temp_dir().join(format!("blocksim-graph-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("amt4.svg");
+    let out = blocksim(&["graph", m, "-o", file.to_str().unwrap()]);
+    assert!(out.status.success() && stdout(&out).is_empty(), "{}", stderr(&out));
+    assert_eq!(std::fs::read_to_string(&file).unwrap().trim_end(), svg.trim_end());
+    let out = blocksim(&["graph", m, "-o", dir.join("no/such/dir.svg").to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(stderr(&out).contains("cannot write"), "{}", stderr(&out));
+    std::fs::remove_dir_all(&dir).unwrap();
 }
