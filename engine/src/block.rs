@@ -313,7 +313,7 @@ pub trait Block: Send {
     fn sample_outputs(&mut self, ctx: &Ctx, y: &mut [f64]) {
         self.outputs(ctx, y);
     }
-    /// At a sample hit, after all outputs: advance the discrete state (x[k+1] = f(x[k], u[k])).
+    /// At a sample hit, after all outputs: advance the discrete state (`x[k+1] = f(x[k], u[k])`).
     fn sample_update(&mut self, _ctx: &Ctx) {}
 
     /// Whether [`Block::major_step`] must be called after every accepted step.

@@ -360,7 +360,7 @@ impl JacobianEvaluator {
     ///
     /// Forward differences, one right-hand side per group of structurally independent
     /// columns, plus one for a group where some column needs the larger increment (see
-    /// [`Self::rounding_increment`]).
+    /// `rounding_increment`).
     pub fn evaluate(
         &mut self,
         sys: &mut dyn OdeSystem,

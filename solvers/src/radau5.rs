@@ -39,7 +39,7 @@
 //! Runge-Kutta Methods": the transformation of the stage system, simplified Newton
 //! iterations and their stopping criterion, starting values, the error estimate and the
 //! step-size strategy), IV.15 (order reduction, Prothero-Robinson), VI.6 (index-1 DAEs);
-//! and the Fortran code RADAU5 (http://www.unige.ch/~hairer/software.html).
+//! and the Fortran code RADAU5 (<http://www.unige.ch/~hairer/software.html>).
 
 use crate::control::{first_non_finite, initial_step};
 use crate::defaults;
