@@ -212,14 +212,28 @@ fn usage_error(message: String, help: Option<String>) -> ExitCode {
     ExitCode::from(EXIT_BAD_INPUT)
 }
 
+/// `--solver`'s help, from the method list, so it names every method there is.
+fn solver_help() -> String {
+    let names: Vec<String> = Method::ALL
+        .iter()
+        .map(|m| {
+            if m.simulink_name() == m.name() {
+                m.name().to_string()
+            } else {
+                format!("{} ({})", m.name(), m.simulink_name())
+            }
+        })
+        .collect();
+    format!("Solver method, instead of the model's: {} (Simulink's names in parentheses)", names.join(", "))
+}
+
 /// What `blocksim run` takes besides the model and its overrides.
 #[derive(clap::Args)]
 struct RunOptions {
     /// Stop time, with units if you like ("2 s", "500 ms").
     #[arg(long)]
     stop_time: Option<String>,
-    /// Solver method: euler, rk4, dopri5, ode14x, backward_euler, trapezoidal, radau5 or bdf.
-    #[arg(long)]
+    #[arg(long, help = solver_help())]
     solver: Option<String>,
     /// Fixed step size for fixed-step solvers ("0.1 ms").
     #[arg(long)]

@@ -522,3 +522,22 @@ fn graph_draws_a_readable_svg_diagram() {
     assert!(stderr(&out).contains("cannot write"), "{}", stderr(&out));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `run --help` names every solver method there is (it once named 3 of 8), each of which
+/// `--solver` accepts.
+#[test]
+fn run_help_names_every_solver() {
+    let out = blocksim(&["run", "--help"]);
+    let help = stdout(&out);
+    let ball = common::model_path("models/examples/bouncing_ball.toml");
+    for method in blocksim_solvers::Method::ALL {
+        assert!(help.contains(method.name()), "{} is missing from:\n{help}", method.name());
+        let mut args =
+            vec!["run", ball.to_str().unwrap(), "--solver", method.name(), "--stop-time", "0.1 s", "--quiet"];
+        if method.is_fixed_step() {
+            args.extend(["--step", "1 ms"]);
+        }
+        let out = blocksim(&args);
+        assert!(out.status.success(), "{}: {}", method.name(), stderr(&out));
+    }
+}

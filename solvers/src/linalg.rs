@@ -3,7 +3,8 @@
 //! for Radau's complex pair) and solves with it.
 //!
 //! One interface, three factorisations, chosen by the size and storage of the Jacobian
-//! (DESIGN.md; timings from solvers/tests/linalg.rs, `crossover_timings`, in defaults.rs):
+//! (ARCHITECTURE.md, "Linear algebra by size"; timings from solvers/tests/linalg.rs,
+//! `crossover_timings`, in defaults.rs):
 //! - small dense matrices: nalgebra's LU, faster than faer's there (less dispatch and
 //!   blocking overhead), up to [`FAER_DENSE_LU_MIN_DIMENSION_REAL`] for f64 and
 //!   [`FAER_DENSE_LU_MIN_DIMENSION_COMPLEX`] for [`C64`];
