@@ -11,8 +11,8 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use blocksim_engine::error::suggestion;
 use blocksim_engine::{
-    expr, prepare, reference, run, run_start, Dim, ModelError, Override, Prepared, RunControl, RunEnd, RunInfo,
-    RunResult, Sink, Warning,
+    expr, prepare, reference, run_start, Dim, ModelError, ModelErrorKind, Override, Prepared, RunControl, RunEnd,
+    RunInfo, RunResult, Simulation, Sink, Warning,
 };
 use blocksim_solvers::Method;
 use blocksim_viz::{compare_files, CsvSink, Pacer, Tolerances};
@@ -279,46 +279,44 @@ fn time_arg(flag: &str, text: &str) -> Result<f64, ExitCode> {
 }
 
 fn run_command(path: &Path, set: &[Override], opts: &RunOptions, library: &blocksim_engine::Library) -> ExitCode {
-    let Prepared { model, mut system } = match prepare(path, set, library) {
-        Ok(p) => p,
+    let mut sim = match Simulation::from_path(path, set, library) {
+        Ok(s) => s,
         Err(e) => return report(e),
     };
-    print_warnings(model.warnings.iter().chain(&system.warnings));
-    let Some(mut spec) = model.simulation.clone() else {
-        return usage_error(
-            format!("{} has no [simulation] table: it is a subsystem, not a runnable model", path.display()),
-            Some("add [simulation] with stop_time, or use it as a block's type from another model".into()),
-        );
-    };
+    print_warnings(sim.warnings());
     if let Some(text) = &opts.stop_time {
         match time_arg("--stop-time", text) {
-            Ok(t) if t > spec.start_time_s => spec.stop_time_s = t,
-            Ok(_) => return usage_error("--stop-time must be after the start time".into(), None),
+            Ok(t) => {
+                if let Err(e) = sim.set_stop_time(t) {
+                    return usage_error(format!("--stop-time: {}", e.message), None);
+                }
+            }
             Err(code) => return code,
         }
     }
-    if let Some(name) = &opts.solver {
-        match Method::from_name(name) {
-            Some(m) => spec.solver.method = m,
+    let method = match &opts.solver {
+        Some(name) => match Method::from_name(name) {
+            Some(m) => m,
             None => {
                 return usage_error(
                     format!("unknown solver `{name}`"),
                     suggestion(name, Method::ALL.iter().map(|m| m.name())),
                 )
             }
-        }
-    }
-    if let Some(text) = &opts.step {
-        match time_arg("--step", text) {
-            Ok(h) => spec.solver.options.step = Some(h),
+        },
+        None => sim.spec().solver.method,
+    };
+    let step_s = match &opts.step {
+        Some(text) => match time_arg("--step", text) {
+            Ok(h) => Some(h),
             Err(code) => return code,
-        }
-    }
-    if spec.solver.method.is_fixed_step() && spec.solver.options.step.is_none() {
-        return usage_error(
-            format!("solver {} is fixed-step and needs a step", spec.solver.method.name()),
-            Some("add --step \"0.1 ms\"".into()),
-        );
+        },
+        None => None,
+    };
+    if let Err(e) = sim.set_solver(method, step_s) {
+        // The one setting a command line can leave out: a fixed-step method's step.
+        let help = (e.kind == ModelErrorKind::MissingParameter).then(|| "add --step \"0.1 ms\"".to_string());
+        return usage_error(e.message.clone(), help);
     }
 
     let mut csv = match &opts.csv {
@@ -354,7 +352,7 @@ fn run_command(path: &Path, set: &[Override], opts: &RunOptions, library: &block
     // still get every sample so far, and the files are ended and flushed.
     let _ = ctrlc::set_handler(|| INTERRUPTED.store(true, Ordering::Relaxed));
     let control = RunControl { stop: Some(&INTERRUPTED), allow_large_output: opts.allow_large_output };
-    let result = run(&mut system, &spec, &model.name, &mut sinks, control);
+    let result = sim.run_with(&mut sinks, control);
     drop(sinks);
     progress.finish();
 

@@ -85,6 +85,7 @@ enum Target {
     Discrete(usize),
 }
 
+#[derive(Clone)]
 struct Event {
     when: CompiledExpr,
     text: String,
@@ -93,6 +94,7 @@ struct Event {
 }
 
 /// One nonzero entry of a partial-derivative matrix: row, column and its expression.
+#[derive(Clone)]
 struct PartialEntry {
     row: usize,
     col: usize,
@@ -100,7 +102,7 @@ struct PartialEntry {
 }
 
 /// The block's partial derivatives, each as the compiled symbolic derivative.
-#[derive(Default)]
+#[derive(Default, Clone)]
 struct PartialExprs {
     df_dx: Vec<PartialEntry>,
     df_du: Vec<PartialEntry>,
@@ -116,6 +118,7 @@ struct Compiled {
     text: String,
 }
 
+#[derive(Clone)]
 struct Equations {
     inputs: Vec<String>,
     /// Differential states first, then algebraic variables.

@@ -244,7 +244,7 @@ impl Partials {
 ///
 /// Defaults describe a stateless, direct-feedthrough-free block without events, so a
 /// simple block implements `outputs` and nothing else.
-pub trait Block: Send {
+pub trait Block: Send + dyn_clone::DynClone {
     /// Ports of this instance; called once when the system is compiled.
     fn ports(&self) -> Ports;
 
@@ -339,3 +339,6 @@ pub trait Block: Send {
         None
     }
 }
+
+// A compiled system is cloned to keep a pristine copy (`Simulation::reset`).
+dyn_clone::clone_trait_object!(Block);

@@ -102,6 +102,7 @@ const Y_TORQUE: usize = 1;
 const Y_SPEED: usize = 2;
 const Y_ANGLE: usize = 3;
 
+#[derive(Clone)]
 struct DcMotor {
     inductance: f64,
     resistance: f64,

@@ -81,6 +81,7 @@ pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
 const Y_TORQUE: usize = 0;
 const Y_DEFLECTION: usize = 1;
 
+#[derive(Clone)]
 struct LugreFriction {
     coulomb: f64,
     stribeck_rise: f64,

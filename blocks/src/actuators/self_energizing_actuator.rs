@@ -146,6 +146,7 @@ const ZC_LIFT: usize = 1;
 const ZC_SLIP_UP: usize = 2;
 const ZC_SLIP_DOWN: usize = 3;
 
+#[derive(Clone)]
 struct SelfEnergizingActuator {
     /// Axial pressure-plate travel per motor radian, 2 rp tan(alpha) / N_ae (m/rad).
     lead: f64,

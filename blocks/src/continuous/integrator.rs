@@ -79,6 +79,7 @@ const ZC_LEAVE_UPPER: usize = 2;
 const ZC_LEAVE_LOWER: usize = 3;
 const LIMIT_ZCS: usize = 4;
 
+#[derive(Clone)]
 struct Integrator {
     x0: f64,
     upper: f64,

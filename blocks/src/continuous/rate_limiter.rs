@@ -37,6 +37,7 @@ pub const SPEC: BlockSpec = BlockSpec {
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
 
+#[derive(Clone)]
 struct RateLimiter {
     rising: f64,
     falling: f64,

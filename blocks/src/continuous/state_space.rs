@@ -40,6 +40,7 @@ pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
 
 /// A linear system in state-space form, evaluated in place without allocation; also the
 /// runtime of `transfer_fcn` (its controllable canonical realization).
+#[derive(Clone)]
 pub(crate) struct LinearSystem {
     a: DMatrix<f64>,
     b: DMatrix<f64>,

@@ -57,6 +57,7 @@ An edge during a pulse restarts it.
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
 
+#[derive(Clone)]
 struct DetectChange {
     edge: EdgeDetector,
     width: f64,

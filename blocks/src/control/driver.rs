@@ -63,6 +63,7 @@ const SPEED: usize = 1;
 const THROTTLE: usize = 0;
 const BRAKE: usize = 1;
 
+#[derive(Clone)]
 struct Driver {
     kp: f64,
     ki: f64,

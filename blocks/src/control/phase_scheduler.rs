@@ -56,6 +56,7 @@ The phase is a mode: the trigger input is not direct feedthrough.
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
 
+#[derive(Clone)]
 struct PhaseScheduler {
     boundaries: Vec<f64>,
     edge: EdgeDetector,

@@ -211,6 +211,7 @@ struct Hit {
     tracking: Option<f64>,
 }
 
+#[derive(Clone)]
 struct Pid {
     law: Law,
     inputs: InputIndex,

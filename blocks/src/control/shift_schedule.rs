@@ -70,6 +70,7 @@ const THROTTLE: usize = 1;
 const ZC_UP: usize = 0;
 const ZC_DOWN: usize = 1;
 
+#[derive(Clone)]
 struct ShiftSchedule {
     throttle_points: Vec<f64>,
     /// Row-major, one row per gear pair: the upshift speeds with h/2 added.

@@ -83,6 +83,7 @@ const LOCALS: u8 = 1;
 const ELAPSED: u32 = 0;
 const RESERVED: &[&str] = &["time", "elapsed", "pi", "inf", "state"];
 
+#[derive(Clone)]
 struct Transition {
     /// Per state: whether the transition leaves it.
     from: Vec<bool>,
@@ -95,6 +96,7 @@ struct Transition {
     text: String,
 }
 
+#[derive(Clone)]
 struct StateMachine {
     inputs: Vec<String>,
     states: Vec<String>,

@@ -75,6 +75,7 @@ const IN_STOP: usize = 2;
 /// Zero-crossing index of the start trigger, when it has one.
 const START_ZC: usize = 0;
 
+#[derive(Clone)]
 struct WindowIntegral {
     start: EdgeDetector,
     stop: EdgeDetector,

@@ -35,6 +35,7 @@ pub const SPEC: BlockSpec = BlockSpec {
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
 
+#[derive(Clone)]
 struct UnitDelay {
     sample: SampleTime,
     /// x[k+1]: the input stored at the last hit, shown from the next hit on.

@@ -214,6 +214,7 @@ pub(crate) fn detent_force(law: &DetentLaw, x: f64) -> f64 {
     magnitude.copysign(x)
 }
 
+#[derive(Clone)]
 struct Detent {
     law: DetentLaw,
 }

@@ -95,6 +95,7 @@ const ZC_FORCE: usize = 2;
 /// closes on shafts already turning together.
 const ZERO_SLIP_TOLERANCE: f64 = 1e-12;
 
+#[derive(Clone)]
 struct DryClutch {
     mechanics: Mechanics,
     io: MechanicalPorts,

@@ -60,6 +60,7 @@ pub const SPEC: BlockSpec = BlockSpec {
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
 
+#[derive(Clone)]
 struct Dynamometer {
     mechanics: Mechanics,
     io: MechanicalPorts,

@@ -76,6 +76,7 @@ pub const SPEC: BlockSpec = BlockSpec {
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
 
 /// A torque map T(throttle, speed): row-major over throttle rows and speed columns.
+#[derive(Clone)]
 struct TorqueMap {
     throttle: Vec<f64>,
     speed: Vec<f64>,
@@ -164,6 +165,7 @@ fn torque_map(ctx: &BuildCtx) -> Result<TorqueMap, ModelError> {
     Ok(TorqueMap { throttle, speed, torque })
 }
 
+#[derive(Clone)]
 struct Engine {
     mechanics: Mechanics,
     io: MechanicalPorts,

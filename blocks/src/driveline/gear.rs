@@ -56,6 +56,7 @@ pub const FINAL_DRIVE_SPEC: BlockSpec = BlockSpec {
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
 pub const FINAL_DRIVE_TYPE: BlockType = BlockType { spec: &FINAL_DRIVE_SPEC, build };
 
+#[derive(Clone)]
 struct Gear {
     mechanics: Mechanics,
     io: MechanicalPorts,

@@ -27,6 +27,7 @@ pub const SPEC: BlockSpec = BlockSpec {
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
 
+#[derive(Clone)]
 struct Inertia {
     mechanics: Mechanics,
     io: MechanicalPorts,

@@ -44,6 +44,7 @@ enum Contact {
     Backward,
 }
 
+#[derive(Clone)]
 struct Shaft {
     mechanics: Mechanics,
     io: MechanicalPorts,

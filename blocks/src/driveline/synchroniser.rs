@@ -193,6 +193,7 @@ const N_ZC: usize = 7;
 /// reaches a ring of a gear already turning with the shaft.
 const ZERO_SLIP_TOLERANCE: f64 = 1e-12;
 
+#[derive(Clone)]
 struct Synchroniser {
     mechanics: Mechanics,
     io: MechanicalPorts,

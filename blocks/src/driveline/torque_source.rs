@@ -17,6 +17,7 @@ pub const SPEC: BlockSpec = BlockSpec {
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
 
+#[derive(Clone)]
 struct TorqueSource {
     mechanics: Mechanics,
     io: MechanicalPorts,

@@ -88,6 +88,7 @@ enum Mode {
 const ZC_STOP: usize = 0;
 const ZC_MOVE_OFF: usize = 1;
 
+#[derive(Clone)]
 struct Vehicle {
     mechanics: Mechanics,
     io: MechanicalPorts,

@@ -129,6 +129,7 @@ pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
 /// The contact zero crossing follows the end stops' functions.
 const ZC_CONTACT: usize = STOP_ZCS;
 
+#[derive(Clone)]
 struct ClutchActuator {
     mass_kg: f64,
     area_m2: f64,

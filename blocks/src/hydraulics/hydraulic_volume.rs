@@ -85,6 +85,7 @@ pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
 const ZC_CAVITATES: usize = 0;
 const ZC_REFILLS: usize = 1;
 
+#[derive(Clone)]
 struct HydraulicVolume {
     volume_m3: f64,
     dead_volume_m3: f64,

@@ -56,6 +56,7 @@ pub const SPEC: BlockSpec = BlockSpec {
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
 
+#[derive(Clone)]
 enum Law {
     /// Orifice coefficient Cd pi D c_r sqrt(2/rho) and transition pressure.
     Orifice { coefficient: f64, transition_pa: f64 },
@@ -63,6 +64,7 @@ enum Law {
     Laminar { conductance: f64 },
 }
 
+#[derive(Clone)]
 struct Leakage {
     law: Law,
 }

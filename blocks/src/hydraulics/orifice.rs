@@ -45,6 +45,7 @@ pub const SPEC: BlockSpec = BlockSpec {
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
 
+#[derive(Clone)]
 struct Orifice {
     /// Cd sqrt(2/rho), times the area parameter unless the area is an input.
     coefficient: f64,

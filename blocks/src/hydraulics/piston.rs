@@ -78,6 +78,7 @@ pub const SPEC: BlockSpec = BlockSpec {
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
 
+#[derive(Clone)]
 struct Piston {
     mass_kg: f64,
     areas_m2: Vec<f64>,

@@ -35,6 +35,7 @@ pub const SPEC: BlockSpec = BlockSpec {
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
 
+#[derive(Clone)]
 struct PressureSource {
     /// `None`: the pressure follows the input.
     constant_pa: Option<f64>,

@@ -54,6 +54,7 @@ pub const SPEC: BlockSpec = BlockSpec {
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
 
+#[derive(Clone)]
 struct Solenoid {
     /// The `lookup_2d` block that interpolates the map (current -> in1, position -> in2).
     map: Box<dyn Block>,

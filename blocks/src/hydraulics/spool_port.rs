@@ -63,6 +63,7 @@ pub const SPEC: BlockSpec = BlockSpec {
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
 
+#[derive(Clone)]
 struct SpoolPort {
     diameter_m: f64,
     clearance_m: f64,

@@ -53,6 +53,7 @@ enum Op {
     Nor,
 }
 
+#[derive(Clone)]
 struct Logic {
     op: Op,
     /// Truth of each input, latched at events. Re-latching an input is reported as a

@@ -58,6 +58,7 @@ impl Op {
     }
 }
 
+#[derive(Clone)]
 struct Relational {
     op: Op,
     holds: bool,

@@ -56,6 +56,7 @@ enum Criterion {
     NonZero,
 }
 
+#[derive(Clone)]
 struct Switch {
     criterion: Criterion,
     /// 0 for != 0.

@@ -52,6 +52,7 @@ pub const SPEC: BlockSpec = BlockSpec {
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
 
+#[derive(Clone)]
 enum Method {
     Linear {
         extrapolate: bool,
@@ -68,6 +69,7 @@ enum Method {
     },
 }
 
+#[derive(Clone)]
 struct Lookup1d {
     breakpoints: Vec<f64>,
     table: Vec<f64>,

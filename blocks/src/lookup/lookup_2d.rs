@@ -53,6 +53,7 @@ pub const SPEC: BlockSpec = BlockSpec {
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
 
+#[derive(Clone)]
 struct Lookup2d {
     rows: Vec<f64>,
     cols: Vec<f64>,

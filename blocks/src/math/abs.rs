@@ -19,6 +19,7 @@ pub const SPEC: BlockSpec = BlockSpec {
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
 
+#[derive(Clone)]
 struct Abs {
     negative: bool,
 }

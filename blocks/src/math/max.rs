@@ -28,6 +28,7 @@ pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
 const MAX_INPUTS: i64 = 1024;
 
 /// Runtime of `max` (largest = true) and `min` (largest = false).
+#[derive(Clone)]
 pub(super) struct Select {
     n: usize,
     largest: bool,

@@ -26,6 +26,7 @@ pub const SPEC: BlockSpec = BlockSpec {
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
 
+#[derive(Clone)]
 struct Product {
     /// true: divide by the input; false: multiply.
     divide: Vec<bool>,

@@ -61,6 +61,7 @@ pub(super) fn next_region(current: Region, u: f64, lo: f64, hi: f64, cause: Even
     }
 }
 
+#[derive(Clone)]
 struct Saturation {
     upper: f64,
     lower: f64,

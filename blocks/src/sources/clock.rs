@@ -14,6 +14,7 @@ pub const SPEC: BlockSpec = BlockSpec {
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
 
+#[derive(Clone)]
 struct Clock;
 
 fn build(_ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {

@@ -76,6 +76,7 @@ enum Interpolation {
     Previous,
 }
 
+#[derive(Clone)]
 struct FromFile {
     names: Vec<String>,
     dims: Vec<Option<Dim>>,

@@ -31,6 +31,7 @@ pub const SPEC: BlockSpec = BlockSpec {
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
 
+#[derive(Clone)]
 struct Sine {
     amplitude: f64,
     /// Angular frequency 2*pi*frequency (rad/s).

@@ -59,6 +59,7 @@ pub struct LoopFailure {
 const LOOP_TOLERANCE: f64 = 1e-12;
 const LOOP_MAX_ITERATIONS: usize = 30;
 
+#[derive(Clone)]
 pub struct System {
     blocks: Vec<Box<dyn Block>>,
     pub info: Vec<BlockInfo>,
@@ -103,6 +104,7 @@ pub struct System {
 }
 
 /// Buffers of the analytic Jacobian, and whether every block can supply partials.
+#[derive(Clone)]
 struct AnalyticJacobian {
     /// `None` until tried; `Some(false)` once a block declined (then finite differences).
     available: Option<bool>,
@@ -710,6 +712,7 @@ fn state_dependencies(
 }
 
 /// Algebraic variables: where they are, and the buffers to solve for them.
+#[derive(Clone)]
 struct DaeState {
     indices: Vec<usize>,
     /// Solve them at every evaluation (explicit solvers) instead of integrating them.
@@ -722,6 +725,7 @@ struct DaeState {
 }
 
 /// Work space of the loop Newton iterations, allocated once.
+#[derive(Clone)]
 struct NewtonBuffers {
     residual: Vec<f64>,
     perturbed: Vec<f64>,

@@ -372,6 +372,7 @@ struct Coupling {
 
 /// The rotational network as one block of the signal graph (see the module docs of
 /// [`crate::mechanics`]). States: every shaft's angle, then every shaft's speed.
+#[derive(Clone)]
 pub struct RotationalNetwork {
     shafts: Vec<Shaft>,
     couplings: Vec<Coupling>,

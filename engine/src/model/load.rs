@@ -40,6 +40,22 @@ const TOP_LEVEL_KEYS: &[&str] = &["model", "simulation", "parameters", "blocks",
 /// Load `path` and every subsystem it uses, apply `overrides` to its `[parameters]`, and
 /// flatten the hierarchy.
 pub fn load_model(path: &Path, overrides: &[Override]) -> Result<FlatModel, ModelError> {
+    let text = read_model_file(path).map_err(|e| match e {
+        ReadError::Io(e) => {
+            ModelError::plain(ModelErrorKind::Io, format!("cannot read model file {}: {e}", path.display()))
+        }
+        ReadError::TooLarge(bytes) => too_large(path, bytes),
+    })?;
+    load_model_text(path, text, overrides)
+}
+
+/// As [`load_model`], for a model whose text is `text` rather than the file's: `path`
+/// names it in messages and is where its subsystem files (`type = "lib/x.toml"`) and
+/// data files are found from (a path in a folder that does not exist finds none).
+pub fn load_model_text(path: &Path, text: String, overrides: &[Override]) -> Result<FlatModel, ModelError> {
+    if text.len() as u64 > defaults::MAX_MODEL_FILE_BYTES {
+        return Err(too_large(path, text.len() as u64));
+    }
     let mut loader = Loader {
         sources: SourceMap::default(),
         blocks: Vec::new(),
@@ -49,12 +65,6 @@ pub fn load_model(path: &Path, overrides: &[Override]) -> Result<FlatModel, Mode
         expanded: HashMap::new(),
         warnings: Vec::new(),
     };
-    let text = read_model_file(path).map_err(|e| match e {
-        ReadError::Io(e) => {
-            ModelError::plain(ModelErrorKind::Io, format!("cannot read model file {}: {e}", path.display()))
-        }
-        ReadError::TooLarge(bytes) => too_large(path, bytes),
-    })?;
     let file = loader.sources.add(path, text);
     let root = loader.root(file)?;
 

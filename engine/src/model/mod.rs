@@ -14,7 +14,7 @@ mod simulation;
 
 pub use connections::{parse_connection, ConnectionText, EndpointText};
 pub(crate) use load::used_names;
-pub use load::{load_model, Override};
+pub use load::{load_model, load_model_text, Override};
 pub use parameters::{derivation_notes, Derivation, Derivations};
 pub use simulation::{OutputSpec, SimulationSpec, SolverSpec};
 

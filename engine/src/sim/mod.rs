@@ -13,5 +13,5 @@ mod run;
 mod schedule;
 mod stability;
 
-pub use run::{run, run_start, RunControl, RunResult, SimError};
+pub use run::{run, run_start, ActiveRun, RunControl, RunResult, SimError};
 pub use schedule::same_instant;

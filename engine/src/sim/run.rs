@@ -135,7 +135,9 @@ pub fn run(
     sinks: &mut [&mut dyn Sink],
     control: RunControl,
 ) -> RunResult {
-    run_until(sys, spec, model_name, sinks, control, Extent::Whole)
+    let mut active = ActiveRun::start(sys, spec, model_name, sinks, control);
+    active.advance_to(spec.stop_time_s);
+    active.finish()
 }
 
 /// What a run does at its start time, and no more: the solver set up, algebraic
@@ -144,50 +146,123 @@ pub fn run(
 /// runs it, so that a model whose run would fail at its start (an algebraic loop
 /// without a solution, a NaN at t = 0) fails the check with the run's own error.
 pub fn run_start(sys: &mut System, spec: &SimulationSpec, model_name: &str) -> RunResult {
-    run_until(sys, spec, model_name, &mut [], RunControl::default(), Extent::Start)
+    ActiveRun::start(sys, spec, model_name, &mut [], RunControl::default()).finish()
 }
 
-/// How far a run goes.
-#[derive(Clone, Copy, PartialEq, Eq)]
-enum Extent {
-    /// To the stop time.
-    Whole,
-    /// Through the start time's events and the solver's start.
-    Start,
+/// A run between its start and its end: started (the sinks have begun, the start
+/// time's events are handled), advanced in as many pieces as the caller likes, each
+/// landing exactly on the time asked for, then finished (the last row recorded, the
+/// sinks ended). The pieces make the same run as one call, except that each pause
+/// shortens the step that crosses it, as a time event does.
+pub struct ActiveRun<'a, 's, 'k> {
+    sys: &'a mut System,
+    spec: &'a SimulationSpec,
+    out: Output<'s, 'k>,
+    wall: Instant,
+    /// `None` when the run failed before its loop was set up.
+    lp: Option<Loop>,
+    outcome: Result<(), SimError>,
 }
 
-fn run_until(
+impl<'a, 's, 'k> ActiveRun<'a, 's, 'k> {
+    /// Sets the run up and handles its start time; a run that cannot start (no solver
+    /// for the method, a step or output budget exceeded, a failure at the start) keeps
+    /// its error for [`ActiveRun::finish`] and advances no further.
+    pub fn start(
+        sys: &'a mut System,
+        spec: &'a SimulationSpec,
+        model_name: &str,
+        sinks: &'s mut [&'k mut dyn Sink],
+        control: RunControl<'s>,
+    ) -> Self {
+        let wall = Instant::now();
+        let signals: Vec<SignalInfo> = sys.logged.iter().map(|(s, _)| s.clone()).collect();
+        let mut out = Output::new(sinks, signals.len(), spec.output.step_s, spec.start_time_s, control.stop);
+        out.begin(&RunInfo {
+            model_name,
+            signals: &signals,
+            start_time_s: spec.start_time_s,
+            stop_time_s: spec.stop_time_s,
+        });
+        let (lp, outcome) = match set_up(sys, spec, &mut out, signals.len(), control.allow_large_output) {
+            Ok(mut lp) => {
+                let outcome = lp.start(sys, &mut out);
+                (Some(lp), outcome)
+            }
+            Err(e) => (None, Err(e)),
+        };
+        ActiveRun { sys, spec, out, wall, lp, outcome }
+    }
+
+    /// Time reached so far.
+    pub fn time(&self) -> f64 {
+        self.lp.as_ref().map_or(self.spec.start_time_s, |lp| lp.t)
+    }
+
+    /// The states at [`ActiveRun::time`], in the system's state order.
+    pub fn states(&self) -> &[f64] {
+        self.lp.as_ref().map_or(&[], |lp| &lp.x)
+    }
+
+    /// The compiled system, in the modes and with the signals of [`ActiveRun::time`].
+    pub fn system(&self) -> &System {
+        self.sys
+    }
+
+    /// The run's error, once it has failed.
+    pub fn error(&self) -> Option<&SimError> {
+        self.outcome.as_ref().err()
+    }
+
+    /// Runs on to `t_s` (at most the stop time) and pauses there, unless the run has
+    /// failed: then it does nothing, and [`ActiveRun::finish`] reports the failure.
+    pub fn advance_to(&mut self, t_s: f64) {
+        let until = t_s.min(self.spec.stop_time_s);
+        if let (Ok(()), Some(lp)) = (&self.outcome, self.lp.as_mut()) {
+            self.outcome = lp.advance(self.sys, &mut self.out, until);
+        }
+    }
+
+    /// Ends the run where it is: the last row (at the stop time, when it got there), the
+    /// sinks ended, the result.
+    pub fn finish(mut self) -> RunResult {
+        let Some(mut lp) = self.lp.take() else {
+            let start = self.spec.start_time_s;
+            return self.out.finish(self.spec, self.wall, SolverStats::default(), Vec::new(), start, self.outcome);
+        };
+        if self.outcome.is_ok() && (lp.t >= lp.stop || same_instant(lp.t, lp.stop)) {
+            self.out.final_point(self.sys, lp.stop.max(lp.t));
+        }
+        let stats = lp.integrator.stats();
+        // Interrupted while writing the grid rows of a step: the rows reach past the step's start.
+        let t_end = match self.outcome {
+            Err(SimError::Interrupted { t }) => t,
+            _ => lp.t,
+        };
+        let events = std::mem::take(&mut lp.events);
+        self.out.finish(self.spec, self.wall, stats, events, t_end, self.outcome)
+    }
+}
+
+/// The solver and the loop's state for a run of `spec`, or why the run cannot start.
+fn set_up(
     sys: &mut System,
     spec: &SimulationSpec,
-    model_name: &str,
-    sinks: &mut [&mut dyn Sink],
-    control: RunControl,
-    extent: Extent,
-) -> RunResult {
-    let wall = Instant::now();
+    out: &mut Output,
+    n_signals: usize,
+    allow_large_output: bool,
+) -> Result<Loop, SimError> {
     let mut options = spec.solver.options;
     if !spec.solver.max_step_given && !spec.solver.method.is_fixed_step() {
         options.max_step = (spec.stop_time_s - spec.start_time_s) * defaults::MAX_STEP_FRACTION;
     }
-    let signals: Vec<SignalInfo> = sys.logged.iter().map(|(s, _)| s.clone()).collect();
-    let mut out = Output::new(sinks, signals.len(), spec.output.step_s, spec.start_time_s, control.stop);
-    out.begin(&RunInfo {
-        model_name,
-        signals: &signals,
-        start_time_s: spec.start_time_s,
-        stop_time_s: spec.stop_time_s,
-    });
-
     // Explicit methods cannot integrate algebraic variables: the system solves them.
     sys.eliminate_algebraic(!spec.solver.method.is_implicit());
-    let integrator = match new_integrator(spec.solver.method, &options, sys.n_states) {
-        Ok(i) => i,
-        Err(e) => {
-            let err =
-                SimError::Solver { method: spec.solver.method.name(), t: spec.start_time_s, message: e.to_string() };
-            return out.finish(spec, wall, SolverStats::default(), Vec::new(), spec.start_time_s, Err(err));
-        }
-    };
+    let integrator = new_integrator(spec.solver.method, &options, sys.n_states).map_err(|e| SimError::Solver {
+        method: spec.solver.method.name(),
+        t: spec.start_time_s,
+        message: e.to_string(),
+    })?;
     // A fixed-step run's step count is known: refuse one that would hit the step limit
     // now rather than after hours.
     let span_s = spec.stop_time_s - spec.start_time_s;
@@ -195,20 +270,24 @@ fn run_until(
     if let Some(step_s) = fixed_step_s {
         let needed = span_s / step_s;
         if needed > defaults::MAX_STEPS as f64 {
-            let err = SimError::StepBudget { t: spec.start_time_s, step_s, span_s, needed, limit: defaults::MAX_STEPS };
-            return out.finish(spec, wall, SolverStats::default(), Vec::new(), spec.start_time_s, Err(err));
+            return Err(SimError::StepBudget {
+                t: spec.start_time_s,
+                step_s,
+                span_s,
+                needed,
+                limit: defaults::MAX_STEPS,
+            });
         }
     }
     // So is an output that would fill the disk (1e7 s on a 10 ms grid: a 33 GB CSV). Its
     // size is known for an output grid, and without one for a fixed step (every step is
     // a row); a variable step's is not.
-    if let (false, Some(interval_s)) = (control.allow_large_output, spec.output.step_s.or(fixed_step_s)) {
+    if let (false, Some(interval_s)) = (allow_large_output, spec.output.step_s.or(fixed_step_s)) {
         let rows = (span_s / interval_s).floor() + 1.0;
-        let columns = signals.len() + 1;
+        let columns = n_signals + 1;
         if rows * columns as f64 > defaults::MAX_OUTPUT_VALUES {
             let limit = defaults::MAX_OUTPUT_VALUES;
-            let err = SimError::OutputTooLarge { t: spec.start_time_s, interval_s, span_s, rows, columns, limit };
-            return out.finish(spec, wall, SolverStats::default(), Vec::new(), spec.start_time_s, Err(err));
+            return Err(SimError::OutputTooLarge { t: spec.start_time_s, interval_s, span_s, rows, columns, limit });
         }
     }
     let schedule = Schedule::new(sys, spec.start_time_s);
@@ -217,7 +296,7 @@ fn run_until(
     }
     let longest_step_s = fixed_step_s.map(|h| schedule.shortest_period().map_or(h, |p| h.min(p)));
     let directions: Vec<Direction> = (0..sys.n_zero_crossings).map(|i| sys.zero_crossing_direction(i)).collect();
-    let mut lp = Loop {
+    Ok(Loop {
         x: sys.initial_states(),
         x_trial: vec![0.0; sys.n_states],
         dx: vec![0.0; sys.n_states],
@@ -228,6 +307,7 @@ fn run_until(
         chatter: ChatterMonitor::default(),
         t: spec.start_time_s,
         stop: spec.stop_time_s,
+        steps: 0,
         integrator,
         events: Vec::new(),
         messages: Vec::new(),
@@ -238,15 +318,7 @@ fn run_until(
         tolerances: (options.rtol, options.atol),
         progress: Progress { t: spec.start_time_s, steps: 0 },
         stability: StabilityWatch::new(spec.solver.method, longest_step_s, (options.rtol, options.atol)),
-    };
-    let outcome = lp.run(sys, &mut out, extent);
-    let stats = lp.integrator.stats();
-    // Interrupted while writing the grid rows of a step: the rows reach past the step's start.
-    let t_end = match outcome {
-        Err(SimError::Interrupted { t }) => t,
-        _ => lp.t,
-    };
-    out.finish(spec, wall, stats, lp.events, t_end, outcome)
+    })
 }
 
 /// A zero crossing located inside the last step.
@@ -260,6 +332,8 @@ struct Located {
 struct Loop {
     t: f64,
     stop: f64,
+    /// Steps taken so far.
+    steps: u64,
     x: Vec<f64>,
     x_trial: Vec<f64>,
     dx: Vec<f64>,
@@ -305,7 +379,9 @@ impl Loop {
         SimError::Solver { method: self.method.name(), t: self.integrator.t().max(self.t), message }
     }
 
-    fn run(&mut self, sys: &mut System, out: &mut Output, extent: Extent) -> Result<(), SimError> {
+    /// The start time: consistent algebraic variables and modes, the hits and crossings
+    /// due there, the first row, the solver started.
+    fn start(&mut self, sys: &mut System, out: &mut Output) -> Result<(), SimError> {
         let t0 = self.t;
         self.consistent(sys)?;
         // Start: modes consistent with the initial values, then the hits due at the start.
@@ -322,23 +398,24 @@ impl Loop {
         out.record(sys, t0);
         self.restart(sys)?;
         self.watch_stability(sys, out, 0);
-        if extent == Extent::Start {
-            return Ok(());
-        }
+        Ok(())
+    }
 
-        let mut steps: u64 = 0;
-        while self.t < self.stop && !same_instant(self.t, self.stop) {
+    /// Steps on to `until` (at most the stop time), landing on it.
+    fn advance(&mut self, sys: &mut System, out: &mut Output, until: f64) -> Result<(), SimError> {
+        while self.t < until && !same_instant(self.t, until) {
             if out.stop_requested() {
                 return Err(SimError::Interrupted { t: self.t });
             }
-            steps += 1;
+            self.steps += 1;
+            let steps = self.steps;
             if steps > defaults::MAX_STEPS {
                 return Err(SimError::TooManySteps { t: self.t, steps: defaults::MAX_STEPS });
             }
             if steps - self.progress.steps >= defaults::PROGRESS_WINDOW_STEPS {
                 self.check_progress(sys, steps)?;
             }
-            let t_limit = self.schedule.next_time().min(self.stop);
+            let t_limit = self.schedule.next_time().min(until);
             let stepped = self.integrator.step(sys, t_limit);
             stepped.map_err(|e| self.solver_error(sys, e))?;
             let t_new = self.integrator.t();
@@ -377,7 +454,6 @@ impl Loop {
             }
             self.watch_stability(sys, out, steps);
         }
-        out.final_point(sys, self.stop.max(self.t));
         Ok(())
     }
 
