@@ -48,11 +48,13 @@ pub const CHATTER_SPAN_PER_EVENT: f64 = 1e-7;
 /// Also chattering: this many consecutive events, each interval shorter than the one
 /// before, the last shorter than `CHATTER_TINY_INTERVAL_REL * max(1, |t|)` seconds.
 pub const CHATTER_GEOMETRIC_COUNT: usize = 8;
+/// What "tiny" means for [`CHATTER_GEOMETRIC_COUNT`]: this fraction of `max(1, |t|)` seconds.
 pub const CHATTER_TINY_INTERVAL_REL: f64 = 1e-6;
 
 /// Root location stops when the bracket is narrower than
 /// `max(ROOT_TIME_TOL_ABS * max(1, |t|), ROOT_TIME_TOL_STEP * step)`.
 pub const ROOT_TIME_TOL_ABS: f64 = 1e-14;
+/// The second term of that bound: a bracket width as a fraction of the step searched.
 pub const ROOT_TIME_TOL_STEP: f64 = 1e-12;
 
 /// Two time events closer than this (relative to max(1, |t|)) are one instant.
@@ -85,6 +87,8 @@ pub const PROGRESS_MAX_STEPS_FACTOR: f64 = 1e4;
 /// After an event, zero-crossing signs are read a moment later, at
 /// `t + max(LOOK_AHEAD_STEP_FRACTION * last step, LOOK_AHEAD_MIN_REL * max(1, |t|))`.
 pub const LOOK_AHEAD_STEP_FRACTION: f64 = 1e-6;
+/// The floor of that look-ahead, as a fraction of `max(1, |t|)` seconds; also the first offset of the
+/// search for the old side of a crossing whose step starts on its root.
 pub const LOOK_AHEAD_MIN_REL: f64 = 1e-14;
 
 /// The start projects the declared initial shaft speeds onto the engaged couplings
@@ -95,4 +99,5 @@ pub const LOOK_AHEAD_MIN_REL: f64 = 1e-14;
 /// driveline) but stays far below this; and a micro-rad/s is no different start for any
 /// driveline.
 pub const INITIAL_SPEED_CHANGE_REL: f64 = 1e-6;
+/// The absolute part of that threshold, rad/s; messages print speeds below it as `0 rad/s`.
 pub const INITIAL_SPEED_CHANGE_ABS_RAD_S: f64 = 1e-6;

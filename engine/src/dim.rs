@@ -9,10 +9,15 @@ use std::fmt;
 /// Exponents of metre, kilogram, second, ampere and kelvin.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 pub struct Dim {
+    /// Exponent of the metre.
     pub m: i8,
+    /// Exponent of the kilogram.
     pub kg: i8,
+    /// Exponent of the second.
     pub s: i8,
+    /// Exponent of the ampere.
     pub a: i8,
+    /// Exponent of the kelvin.
     pub k: i8,
 }
 
@@ -21,23 +26,41 @@ const fn dim(m: i8, kg: i8, s: i8, a: i8) -> Dim {
 }
 
 impl Dim {
+    /// All exponents zero: pure numbers, ratios, angles; also [`Dim::default`].
     pub const DIMENSIONLESS: Dim = dim(0, 0, 0, 0);
+    /// Angle, rad: dimensionless by the SI convention.
     pub const ANGLE: Dim = Dim::DIMENSIONLESS;
+    /// Time, s.
     pub const TIME: Dim = dim(0, 0, 1, 0);
+    /// Frequency, 1/s (Hz); the same dimension as [`Dim::ANGULAR_SPEED`].
     pub const FREQUENCY: Dim = dim(0, 0, -1, 0);
+    /// Angular speed, rad/s (= 1/s); `rpm` has this dimension.
     pub const ANGULAR_SPEED: Dim = Dim::FREQUENCY;
+    /// Angular acceleration, rad/s^2 (= 1/s^2).
     pub const ANGULAR_ACCELERATION: Dim = dim(0, 0, -2, 0);
+    /// Length, m.
     pub const LENGTH: Dim = dim(1, 0, 0, 0);
+    /// Area, m^2.
     pub const AREA: Dim = dim(2, 0, 0, 0);
+    /// Volume, m^3.
     pub const VOLUME: Dim = dim(3, 0, 0, 0);
+    /// Mass, kg.
     pub const MASS: Dim = dim(0, 1, 0, 0);
+    /// Moment of inertia, kg*m^2.
     pub const INERTIA: Dim = dim(2, 1, 0, 0);
+    /// Translational speed, m/s.
     pub const SPEED: Dim = dim(1, 0, -1, 0);
+    /// Translational acceleration, m/s^2.
     pub const ACCELERATION: Dim = dim(1, 0, -2, 0);
+    /// Force, N = kg*m/s^2.
     pub const FORCE: Dim = dim(1, 1, -2, 0);
+    /// Torque, N*m = kg*m^2/s^2; the same dimension as [`Dim::ENERGY`].
     pub const TORQUE: Dim = dim(2, 1, -2, 0);
+    /// Energy, J (= N*m, indistinguishable from [`Dim::TORQUE`]).
     pub const ENERGY: Dim = Dim::TORQUE;
+    /// Power, W = kg*m^2/s^3.
     pub const POWER: Dim = dim(2, 1, -3, 0);
+    /// Pressure, Pa = N/m^2.
     pub const PRESSURE: Dim = dim(-1, 1, -2, 0);
     /// Translational stiffness, N/m.
     pub const STIFFNESS: Dim = dim(0, 1, -2, 0);
@@ -49,17 +72,24 @@ impl Dim {
     pub const TORSIONAL_DAMPING: Dim = dim(2, 1, -1, 0);
     /// Volume flow, m^3/s.
     pub const FLOW: Dim = dim(3, 0, -1, 0);
+    /// Mass density, kg/m^3.
     pub const DENSITY: Dim = dim(-3, 1, 0, 0);
     /// Dynamic viscosity, Pa*s.
     pub const VISCOSITY: Dim = dim(-1, 1, -1, 0);
     /// Kinematic viscosity, m^2/s.
     pub const KINEMATIC_VISCOSITY: Dim = dim(2, 0, -1, 0);
+    /// Electric current, A.
     pub const CURRENT: Dim = dim(0, 0, 0, 1);
+    /// Voltage, V = kg*m^2/(s^3*A).
     pub const VOLTAGE: Dim = dim(2, 1, -3, -1);
+    /// Electrical resistance, Ohm = V/A.
     pub const RESISTANCE: Dim = dim(2, 1, -3, -2);
+    /// Inductance, H = V*s/A.
     pub const INDUCTANCE: Dim = dim(2, 1, -2, -2);
+    /// Thermodynamic temperature, K.
     pub const TEMPERATURE: Dim = Dim { m: 0, kg: 0, s: 0, a: 0, k: 1 };
 
+    /// Whether every exponent is zero (angles included).
     pub fn is_dimensionless(self) -> bool {
         self == Dim::DIMENSIONLESS
     }

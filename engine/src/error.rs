@@ -9,20 +9,45 @@ use crate::source::{SourceMap, Span};
 /// What went wrong in a model, for tests and tools that match on it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ModelErrorKind {
+    /// A model or subsystem file cannot be read (missing, unreadable, not UTF-8).
     Io,
+    /// The file is not valid TOML.
     Syntax,
+    /// A block's `type` names no block type of the library (a missing `.toml` subsystem
+    /// file is [`ModelErrorKind::Io`]).
     UnknownBlockType,
+    /// A name that is not defined: a key a block type, `[simulation]` or `[interface]`
+    /// does not have, an unknown table, or a name in an expression missing from
+    /// `[parameters]`.
     UnknownParameter,
+    /// A required key is absent: a block's `type`, a parameter the block type needs,
+    /// `stop_time`, a fixed-step method's `step`, a transition's or an event's field.
     MissingParameter,
+    /// A value that is not acceptable where it stands: the wrong TOML type, out of range,
+    /// or inconsistent with other parameters (the most common kind).
     BadValue,
+    /// A unit that is unknown or cannot be parsed (`"2 Je"`, `"1 m/"`).
     BadUnit,
+    /// A value or expression of the wrong dimension (a length where a torque is
+    /// declared, `1 m + 1 s`).
     Dimension,
+    /// An expression that does not parse, compiles too deep, names an unknown variable,
+    /// or divides by zero or leaves the finite numbers at load time.
     BadExpression,
+    /// A connection that is malformed or names a block, port or flange that does not
+    /// exist, or drives an input that is already driven.
     BadConnection,
+    /// An input port that no connection drives.
     UnconnectedInput,
+    /// A data file (`from_file`) that cannot be read, parsed, or lacks a named column.
     DataFile,
+    /// Currently never constructed: algebraic loops are solved at run time, and one
+    /// without a solution is a [`crate::SimError::AlgebraicLoop`].
     AlgebraicLoop,
+    /// A subsystem file that includes itself, directly or through other subsystems.
     IncludeCycle,
+    /// A limit of [`crate::defaults`] or of a block type is exceeded (file size, block
+    /// count, nesting depth, number of inputs).
     Limit,
 }
 
@@ -34,11 +59,15 @@ pub struct ModelError(Box<ModelErrorData>);
 /// The fields of a [`ModelError`] (reached through `Deref`: `err.kind`, `err.location`).
 #[derive(Debug, Clone)]
 pub struct ModelErrorData {
+    /// What went wrong, for matching.
     pub kind: ModelErrorKind,
+    /// What is wrong, one line without the location ("no block named `pump`").
     pub message: String,
     /// `file:line:column`, when the error has a place in a file.
     pub location: Option<String>,
+    /// Text shown under the underlined span of the snippet; empty for none.
     pub label: String,
+    /// What to do about it ("did you mean `gain`?"), if there is something to suggest.
     pub help: Option<String>,
     /// What else the reader needs to see the cause, one line each (which `--set` a
     /// rejected value derives from), shown after the message.
@@ -89,16 +118,20 @@ impl ModelError {
         }))
     }
 
+    /// Set the label shown at the underlined span.
     pub fn with_label(mut self, label: impl Into<String>) -> Self {
         self.0.label = label.into();
         self
     }
 
+    /// Set the help line, replacing any earlier one.
     pub fn with_help(mut self, help: impl Into<String>) -> Self {
         self.0.help = Some(help.into());
         self
     }
 
+    /// Set the help line to `help`, or remove it with `None` (for passing on an
+    /// [`crate::expr::ExprError`]'s help).
     pub fn with_help_opt(mut self, help: Option<String>) -> Self {
         self.0.help = help;
         self

@@ -9,12 +9,16 @@ pub struct FileId(pub u32);
 /// A byte range in one source file.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct Span {
+    /// The file the range is in.
     pub file: FileId,
+    /// Byte offset of the first byte.
     pub start: usize,
+    /// Byte offset one past the last byte (`start == end` for an empty range).
     pub end: usize,
 }
 
 impl Span {
+    /// The byte range `range` of `file`.
     pub fn new(file: FileId, range: std::ops::Range<usize>) -> Self {
         Span { file, start: range.start, end: range.end }
     }
@@ -32,17 +36,22 @@ impl Span {
 pub struct SourceFile {
     /// Path as given or resolved (shown in messages).
     pub path: PathBuf,
+    /// The whole contents, as read (spans index into it).
     pub text: String,
 }
 
 /// 1-based line and column of a byte offset.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct LineCol {
+    /// Line number, 1 for the first line.
     pub line: usize,
+    /// Column in characters (not bytes), 1 for the first character of the line.
     pub column: usize,
 }
 
 impl SourceFile {
+    /// Line and column of byte `offset` (clamped to the end of the text); `offset` must
+    /// lie on a character boundary.
     pub fn line_col(&self, offset: usize) -> LineCol {
         let offset = offset.min(self.text.len());
         let before = &self.text.as_bytes()[..offset];
@@ -60,15 +69,19 @@ pub struct SourceMap {
 }
 
 impl SourceMap {
+    /// Add a file and return its id; ids count up from 0 in the order files are added.
+    /// A path already present is added again (look it up with [`SourceMap::find`] first).
     pub fn add(&mut self, path: &Path, text: String) -> FileId {
         self.files.push(SourceFile { path: path.to_path_buf(), text });
         FileId(self.files.len() as u32 - 1)
     }
 
+    /// The file behind `id`; panics if `id` is out of range (an id from another map).
     pub fn file(&self, id: FileId) -> &SourceFile {
         &self.files[id.0 as usize]
     }
 
+    /// The id of the file added with exactly this path (no canonicalisation), if any.
     pub fn find(&self, path: &Path) -> Option<FileId> {
         self.files.iter().position(|f| f.path == path).map(|i| FileId(i as u32))
     }

@@ -13,11 +13,14 @@ use crate::source::{FileId, Span};
 /// A value and the span it was written at.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Spanned<T> {
+    /// What was written.
     pub value: T,
+    /// Where it was written, in bytes of the file (the root table spans the whole file).
     pub span: Span,
 }
 
 impl<T> Spanned<T> {
+    /// `value` as written at `span`.
     pub fn new(value: T, span: Span) -> Self {
         Spanned { value, span }
     }
@@ -26,13 +29,20 @@ impl<T> Spanned<T> {
 /// A table: keys (with their spans) to values, in file order.
 pub type Table = IndexMap<String, (Span, Spanned<Value>)>;
 
+/// A TOML value, its array elements and table entries spanned.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Value {
+    /// `true` or `false`.
     Bool(bool),
+    /// A number written without a fraction or exponent (`3`, `-7`), as TOML reads it.
     Integer(i64),
+    /// A number with a fraction or exponent (`2.5`, `1e-3`, `inf`, `nan`).
     Float(f64),
+    /// A string: a quantity with units (`"800 rpm"`), an expression, a name or a path.
     String(String),
+    /// An array, each element with its own span.
     Array(Vec<Spanned<Value>>),
+    /// A table or inline table, keys in file order.
     Table(Table),
 }
 
@@ -49,6 +59,7 @@ impl Value {
         }
     }
 
+    /// The table, if this is one.
     pub fn as_table(&self) -> Option<&Table> {
         match self {
             Value::Table(t) => Some(t),
@@ -56,6 +67,7 @@ impl Value {
         }
     }
 
+    /// The string, if this is one.
     pub fn as_str(&self) -> Option<&str> {
         match self {
             Value::String(s) => Some(s),
@@ -63,6 +75,7 @@ impl Value {
         }
     }
 
+    /// The number, if this is an integer or a float (an integer beyond 2^53 is rounded).
     pub fn as_f64(&self) -> Option<f64> {
         match self {
             Value::Integer(i) => Some(*i as f64),

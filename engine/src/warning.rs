@@ -9,16 +9,19 @@ use std::fmt;
 pub struct Warning {
     /// What it concerns: block names, `--set NAME`, parameter names.
     pub subjects: Vec<String>,
+    /// What is likely wrong, one line; shown after the subjects.
     pub message: String,
     /// What to do about it, if there is something to suggest.
     pub help: Option<String>,
 }
 
 impl Warning {
+    /// A warning about `subjects` (may be empty, for the model as a whole), without help.
     pub fn new(subjects: Vec<String>, message: impl Into<String>) -> Self {
         Warning { subjects, message: message.into(), help: None }
     }
 
+    /// Add the suggestion shown on a `help:` line under the message.
     pub fn with_help(mut self, help: impl Into<String>) -> Self {
         self.help = Some(help.into());
         self

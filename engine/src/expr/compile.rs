@@ -17,10 +17,14 @@ pub const STACK_SIZE: usize = 64;
 pub enum Slot {
     /// `banks[bank][index]` of [`CompiledExpr::eval`].
     Var {
+        /// Which slice of `banks` (the caller's convention, e.g. states, inputs, locals).
         bank: u8,
+        /// Position in that slice; out of range reads NaN.
         index: u32,
     },
+    /// A value fixed at compile time (a model parameter, SI); folded like a literal.
     Const(f64),
+    /// The simulation time `t` passed to [`CompiledExpr::eval`], s.
     Time,
 }
 
@@ -123,13 +127,18 @@ pub struct CompiledExpr {
 /// finite operands), and the byte range of its subexpression in the expression text.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct NonFinite {
+    /// What kind of operation made it.
     pub cause: NonFiniteCause,
+    /// Byte offset where that operation's subexpression starts in the expression text.
     pub start: usize,
+    /// Byte offset one past its end.
     pub end: usize,
     /// The non-finite result of that operation.
     pub value: f64,
 }
 
+/// The kind of operation that first turned finite operands into a NaN or an infinity;
+/// `Display` gives a phrase for messages ("division by zero").
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum NonFiniteCause {
     /// A finite, nonzero number divided by zero (`0/0` is [`NonFiniteCause::Invalid`]).
@@ -576,6 +585,7 @@ impl CompiledExpr {
         self.ops.len()
     }
 
+    /// Always false: every expression compiles to at least one operation.
     pub fn is_empty(&self) -> bool {
         self.ops.is_empty()
     }

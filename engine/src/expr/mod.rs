@@ -71,10 +71,18 @@ pub use parse::parse;
 /// An error in an expression or a unit, at a byte range of the expression text.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ExprError {
+    /// Usually [`ModelErrorKind::BadExpression`], [`ModelErrorKind::BadUnit`],
+    /// [`ModelErrorKind::Dimension`] or [`ModelErrorKind::UnknownParameter`];
+    /// [`ModelErrorKind::BadValue`] for a quantity string that is not a number and unit.
     pub kind: ModelErrorKind,
+    /// Byte offset of the offending text in the string that was parsed; callers map it
+    /// into the file with [`crate::source::Span::inside_string`].
     pub offset: usize,
+    /// Length in bytes of the offending text; 0 at the end of the text.
     pub len: usize,
+    /// What is wrong, one line ("unknown variable `w`").
     pub message: String,
+    /// What to write instead, if there is something to suggest.
     pub help: Option<String>,
 }
 
@@ -95,35 +103,56 @@ impl ExprError {
 /// [`fmt::Display`] and parsed again is equal to the original.
 #[derive(Debug, Clone)]
 pub struct Expr {
+    /// What the node is, with its operands.
     pub kind: ExprKind,
+    /// Byte offset in the parsed text where this subexpression starts.
     pub start: usize,
+    /// Byte offset one past its end.
     pub end: usize,
 }
 
+/// A node of an expression tree.
 #[derive(Debug, Clone)]
 pub enum ExprKind {
+    /// A literal number without a unit; dimensionless. The parser folds a sign written
+    /// directly before a literal into it (`-2`), except before `^` (`-2^2` is `-(2^2)`).
     Num(f64),
     /// A number with a unit (`800 rpm`): as written, and in SI.
     Quantity {
+        /// The number as written (`800`), sign included.
         number: f64,
+        /// The unit as written (`rpm`, `kg*m^2`).
         unit: String,
+        /// The value in SI (83.78 for `800 rpm`).
         value: f64,
+        /// The unit's dimension.
         dim: Dim,
     },
+    /// A built-in constant (`pi`, `inf`).
     Const(Constant),
+    /// A name the caller resolves: a parameter at load time; an input, state, constant
+    /// or `time` in a compiled expression.
     Var(String),
+    /// `-a` or `!a`.
     Unary(UnaryOp, Box<Expr>),
+    /// `a op b`, left operand first.
     Binary(BinaryOp, Box<Expr>, Box<Expr>),
+    /// A call with its arguments in order. The parser guarantees a count within
+    /// [`Func::arity`]; evaluation and compilation index the arguments assuming it.
     Call(Func, Vec<Expr>),
 }
 
+/// A built-in constant; a parameter of the same name can't shadow it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Constant {
+    /// `pi`, 3.14159...
     Pi,
+    /// `inf`, positive infinity (an unbounded limit, such as `end = "inf"`).
     Inf,
 }
 
 impl Constant {
+    /// The name it is written as.
     pub fn name(self) -> &'static str {
         match self {
             Constant::Pi => "pi",
@@ -131,6 +160,7 @@ impl Constant {
         }
     }
 
+    /// Its value (dimensionless).
     pub fn value(self) -> f64 {
         match self {
             Constant::Pi => std::f64::consts::PI,
@@ -138,6 +168,7 @@ impl Constant {
         }
     }
 
+    /// The constant written as `name`, if it is one.
     pub fn from_name(name: &str) -> Option<Constant> {
         match name {
             "pi" => Some(Constant::Pi),
@@ -147,30 +178,48 @@ impl Constant {
     }
 }
 
+/// A prefix operator (a prefix `+` is dropped by the parser).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum UnaryOp {
+    /// `-a`; keeps the dimension.
     Neg,
+    /// `!a`: 1.0 if `a == 0`, else 0.0; dimensionless.
     Not,
 }
 
+/// An infix operator; comparisons and logic give 1.0 or 0.0.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum BinaryOp {
+    /// `a + b`.
     Add,
+    /// `a - b`.
     Sub,
+    /// `a * b`.
     Mul,
+    /// `a / b`.
     Div,
+    /// `a ^ b`, right-associative.
     Pow,
+    /// `a < b`.
     Lt,
+    /// `a <= b`.
     Le,
+    /// `a > b`.
     Gt,
+    /// `a >= b`.
     Ge,
+    /// `a == b`, exact float equality.
     Eq,
+    /// `a != b`.
     Ne,
+    /// `a && b`: 1.0 if both are nonzero; both sides are evaluated (no short circuit).
     And,
+    /// `a || b`: 1.0 if either is nonzero; both sides are evaluated (no short circuit).
     Or,
 }
 
 impl BinaryOp {
+    /// The operator as written (`"+"`, `"<="`, `"&&"`).
     pub fn symbol(self) -> &'static str {
         match self {
             BinaryOp::Add => "+",
@@ -189,38 +238,63 @@ impl BinaryOp {
         }
     }
 
+    /// Whether it is one of `< <= > >= == !=`.
     pub fn is_comparison(self) -> bool {
         matches!(self, BinaryOp::Lt | BinaryOp::Le | BinaryOp::Gt | BinaryOp::Ge | BinaryOp::Eq | BinaryOp::Ne)
     }
 }
 
+/// A built-in function (dimension rules in the module docs); angles in radians.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Func {
+    /// `sin(x)`.
     Sin,
+    /// `cos(x)`.
     Cos,
+    /// `tan(x)`.
     Tan,
+    /// `asin(x)`, in -pi/2..=pi/2.
     Asin,
+    /// `acos(x)`, in 0..=pi.
     Acos,
+    /// `atan(x)`, in -pi/2..=pi/2.
     Atan,
+    /// `sinh(x)`.
     Sinh,
+    /// `cosh(x)`.
     Cosh,
+    /// `tanh(x)`.
     Tanh,
+    /// `exp(x)`.
     Exp,
+    /// `ln(x)`, the natural logarithm.
     Ln,
+    /// `log(x)`, also the natural logarithm (same as [`Func::Ln`]).
     Log,
+    /// `log10(x)`.
     Log10,
+    /// `sqrt(x)`; halves the exponents of a dimension (`sqrt(area)` is a length).
     Sqrt,
+    /// `abs(x)`; keeps the dimension.
     Abs,
+    /// `sign(x)`: 1 or -1, and `x` itself at zero (0 stays 0, unlike `f64::signum`).
     Sign,
+    /// `floor(x)`; keeps the dimension.
     Floor,
+    /// `ceil(x)`; keeps the dimension.
     Ceil,
+    /// `atan2(y, x)`, in -pi..=pi; `y` and `x` of the same dimension.
     Atan2,
+    /// `min(a, b, ...)` of two or more, as `f64::min` (a NaN argument is ignored).
     Min,
+    /// `max(a, b, ...)` of two or more, as `f64::max` (a NaN argument is ignored).
     Max,
+    /// `if(c, a, b)`: `a` when `c != 0`, else `b`.
     If,
 }
 
 impl Func {
+    /// Every function, in declaration order.
     pub const ALL: [Func; 22] = [
         Func::Sin,
         Func::Cos,
@@ -246,6 +320,7 @@ impl Func {
         Func::If,
     ];
 
+    /// The name it is called by (`"log10"`, `"if"`).
     pub fn name(self) -> &'static str {
         match self {
             Func::Sin => "sin",
@@ -273,6 +348,7 @@ impl Func {
         }
     }
 
+    /// The function called `name`, if there is one.
     pub fn from_name(name: &str) -> Option<Func> {
         Func::ALL.into_iter().find(|f| f.name() == name)
     }
@@ -379,6 +455,7 @@ impl PartialEq for Expr {
 }
 
 impl Expr {
+    /// A node spanning bytes `start..end` of the text it stands for.
     pub fn new(kind: ExprKind, start: usize, end: usize) -> Self {
         Expr { kind, start, end }
     }
