@@ -15,11 +15,13 @@ pub enum ParamKind {
     /// A number, a quantity with units, or an expression over `[parameters]`, of this
     /// dimension. `None` accepts any dimension (a gain's factor, a constant's value).
     Scalar(Option<Dim>),
-    /// A whole number.
+    /// A whole number, or an expression over `[parameters]` that evaluates to one.
     Integer,
+    /// `true` or `false`, or an expression over `[parameters]` that is 1 or 0.
     Bool,
     /// A string; if `choices` is non-empty, one of them.
     Text {
+        /// The allowed values (`"linear"`, `"hold"`); empty: any string.
         choices: &'static [&'static str],
     },
     /// An array of scalars of one dimension (`None`: any).
@@ -32,17 +34,23 @@ pub enum ParamKind {
 /// One parameter of a block type.
 #[derive(Debug, Clone, Copy)]
 pub struct ParamSpec {
+    /// The key in the block's `[blocks.NAME]` table, and the name [`BuildCtx`](crate::BuildCtx)'s
+    /// getters take.
     pub name: &'static str,
+    /// How it is written and checked before the constructor sees it.
     pub kind: ParamKind,
     /// Written as in a model file (`"0 s"`, `"1"`, `"linear"`); `None` means required.
     pub default: Option<&'static str>,
+    /// One line for `blocksim blocks` and the reference, with units where they help.
     pub doc: &'static str,
 }
 
 impl ParamSpec {
+    /// A parameter the model file must set.
     pub const fn required(name: &'static str, kind: ParamKind, doc: &'static str) -> Self {
         ParamSpec { name, kind, default: None, doc }
     }
+    /// A parameter with a `default`, written as in a model file (`"0 s"`).
     pub const fn optional(name: &'static str, kind: ParamKind, default: &'static str, doc: &'static str) -> Self {
         ParamSpec { name, kind, default: Some(default), doc }
     }
@@ -52,13 +60,16 @@ impl ParamSpec {
 /// parameters (a `sum` with N signs) document the pattern (`in1..inN`).
 #[derive(Debug, Clone, Copy)]
 pub struct PortDoc {
+    /// The port's name as connections write it (`out`, `flange_a`, `in1..inN`).
     pub name: &'static str,
+    /// One line: what the signal is, with its unit.
     pub doc: &'static str,
 }
 
 /// Static description of a block type.
 #[derive(Debug, Clone, Copy)]
 pub struct BlockSpec {
+    /// What a model's `type = "..."` names; the key of the [`Library`](crate::Library).
     pub type_name: &'static str,
     /// Library section: sources, math, continuous, discrete, lookup, logic, ...
     pub category: &'static str,
@@ -66,12 +77,18 @@ pub struct BlockSpec {
     pub summary: &'static str,
     /// Equations (with seed and equation numbers), modes and events, as plain text.
     pub description: &'static str,
+    /// Every parameter the block accepts; [`BuildCtx::new`](crate::BuildCtx::new) rejects
+    /// any other key.
     pub params: &'static [ParamSpec],
+    /// Input ports, for the documentation only (the built block's [`Block::ports`] are
+    /// what the engine connects).
     pub inputs: &'static [PortDoc],
+    /// Output ports, for the documentation only.
     pub outputs: &'static [PortDoc],
 }
 
 impl BlockSpec {
+    /// The parameter called `name`, if the block type has one.
     pub fn param(&self, name: &str) -> Option<&ParamSpec> {
         self.params.iter().find(|p| p.name == name)
     }
@@ -80,6 +97,8 @@ impl BlockSpec {
 /// A port of a built block instance.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Port {
+    /// Unique among the block's inputs (or outputs); what connections name after the `.`.
+    /// Internal ports start with `@`.
     pub name: String,
     /// SI dimension of the signal, if the block knows it (used for CSV headers and checks).
     pub dim: Option<Dim>,
@@ -98,20 +117,26 @@ pub struct Port {
 }
 
 impl Port {
+    /// An input of stage 0 without a known dimension; `feedthrough` as for
+    /// [`Port::feedthrough`].
     pub fn input(name: impl Into<String>, feedthrough: bool) -> Self {
         Port { name: name.into(), dim: None, feedthrough, stage: 0, internal: false }
     }
+    /// An output of stage 0 without a known dimension.
     pub fn output(name: impl Into<String>) -> Self {
         Port { name: name.into(), dim: None, feedthrough: false, stage: 0, internal: false }
     }
+    /// The same port with its SI dimension (`None`: unknown).
     pub fn with_dim(mut self, dim: Option<Dim>) -> Self {
         self.dim = dim;
         self
     }
+    /// The same port at evaluation stage `stage` (see [`Port::stage`]).
     pub fn at_stage(mut self, stage: u8) -> Self {
         self.stage = stage;
         self
     }
+    /// The same port marked [`Port::internal`].
     pub fn internal(mut self) -> Self {
         self.internal = true;
         self
@@ -121,38 +146,60 @@ impl Port {
 /// Input and output ports of a block instance, fixed when it is built.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Ports {
+    /// In the order of the `u` slice of [`Ctx`] and [`EventCtx`].
     pub inputs: Vec<Port>,
+    /// In the order of the `y` slice [`Block::outputs`] writes.
     pub outputs: Vec<Port>,
 }
 
 /// Time, the block's own continuous states and its inputs at one evaluation point.
+/// The point may be a trial one (a Runge-Kutta stage, a root-location iterate, a
+/// finite-difference perturbation), not only an accepted step.
 #[derive(Debug, Clone, Copy)]
 pub struct Ctx<'a> {
+    /// Simulation time (s).
     pub t: f64,
+    /// The block's own continuous states, [`Block::num_states`] of them.
     pub x: &'a [f64],
+    /// The block's inputs, in the order of [`Ports::inputs`] (internal ones included).
+    /// In [`Block::outputs`] only feedthrough inputs of the stage being evaluated or a
+    /// lower one are current; the others may still hold values of an earlier evaluation.
     pub u: &'a [f64],
 }
 
 /// Which way a zero-crossing function must cross zero to trigger an event.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Direction {
+    /// From negative to positive.
     Rising,
+    /// From positive to negative.
     Falling,
+    /// Either way.
     Both,
 }
 
 /// A periodic sample time of a discrete block.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SampleTime {
+    /// Time between hits (s); finite and > 0.
     pub period_s: f64,
+    /// Time of hit 0 (s), finite and >= 0: the hits are at `offset_s + k * period_s`,
+    /// k = 0, 1, ..., those before the start time skipped. Blocks with equal sample
+    /// times hit together.
     pub offset_s: f64,
 }
 
 /// Why a block's event handler is called.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum EventCause {
-    /// Zero-crossing function `index` crossed zero in `direction` (Rising or Falling).
-    ZeroCrossing { index: usize, direction: Direction },
+    /// Zero-crossing function `index` crossed zero in `direction` (Rising or Falling),
+    /// and that direction is one [`Block::zero_crossing_direction`] watches.
+    ZeroCrossing {
+        /// Index among the block's own zero-crossing functions.
+        index: usize,
+        /// The way it crossed: never [`Direction::Both`].
+        direction: Direction,
+    },
     /// A time event the block scheduled through [`Block::next_time_event`] is due now.
     TimeEvent,
     /// Event iteration: something changed at this instant; the block should bring its
@@ -162,10 +209,14 @@ pub enum EventCause {
 
 /// What a block is given when it handles an event.
 pub struct EventCtx<'a> {
+    /// Time of the event (s); at a zero crossing, the located crossing time.
     pub t: f64,
+    /// Why the handler is called.
     pub cause: EventCause,
     /// The block's continuous states, writable for resets.
     pub x: &'a mut [f64],
+    /// The block's inputs at `t`, in the order of [`Ports::inputs`], as last evaluated at
+    /// this instant.
     pub u: &'a [f64],
     messages: &'a mut Vec<String>,
     changed: bool,
@@ -173,6 +224,9 @@ pub struct EventCtx<'a> {
 }
 
 impl<'a> EventCtx<'a> {
+    /// A context over the block's states `x` and inputs `u`; log lines the handler
+    /// reports through [`EventCtx::changed`] are appended to `messages`. The engine makes
+    /// one for each call of [`Block::on_event`]; block unit tests make their own.
     pub fn new(t: f64, cause: EventCause, x: &'a mut [f64], u: &'a [f64], messages: &'a mut Vec<String>) -> Self {
         EventCtx { t, cause, x, u, messages, changed: false, failure: None }
     }
@@ -183,12 +237,17 @@ impl<'a> EventCtx<'a> {
         self.failure = Some(why.into());
     }
 
-    pub fn take_failure(&mut self) -> Option<String> {
+    /// The failure [`EventCtx::fail`] recorded, if any, leaving none. For the engine, after
+    /// the handler returns.
+    pub(crate) fn take_failure(&mut self) -> Option<String> {
         self.failure.take()
     }
 
     /// Record that the block changed mode, discrete state or continuous state, with a
-    /// message for the event log ("locked", "bounce: v = -e*v").
+    /// message for the event log ("locked", "bounce: v = -e*v"). A handler must report
+    /// every change (here or through [`EventCtx::changed_quietly`]): only a reported one
+    /// makes the loop re-evaluate, check the other blocks' modes again and re-solve the
+    /// algebraic variables.
     pub fn changed(&mut self, what: impl Into<String>) {
         self.changed = true;
         self.messages.push(what.into());
@@ -200,6 +259,7 @@ impl<'a> EventCtx<'a> {
         self.changed = true;
     }
 
+    /// Whether the handler reported a change, logged or quiet.
     pub fn has_changed(&self) -> bool {
         self.changed
     }
@@ -211,16 +271,25 @@ impl<'a> EventCtx<'a> {
 /// the entries that are not zero.
 #[derive(Debug, Clone, Default)]
 pub struct Partials {
+    /// The block's number of continuous states: the row length of `df_dx`, `dy_dx`.
     pub n_states: usize,
+    /// The block's number of inputs (internal ones included): the row length of `df_du`, `dy_du`.
     pub n_inputs: usize,
+    /// The block's number of outputs.
     pub n_outputs: usize,
+    /// `n_states x n_states`: d(derivative_i)/d(x_j) at `[i * n_states + j]`.
     pub df_dx: Vec<f64>,
+    /// `n_states x n_inputs`: d(derivative_i)/d(u_j) at `[i * n_inputs + j]`.
     pub df_du: Vec<f64>,
+    /// `n_outputs x n_states`: d(y_i)/d(x_j) at `[i * n_states + j]`.
     pub dy_dx: Vec<f64>,
+    /// `n_outputs x n_inputs`: d(y_i)/d(u_j) at `[i * n_inputs + j]`; must stay zero for
+    /// inputs that are not feedthrough.
     pub dy_du: Vec<f64>,
 }
 
 impl Partials {
+    /// Zero-filled matrices for a block of these sizes.
     pub fn new(n_states: usize, n_inputs: usize, n_outputs: usize) -> Self {
         Partials {
             n_states,
@@ -233,6 +302,7 @@ impl Partials {
         }
     }
 
+    /// Set every entry to zero, keeping the sizes.
     pub fn clear(&mut self) {
         for v in [&mut self.df_dx, &mut self.df_du, &mut self.dy_dx, &mut self.dy_du] {
             v.iter_mut().for_each(|e| *e = 0.0);
@@ -252,82 +322,113 @@ pub trait Block: Send {
     fn num_states(&self) -> usize {
         0
     }
-    /// Names of the continuous states, for `blocksim check`.
+    /// Names of the continuous states, one per state: for `blocksim check` and for the
+    /// errors that name a state. Default: `x1`, `x2`, ...
     fn state_names(&self) -> Vec<String> {
         (1..=self.num_states()).map(|i| format!("x{i}")).collect()
     }
-    /// Initial continuous states.
+    /// Write the initial continuous states into `x0` (zero-filled, [`Block::num_states`]
+    /// long). Called when the system is compiled and when a run starts; algebraic states
+    /// are then made consistent by the engine.
     fn initial_states(&self, _x0: &mut [f64]) {}
 
     /// Which states are algebraic: for those, `derivatives` writes a residual that the
-    /// solver drives to zero (a semi-explicit index-1 DAE, M_ii = 0). Empty: none.
+    /// solver drives to zero (a semi-explicit index-1 DAE, M_ii = 0). One entry per state;
+    /// missing entries (and the empty default) are differential. Read once, when the
+    /// system is compiled. Explicit solvers solve such states by Newton at every evaluation.
     fn algebraic_states(&self) -> Vec<bool> {
         Vec::new()
     }
 
-    /// Analytic partial derivatives at `ctx` (see [`Partials`]); `false` if the block
-    /// does not know them, and the solver differentiates numerically.
+    /// Analytic partial derivatives at `ctx` (see [`Partials`], zero-filled before the call);
+    /// `false` if the block does not know them. Called where a Jacobian is needed
+    /// (implicit solvers, the stability watch of explicit fixed-step runs), for every
+    /// block in evaluation order and again for blocks with states; once one block returns
+    /// `false`, the system uses finite differences from then on.
     fn partials(&self, _ctx: &Ctx, _p: &mut Partials) -> bool {
         false
     }
 
-    /// Outputs at `ctx`. Must not read inputs that are not declared feedthrough.
+    /// Outputs at `ctx` into `y` (one per [`Ports::outputs`]). Called at every evaluation
+    /// point, in evaluation order, once per stage for a block with staged ports (each
+    /// call may write all outputs; those of later stages are overwritten later). Must not
+    /// read inputs that are not declared feedthrough.
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]);
 
-    /// Time derivatives of the continuous states.
+    /// Time derivatives of the continuous states into `dx` (for algebraic states: their
+    /// residuals). Called after all outputs at the same point, so every input is current.
     fn derivatives(&self, _ctx: &Ctx, _dx: &mut [f64]) {}
 
     /// Number of zero-crossing functions.
     fn num_zero_crossings(&self) -> usize {
         0
     }
-    /// Direction that triggers zero-crossing function `index`. Read once, when the
-    /// system is compiled: a block whose watched direction depends on its mode flips the
-    /// sign of the function instead (see the `gear` block).
+    /// Direction that triggers zero-crossing function `index`. Read once, when a run
+    /// starts: a block whose watched direction depends on its mode flips the sign of the
+    /// function instead (see the `gear` block).
     fn zero_crossing_direction(&self, _index: usize) -> Direction {
         Direction::Both
     }
-    /// Values of the zero-crossing functions; an event happens where one changes sign.
+    /// Values of the zero-crossing functions into `z`, after all outputs at the same point;
+    /// an event happens where one changes sign in a watched direction: the loop locates
+    /// the crossing on the step's dense output and calls [`Block::on_event`] with
+    /// [`EventCause::ZeroCrossing`] there.
     fn zero_crossings(&self, _ctx: &Ctx, _z: &mut [f64]) {}
 
-    /// Whether the block has modes that [`EventCause::ModeCheck`] may change. Blocks that
-    /// return `false` are only called for their own zero crossings and time events.
+    /// Whether the block has modes that [`EventCause::ModeCheck`] may change. Read once,
+    /// when the system is compiled. Blocks that return `true` get mode checks at the start
+    /// and at every event instant after its events, in data-flow order, repeated until no
+    /// block changes (bounded); blocks that return `false` are only called for their own
+    /// zero crossings and time events.
     fn has_modes(&self) -> bool {
         false
     }
     /// Handle an event: change mode, discrete variables or reset states; report each
-    /// change through [`EventCtx::changed`].
+    /// change through [`EventCtx::changed`], or give up through [`EventCtx::fail`]. After
+    /// the event instant the solver restarts from the (possibly reset) states.
     fn on_event(&mut self, _ev: &mut EventCtx) {}
 
-    /// The first time event strictly after `t` (a step time, a pulse edge).
+    /// The first time event strictly after `t` (a step time, a pulse edge); `None` (or a
+    /// time not after `t`) for none. Asked at the start and after every event instant,
+    /// so the answer may depend on the mode; the solver stops exactly there and calls
+    /// [`Block::on_event`] with [`EventCause::TimeEvent`].
     fn next_time_event(&self, _t: f64) -> Option<f64> {
         None
     }
 
-    /// Sample time of a discrete block.
+    /// Sample time of a discrete block; `None` for a block without sample hits. Read
+    /// once, when the system is compiled.
     fn sample_time(&self) -> Option<SampleTime> {
         None
     }
     /// At a sample hit, in evaluation order: compute and latch the outputs for the
-    /// coming sample interval (a zero-order hold latches its input here).
+    /// coming sample interval (a zero-order hold latches its input here). Called instead
+    /// of [`Block::outputs`] at the block's final stage in the hit's evaluation pass;
+    /// between hits `outputs` must return the latched values.
     fn sample_outputs(&mut self, ctx: &Ctx, y: &mut [f64]) {
         self.outputs(ctx, y);
     }
-    /// At a sample hit, after all outputs: advance the discrete state (`x[k+1] = f(x[k], u[k])`).
+    /// At a sample hit, after all outputs of the hit were latched, in evaluation order:
+    /// advance the discrete state (`x[k+1] = f(x[k], u[k])`), seeing the inputs of that
+    /// pass.
     fn sample_update(&mut self, _ctx: &Ctx) {}
 
-    /// Whether [`Block::major_step`] must be called after every accepted step.
+    /// Whether [`Block::major_step`] must be called after every accepted step. Read once,
+    /// when the system is compiled.
     fn wants_major_steps(&self) -> bool {
         false
     }
-    /// Called after each accepted step (memory, rate limiter). Returns true if the
-    /// block's outputs changed, so the solver must re-evaluate the derivatives.
+    /// Called after each accepted step, with outputs evaluated at the step's end (memory,
+    /// rate limiter). Returns true if the block's outputs changed, so the solver must
+    /// re-evaluate the derivatives (it restarts).
     fn major_step(&mut self, _ctx: &Ctx) -> bool {
         false
     }
 
     /// A mechanical block's flanges, inertias and rigid couplings (see
-    /// [`crate::mechanics`]); `None` for a signal block.
+    /// [`crate::mechanics`]); `None` for a signal block. Read once, when the system is
+    /// compiled; the block's [`Block::ports`] must end with the internal ports
+    /// [`MechanicalPorts`](crate::mechanics::MechanicalPorts) lays out for it.
     fn mechanics(&self) -> Option<crate::mechanics::Mechanics> {
         None
     }

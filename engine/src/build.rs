@@ -17,14 +17,21 @@ use crate::value::{Spanned, Value};
 /// in, after overrides, evaluated.
 pub type Scope = IndexMap<String, Quantity>;
 
-/// A validated parameter value.
+/// A validated parameter value, one variant per [`ParamKind`].
 #[derive(Debug, Clone, PartialEq)]
 pub enum ParamValue {
+    /// In SI units, dimension checked.
     Scalar(f64),
+    /// A whole number.
     Integer(i64),
+    /// A flag.
     Bool(bool),
+    /// A `Text` parameter, one of its choices if it has any; also the default of a
+    /// `Structured` one, which stands for "left out" (see [`BuildCtx::structured`]).
     Text(String),
+    /// Each element in SI units, dimension checked.
     List(Vec<f64>),
+    /// As written, for the block to interpret.
     Structured(Spanned<Value>),
 }
 
@@ -41,15 +48,21 @@ pub type BuildFn = fn(&BuildCtx) -> Result<Box<dyn Block>, ModelError>;
 /// A block type in the library: its metadata and its constructor.
 #[derive(Clone, Copy)]
 pub struct BlockType {
+    /// Name, documentation and parameters, validated before `build` is called.
     pub spec: &'static BlockSpec,
+    /// Builds one instance from a context validated against `spec`.
     pub build: BuildFn,
 }
 
 /// Construction context of one block instance.
 pub struct BuildCtx<'a> {
+    /// Hierarchical name of the instance (`sync1/detent`), for messages.
     pub block_name: &'a str,
+    /// The block type's spec the parameters were validated against.
     pub spec: &'static BlockSpec,
+    /// The model's files, for errors at a place in them.
     pub sources: &'a SourceMap,
+    /// The `[parameters]` the block's expressions may use (see [`Scope`]).
     pub scope: &'a Scope,
     /// Directory of the file the block is written in; data paths are relative to it.
     pub base_dir: &'a Path,
@@ -292,6 +305,9 @@ impl<'a> BuildCtx<'a> {
         )
     }
 
+    /// A `Scalar` parameter, in SI units. Reading a parameter as another kind than its
+    /// spec declares is an internal error (a bug in the block), as is one it does not
+    /// declare; so for the other getters.
     pub fn scalar(&self, name: &str) -> Result<f64, ModelError> {
         match &self.get(name)?.value {
             ParamValue::Scalar(x) => Ok(*x),
@@ -299,6 +315,7 @@ impl<'a> BuildCtx<'a> {
         }
     }
 
+    /// An `Integer` parameter.
     pub fn integer(&self, name: &str) -> Result<i64, ModelError> {
         match &self.get(name)?.value {
             ParamValue::Integer(x) => Ok(*x),
@@ -306,6 +323,7 @@ impl<'a> BuildCtx<'a> {
         }
     }
 
+    /// A `Bool` parameter.
     pub fn boolean(&self, name: &str) -> Result<bool, ModelError> {
         match &self.get(name)?.value {
             ParamValue::Bool(x) => Ok(*x),
@@ -313,6 +331,7 @@ impl<'a> BuildCtx<'a> {
         }
     }
 
+    /// A `Text` parameter.
     pub fn text(&self, name: &str) -> Result<&str, ModelError> {
         match &self.get(name)?.value {
             ParamValue::Text(x) => Ok(x),
@@ -320,6 +339,7 @@ impl<'a> BuildCtx<'a> {
         }
     }
 
+    /// A `List` parameter, each element in SI units.
     pub fn list(&self, name: &str) -> Result<&[f64], ModelError> {
         match &self.get(name)?.value {
             ParamValue::List(x) => Ok(x),
@@ -327,7 +347,8 @@ impl<'a> BuildCtx<'a> {
         }
     }
 
-    /// A structured parameter as written, or `None` if it was left out.
+    /// A structured parameter as written, or `None` if it was left out (whatever its
+    /// spec's default says: a block supplies its own).
     pub fn structured(&self, name: &str) -> Result<Option<&Spanned<Value>>, ModelError> {
         match &self.get(name)?.value {
             ParamValue::Structured(v) => Ok(Some(v)),
@@ -358,6 +379,8 @@ impl<'a> BuildCtx<'a> {
             .with_label(format!("in block `{}`", self.block_name))
     }
 
+    /// An error of `kind` at `span` of the model's files (a place inside a structured
+    /// value, say).
     pub fn error_at(&self, kind: ModelErrorKind, span: Span, message: impl Into<String>) -> ModelError {
         ModelError::at(kind, self.sources, span, message)
     }

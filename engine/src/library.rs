@@ -16,22 +16,28 @@ pub struct Library {
 }
 
 impl Library {
+    /// An empty library (`blocksim_blocks::library()` registers the standard types).
     pub fn new() -> Self {
         Self::default()
     }
 
+    /// Add a block type under its spec's `type_name`; one of the same name is replaced,
+    /// keeping its place in the order.
     pub fn register(&mut self, ty: BlockType) {
         self.types.insert(ty.spec.type_name, ty);
     }
 
+    /// The type a model's `type = "name"` means, if registered.
     pub fn get(&self, name: &str) -> Option<&BlockType> {
         self.types.get(name)
     }
 
+    /// The registered type names, in registration order (for suggestions on a typo).
     pub fn names(&self) -> impl Iterator<Item = &'static str> + Clone + '_ {
         self.types.keys().copied()
     }
 
+    /// The registered types, in registration order.
     pub fn iter(&self) -> impl Iterator<Item = &BlockType> {
         self.types.values()
     }

@@ -12,12 +12,17 @@ use petgraph::graph::{DiGraph, NodeIndex};
 /// A connection as the graph sees it: source block/output to target block/input.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Edge {
+    /// Index of the source block in the system.
     pub from_block: usize,
+    /// Index of the output among the source block's outputs.
     pub from_port: usize,
+    /// Index of the target block in the system.
     pub to_block: usize,
+    /// Index of the input among the target block's inputs.
     pub to_port: usize,
-    /// Stage of the source output and of the target input.
+    /// Stage of the source output.
     pub from_stage: u8,
+    /// Stage of the target input.
     pub to_stage: u8,
 }
 
@@ -28,14 +33,18 @@ const STAGE_EDGE: usize = usize::MAX;
 /// that is a valid evaluation order once the `torn` connections read guessed values.
 #[derive(Debug, Clone)]
 pub struct LoopPlan {
+    /// Positions of the loop's block evaluations in [`Plan::order`].
     pub range: std::ops::Range<usize>,
+    /// The connections whose inputs read Newton's guesses.
     pub torn: Vec<Edge>,
 }
 
 /// Evaluation order of all blocks, with the algebraic loops marked.
 #[derive(Debug, Clone, Default)]
 pub struct Plan {
+    /// Block indices in evaluation order, a block with several stages once per stage.
     pub order: Vec<usize>,
+    /// The algebraic loops, in order.
     pub loops: Vec<LoopPlan>,
 }
 

@@ -12,19 +12,30 @@ use crate::source::Span;
 /// Where one block's pieces live in the flat buffers.
 #[derive(Debug, Clone)]
 pub struct BlockInfo {
+    /// Hierarchical name (`sync1/detent`); [`NETWORK_BLOCK`](super::NETWORK_BLOCK) for the
+    /// engine's rotational network.
     pub name: String,
+    /// Its block type (the network's is its name too).
     pub type_name: String,
+    /// Its `[blocks.NAME]` table (the network's: its first flange connection), for errors.
     pub span: Span,
+    /// As [`Block::ports`] returned them, internal ports included.
     pub ports: Ports,
+    /// [`Block::state_names`], one per state.
     pub state_names: Vec<String>,
+    /// Its continuous states' indices in the system's state vector.
     pub states: Range<usize>,
     /// Slots of its outputs in the signal buffer.
     pub outputs: Range<usize>,
     /// Its entries in the input-slot table.
     pub inputs: Range<usize>,
+    /// Its zero-crossing functions' indices among the system's.
     pub zero_crossings: Range<usize>,
+    /// [`Block::has_modes`], read when compiled.
     pub has_modes: bool,
+    /// [`Block::sample_time`], read when compiled.
     pub sample_time: Option<SampleTime>,
+    /// [`Block::wants_major_steps`], read when compiled.
     pub wants_major_steps: bool,
 }
 
@@ -41,16 +52,23 @@ pub struct TornInput {
 /// `source - guess` to zero on the torn connections.
 #[derive(Debug, Clone)]
 pub struct LoopInfo {
+    /// Positions of the loop's block evaluations in [`System::order`].
     pub range: Range<usize>,
+    /// The torn connections: one Newton unknown each.
     pub torn: Vec<TornInput>,
+    /// "algebraic loop of a, b, solved by Newton on the torn connection(s) b.out -> a.in",
+    /// for `blocksim check` and errors.
     pub description: String,
 }
 
 /// Why an algebraic loop could not be solved, kept until the loop reads it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LoopFailure {
+    /// Time of the evaluation that failed (s).
     pub t: f64,
+    /// The loop's [`LoopInfo::description`], or which blocks' algebraic equations failed.
     pub description: String,
+    /// Largest absolute residual at the last iterate.
     pub residual: f64,
 }
 
@@ -59,14 +77,20 @@ pub struct LoopFailure {
 const LOOP_TOLERANCE: f64 = 1e-12;
 const LOOP_MAX_ITERATIONS: usize = 30;
 
+/// A compiled model: its blocks, sorted into evaluation order once, over flat state,
+/// signal and input buffers. The simulation loop evaluates it and hands it to the solver
+/// as an [`OdeSystem`]. Made by [`compile`](super::compile).
 pub struct System {
     blocks: Vec<Box<dyn Block>>,
+    /// Per block, in the order of the blocks (the model's, then the rotational network if
+    /// there is one): names, ports and where its pieces live in the buffers.
     pub info: Vec<BlockInfo>,
     /// Evaluation order (indices into `blocks`); algebraic loops occupy ranges of it. A
     /// block with several port stages appears once per stage.
     pub order: Vec<usize>,
     /// For each position in `order`: whether it is the block's last (complete) evaluation.
     final_eval: Vec<bool>,
+    /// The algebraic loops, in evaluation order; empty for most models.
     pub loops: Vec<LoopInfo>,
     /// For each position in `order`, the loop that starts there.
     loop_at: Vec<Option<usize>>,
@@ -85,15 +109,22 @@ pub struct System {
     /// For every block input, the signal slot that drives it.
     input_slots: Vec<usize>,
     input_buf: Vec<f64>,
+    /// The signal buffer as last evaluated: every block output at its slot
+    /// ([`BlockInfo::outputs`]), then one slot per torn loop connection holding Newton's guess.
     pub signals: Vec<f64>,
+    /// Number of continuous states of all blocks, algebraic ones included: the solver's
+    /// dimension.
     pub n_states: usize,
+    /// Number of zero-crossing functions of all blocks.
     pub n_zero_crossings: usize,
     /// Logged signals and their slots.
     pub logged: Vec<(SignalInfo, usize)>,
-    /// Blocks with modes, with sample times, with major-step hooks (cached index lists).
-    pub mode_blocks: Vec<usize>,
-    pub sampled_blocks: Vec<usize>,
-    pub major_step_blocks: Vec<usize>,
+    /// Blocks with modes, in data-flow order: the order of mode checks.
+    pub(crate) mode_blocks: Vec<usize>,
+    /// Blocks with a sample time, in evaluation order.
+    pub(crate) sampled_blocks: Vec<usize>,
+    /// Blocks with a major-step hook, in evaluation order.
+    pub(crate) major_step_blocks: Vec<usize>,
     state_blocks: Vec<usize>,
     /// Per state: algebraic (M_ii = 0, `derivatives` gives a residual).
     pub algebraic: Vec<bool>,
@@ -227,10 +258,13 @@ impl System {
         }
     }
 
+    /// Number of blocks, the rotational network included.
     pub fn num_blocks(&self) -> usize {
         self.blocks.len()
     }
 
+    /// The initial state vector from every block's [`Block::initial_states`] (algebraic
+    /// states as the blocks guess them, not yet consistent).
     pub fn initial_states(&self) -> Vec<f64> {
         let mut x = vec![0.0; self.n_states];
         for (b, info) in self.blocks.iter().zip(&self.info) {
@@ -473,6 +507,7 @@ impl System {
         ev.has_changed()
     }
 
+    /// Block `b`'s next time event after `t` ([`Block::next_time_event`]).
     pub fn next_time_event(&self, b: usize, t: f64) -> Option<f64> {
         self.blocks[b].next_time_event(t)
     }
@@ -550,6 +585,8 @@ impl System {
         self.info.iter().position(|b| b.zero_crossings.contains(&i)).unwrap_or(0)
     }
 
+    /// The direction that triggers zero-crossing function `i` (global index), as its block
+    /// says.
     pub fn zero_crossing_direction(&self, i: usize) -> crate::block::Direction {
         let b = self.zero_crossing_owner(i);
         self.blocks[b].zero_crossing_direction(i - self.info[b].zero_crossings.start)

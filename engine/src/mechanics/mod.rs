@@ -32,7 +32,7 @@
 //! The matrix `[J F'; G 0]` changes only at events, so it is factored (inverted: it is
 //! small) once per mode and each evaluation is a product. When a coupling engages, the
 //! speeds are projected onto the new constraints with angular momentum conserved:
-//! `[J G'; G 0] [w+; mu] = [J w-; 0]` (DESIGN.md, "Rigid couplings"). The start projects
+//! `[J G'; G 0] [w+; mu] = [J w-; 0]` (ARCHITECTURE.md, "Rigid couplings"). The start projects
 //! the declared initial speeds the same way, and every declared speed it changes is a
 //! warning. Engaged couplings that hold a shaft still with no ground doing so (a loop
 //! whose ratios do not multiply to 1: a tie-up) are an error, at the start and when a
@@ -48,15 +48,20 @@ use crate::dim::Dim;
 /// One flange of a mechanical block.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FlangeDecl {
+    /// What `--` connections name after the `.` (`flange_a`); unique within the block.
     pub name: String,
     /// Inertia the block puts on this flange's shaft (kg m^2); 0 for most blocks.
     pub inertia_kg_m2: f64,
-    /// Initial speed and angle of the shaft, if this block sets them (an inertia's `w0`).
+    /// Initial speed of the shaft (rad/s), if this block sets it (an inertia's `w0`);
+    /// blocks on one shaft that set it must agree. `None`: the shaft's speed is left to
+    /// the other blocks on it (0 if none sets it).
     pub initial_speed_rad_s: Option<f64>,
+    /// Initial angle of the shaft (rad), if this block sets it; as for the speed.
     pub initial_angle_rad: Option<f64>,
 }
 
 impl FlangeDecl {
+    /// A flange that puts no inertia on its shaft and sets no initial values.
     pub fn new(name: impl Into<String>) -> Self {
         FlangeDecl { name: name.into(), inertia_kg_m2: 0.0, initial_speed_rad_s: None, initial_angle_rad: None }
     }
@@ -78,9 +83,12 @@ pub enum CouplingKind {
 pub struct CouplingDecl {
     /// For messages and `blocksim check` ("lock-up", "mesh").
     pub name: String,
+    /// What it constrains when engaged.
     pub kind: CouplingKind,
     /// Flange indices into [`Mechanics::flanges`].
     pub a: usize,
+    /// The second flange; `None` constrains flange `a` alone (a ground, or a prescribed
+    /// acceleration).
     pub b: Option<usize>,
     /// Kinematic ratio: `w_a = ratio * w_b`.
     pub ratio: f64,
@@ -95,7 +103,10 @@ pub struct CouplingDecl {
 /// A mechanical block's declaration of its flanges and couplings.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Mechanics {
+    /// In the order of the internal ports (see [`MechanicalPorts`]); couplings and
+    /// `same_shaft` refer to them by index.
     pub flanges: Vec<FlangeDecl>,
+    /// The rigid couplings the block may engage, in the order of its coupling ports.
     pub couplings: Vec<CouplingDecl>,
     /// Pairs of flanges that are one rigid body (an inertia's `flange_a` and `flange_b`).
     pub same_shaft: Vec<(usize, usize)>,
@@ -104,16 +115,23 @@ pub struct Mechanics {
 /// The state of one coupling as its block reports it (stage 0).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CouplingState {
+    /// Whether the coupling constrains its flanges now. The network reads it at its mode
+    /// checks only, so it must follow the block's mode (changed in its event handler)
+    /// and not change between events.
     pub engaged: bool,
     /// Factor on the torque the coupling passes to flange `b`: 1 for an ideal coupling,
-    /// `eta` or `1/eta` for a lossy gear by the direction of power flow.
+    /// `eta` or `1/eta` for a lossy gear by the direction of power flow. Read like
+    /// `engaged`, at mode checks only.
     pub efficiency_factor: f64,
-    /// Right-hand side `b` of an acceleration coupling (rad/s^2); 0 otherwise.
+    /// Right-hand side `b` of an acceleration coupling (rad/s^2), read at every
+    /// evaluation; 0 otherwise.
     pub acceleration: f64,
 }
 
 impl CouplingState {
+    /// Engaged, ideal (efficiency factor 1), no prescribed acceleration.
     pub const ENGAGED: CouplingState = CouplingState { engaged: true, efficiency_factor: 1.0, acceleration: 0.0 };
+    /// Released.
     pub const RELEASED: CouplingState = CouplingState { engaged: false, efficiency_factor: 1.0, acceleration: 0.0 };
 }
 
@@ -185,6 +203,7 @@ impl MechanicalPorts {
         internal.then_some(MechanicalPorts { n_flanges: nf, n_couplings: nc, input_base, output_base })
     }
 
+    /// Number of flanges of the block.
     pub fn n_flanges(&self) -> usize {
         self.n_flanges
     }
@@ -210,6 +229,7 @@ impl MechanicalPorts {
         y[self.output_base + f] = torque_nm;
     }
 
+    /// Report the state of coupling `k` (stage 0), from the block's current mode.
     pub fn set_coupling(&self, y: &mut [f64], k: usize, state: CouplingState) {
         let base = self.output_base + self.n_flanges + COUPLING_OUTPUTS * k;
         y[base] = if state.engaged { 1.0 } else { 0.0 };
@@ -225,9 +245,12 @@ impl MechanicalPorts {
     pub(crate) fn coupling_outputs(&self, k: usize) -> usize {
         self.output_base + self.n_flanges + COUPLING_OUTPUTS * k
     }
+    /// Index (among the block's inputs) of the angle input of flange `f`; its speed input
+    /// is the next one.
     pub(crate) fn angle_input(&self, f: usize) -> usize {
         self.input_base + 2 * f
     }
+    /// Index of the coupling torque input of coupling `k`.
     pub(crate) fn torque_input(&self, k: usize) -> usize {
         self.input_base + 2 * self.n_flanges + k
     }

@@ -24,27 +24,54 @@ const MAX_LISTED_SWITCHABLE: usize = 5;
 /// `None` stands for the network block itself (its index is the compiler's to choose).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Wire {
+    /// (block, output index among its outputs).
     pub from: (Option<usize>, usize),
+    /// (block, input index among its inputs).
     pub to: (Option<usize>, usize),
 }
 
 /// Why the rotational network cannot be built, or cannot switch to a mode.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum NetworkError {
+    /// Two flanges on one shaft declare different initial speeds (or angles).
     #[error(
         "`{flange}` and `{other_flange}` are on one shaft but set different initial {what}s ({value} and {other_value}, SI units)"
     )]
-    ConflictingInitialValue { what: &'static str, flange: String, value: f64, other_flange: String, other_value: f64 },
+    ConflictingInitialValue {
+        /// `"speed"` or `"angle"`.
+        what: &'static str,
+        /// `block.flange` that set the value found second.
+        flange: String,
+        /// Its value (rad/s or rad).
+        value: f64,
+        /// `block.flange` that set the value found first.
+        other_flange: String,
+        /// Its value (rad/s or rad).
+        other_value: f64,
+    },
+    /// More shafts and couplings than [`MAX_NETWORK_SIZE`] in all.
     #[error(
         "the rotational network has {shafts} shafts and {couplings} couplings; at most {MAX_NETWORK_SIZE} in all are supported"
     )]
-    TooLarge { shafts: usize, couplings: usize },
+    TooLarge {
+        /// Number of shafts (connected sets of flanges).
+        shafts: usize,
+        /// Number of declared couplings, engaged or not.
+        couplings: usize,
+    },
+    /// The network's matrix is singular because shafts carry no inertia and no engaged
+    /// coupling ties them to one that does.
     #[error(
         "shaft {} has no inertia and no engaged coupling to one, so its acceleration is undefined; \
          connect it to an `inertia` (a small one will do)",
         quoted(shafts)
     )]
-    MasslessShaft { shafts: Vec<String> },
+    MasslessShaft {
+        /// Each shaft as its flanges (`a.flange = b.flange_a`).
+        shafts: Vec<String>,
+    },
+    /// The network's matrix is singular for another reason (couplings that contradict
+    /// each other).
     #[error("the rotational network's equations are singular in this mode (couplings that fight each other?)")]
     Singular,
     /// Engaged couplings around a loop whose ratios do not multiply to 1: together they
@@ -56,7 +83,12 @@ pub enum NetworkError {
         if shafts.len() == 1 { "" } else { "s" },
         quoted(shafts)
     )]
-    TieUp { couplings: Vec<TiedCoupling>, shafts: Vec<String> },
+    TieUp {
+        /// The engaged couplings of the loop(s).
+        couplings: Vec<TiedCoupling>,
+        /// The shafts those couplings join (all held still), each as its flanges.
+        shafts: Vec<String>,
+    },
 }
 
 impl NetworkError {
@@ -83,9 +115,11 @@ impl NetworkError {
 /// One coupling of a tie-up, as its error names it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TiedCoupling {
+    /// Hierarchical name of the block that declares the coupling.
     pub block: String,
     /// The coupling's name within its block ("mesh", "lock-up").
     pub coupling: String,
+    /// Its kinematic ratio, `w_a = ratio * w_b`.
     pub ratio: f64,
 }
 
@@ -102,7 +136,10 @@ fn quoted(names: &[String]) -> String {
 
 /// The network block, its connections to the elements, and what building it noticed.
 pub struct BuiltNetwork {
+    /// The block to add to the system, its initial mode factored and its initial speeds
+    /// projected.
     pub network: RotationalNetwork,
+    /// Connections between the network and the elements' internal ports, both ways.
     pub wires: Vec<Wire>,
     /// Declared initial speeds the start-up projection changed, one per group of
     /// coupled shafts.
@@ -122,8 +159,13 @@ struct Element {
 /// Why a flange named in a connection cannot be used.
 #[derive(Debug, Clone, PartialEq)]
 pub enum FlangeLookup {
+    /// The block declares no mechanics.
     NotMechanical,
-    NoSuchFlange { known: Vec<String> },
+    /// The block has flanges, but none of that name.
+    NoSuchFlange {
+        /// The names of the flanges it has.
+        known: Vec<String>,
+    },
 }
 
 /// Collects the mechanical blocks and flange connections of a model.
@@ -135,10 +177,12 @@ pub struct NetworkBuilder {
 }
 
 impl NetworkBuilder {
+    /// A builder without elements.
     pub fn new() -> Self {
         Self::default()
     }
 
+    /// Whether no mechanical block was added: then the model has no network.
     pub fn is_empty(&self) -> bool {
         self.elements.is_empty()
     }
@@ -160,7 +204,8 @@ impl NetworkBuilder {
         true
     }
 
-    /// Global index of flange `flange` of block `block`.
+    /// Global index of flange `flange` of block `block` (the compiler's index, as given to
+    /// [`NetworkBuilder::add_element`]).
     pub fn flange_index(&self, block: usize, flange: &str) -> Result<usize, FlangeLookup> {
         let e = self.elements.iter().find(|e| e.block == block).ok_or(FlangeLookup::NotMechanical)?;
         match e.mechanics.flanges.iter().position(|f| f.name == flange) {

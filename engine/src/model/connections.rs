@@ -4,26 +4,48 @@
 /// `block.port` with byte offsets into the connection string.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EndpointText {
+    /// The text before the last `.`: a block or subsystem instance of the same file.
     pub block: String,
+    /// The text after the last `.`.
     pub port: String,
+    /// Byte offset of `block.port` (trimmed) in the connection string.
     pub offset: usize,
+    /// Its length in bytes.
     pub len: usize,
 }
 
+/// One connection string, parsed but not resolved.
 #[derive(Debug, Clone, PartialEq)]
 pub enum ConnectionText {
-    Signal { from: EndpointText, to: Vec<EndpointText> },
-    Flange { a: EndpointText, b: EndpointText },
+    /// `from -> to[0], to[1], ...`.
+    Signal {
+        /// The output.
+        from: EndpointText,
+        /// The inputs it drives, at least one.
+        to: Vec<EndpointText>,
+    },
+    /// `a -- b`.
+    Flange {
+        /// The flange before `--`.
+        a: EndpointText,
+        /// The flange after `--`.
+        b: EndpointText,
+    },
 }
 
 /// A syntax error at a byte range of the connection string.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ConnectionSyntaxError {
+    /// Byte offset of the bad part in the connection string.
     pub offset: usize,
+    /// Its length in bytes (the whole string when no part can be blamed).
     pub len: usize,
+    /// What is wrong, for the error message.
     pub message: String,
 }
 
+/// Parse one connection string of `[connections]`: `a.out -> b.in, c.in` or
+/// `a.flange -- b.flange`. Names may hold letters, digits, `_`, `-` and `/`.
 pub fn parse_connection(text: &str) -> Result<ConnectionText, ConnectionSyntaxError> {
     let (arrow, is_signal) = match (text.find("->"), text.find("--")) {
         (Some(i), None) => (i, true),

@@ -19,7 +19,10 @@ use crate::value::{parse_toml, Spanned, Table, Value};
 /// `--set NAME=VALUE` from the command line: replaces a top-level parameter.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Override {
+    /// A key of the model file's own `[parameters]` (not a subsystem's).
     pub name: String,
+    /// The text after `=`, trimmed: a number or quantity (`1800 kg`, `0.3`), evaluated
+    /// without access to other parameters; a bare number is in SI units.
     pub value: String,
 }
 

@@ -29,7 +29,10 @@ use std::sync::Arc;
 pub struct FlatBlock {
     /// Hierarchical name, `/`-separated (`sync1/detent`).
     pub name: String,
+    /// The library block type its `type` names (never a `.toml` file: subsystems are
+    /// expanded).
     pub type_name: String,
+    /// Where the `type` value is written, for an unknown type.
     pub type_span: Span,
     /// The `[blocks.NAME]` table.
     pub span: Span,
@@ -39,42 +42,58 @@ pub struct FlatBlock {
     pub scope: Arc<Scope>,
     /// Which of them a `--set` reached, and how.
     pub derivations: Arc<Derivations>,
+    /// Directory of the file the block is written in; its data paths are relative to it.
     pub base_dir: PathBuf,
 }
 
 /// A port of a flat block, named in the model.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Endpoint {
+    /// Hierarchical name of a [`FlatBlock`] (`sync1/detent`).
     pub block: String,
+    /// Name of one of its ports (or flanges), as written; the compiler checks it.
     pub port: String,
+    /// Where `block.port` is written: in the connection string, or, for a port reached
+    /// through a subsystem's `[interface]`, in the subsystem file's interface entry.
     pub span: Span,
 }
 
 /// A causal signal connection: one source output to one input.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SignalConnection {
+    /// The driving output.
     pub from: Endpoint,
+    /// The driven input; fan-out in a model file gives one connection per input.
     pub to: Endpoint,
 }
 
 /// An acausal mechanical connection ("same shaft").
 #[derive(Debug, Clone, PartialEq)]
 pub struct FlangeConnection {
+    /// The flange written first (`a.flange -- b.flange`).
     pub a: Endpoint,
+    /// The flange written second.
     pub b: Endpoint,
 }
 
 /// A model with every subsystem instantiated.
 #[derive(Debug, Clone)]
 pub struct FlatModel {
+    /// `[model] name`, or the file's stem without one.
     pub name: String,
+    /// `[model] description`; empty without one.
     pub description: String,
+    /// The model file as given to [`load_model`].
     pub path: PathBuf,
+    /// Every file read (the model and its subsystems), for errors at places in them.
     pub sources: SourceMap,
     /// `None` for a file without `[simulation]` (a subsystem, not runnable alone).
     pub simulation: Option<SimulationSpec>,
+    /// Every block, in file order, a subsystem instance's blocks at the instance's place.
     pub blocks: Vec<FlatBlock>,
+    /// Every signal connection, resolved to flat blocks.
     pub signals: Vec<SignalConnection>,
+    /// Every mechanical connection, resolved to flat blocks.
     pub flanges: Vec<FlangeConnection>,
     /// Top-level `[parameters]`, evaluated.
     pub parameters: Arc<Scope>,

@@ -17,6 +17,8 @@ use crate::Warning;
 /// A value that replaces a parameter's own, already evaluated where it was written.
 #[derive(Debug, Clone)]
 pub struct ParamOverride {
+    /// In SI units; its dimension if it was written with units (a bare number takes the
+    /// parameter's own).
     pub value: Quantity,
     /// Where the override was written (`None` for the command line).
     pub span: Option<Span>,
@@ -80,7 +82,9 @@ pub type Derivations = IndexMap<String, Vec<Derivation>>;
 
 /// A file's `[parameters]`, evaluated.
 pub struct Evaluated {
+    /// Every entry's value, overrides applied, in table order.
     pub scope: Scope,
+    /// The entries a `--set` reached, and how.
     pub derivations: Derivations,
 }
 

@@ -10,14 +10,19 @@ use crate::expr;
 use crate::source::{SourceMap, Span};
 use crate::value::{Spanned, Table, Value};
 
+/// `[simulation] solver`: the method and its settings.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SolverSpec {
+    /// `method`; the default method without one.
     pub method: Method,
+    /// The settings given (`step`, `rtol`, `atol`, `max_step`, ...), the solvers'
+    /// defaults for the others; times in seconds.
     pub options: SolverOptions,
     /// Whether `max_step` was given (otherwise a default from the time span applies).
     pub max_step_given: bool,
 }
 
+/// `[simulation] output`: which signals are logged, and when.
 #[derive(Debug, Clone, PartialEq)]
 pub struct OutputSpec {
     /// Output grid spacing; `None` records every accepted solver step.
@@ -28,11 +33,16 @@ pub struct OutputSpec {
     pub groups: Vec<(String, Vec<Spanned<String>>)>,
 }
 
+/// A model's `[simulation]` table, read and checked.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SimulationSpec {
+    /// `start_time` (s), 0 without one.
     pub start_time_s: f64,
+    /// `stop_time` (s), after the start.
     pub stop_time_s: f64,
+    /// `solver`.
     pub solver: SolverSpec,
+    /// `output`.
     pub output: OutputSpec,
     /// The `[simulation]` table, for errors about settings.
     pub span: Span,
