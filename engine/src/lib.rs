@@ -1,3 +1,4 @@
+#![warn(missing_docs)]
 //! blocksim's engine: model loading (TOML -> spanned values -> flat model), units and
 //! expressions, the block trait, the signal graph and its evaluation order, and the hybrid
 //! simulation loop that drives a solver from `blocksim-solvers` and feeds sinks.

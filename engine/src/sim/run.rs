@@ -14,22 +14,36 @@ use crate::defaults;
 use crate::model::SimulationSpec;
 use crate::sink::{EventRecord, RunEnd, RunInfo, SignalInfo, Sink};
 
-/// Why a run stopped early. Whatever was computed before is in the sinks.
+/// Why a run stopped early. Whatever was computed before is in the sinks. Every variant
+/// has `t`, the simulation time in s at which the run stopped ([`SimError::time`]).
 #[derive(Debug, Clone, thiserror::Error)]
+#[allow(missing_docs)] // the fields are the message's placeholders; each variant says what it is
 pub enum SimError {
+    /// The integrator gave up (step-size underflow, a non-finite state, a Newton
+    /// iteration that failed); `message` is its reason, with the state it names.
     #[error("solver {method} failed at t = {t} s: {message}")]
     Solver { method: &'static str, t: f64, message: String },
+    /// `count` events since `since` that accumulate towards one instant (a Zeno run),
+    /// among `blocks`.
     #[error("chattering: {count} events between t = {since} s and t = {t} s (blocks: {}); the events accumulate towards one instant", blocks.join(", "))]
     Chattering { t: f64, since: f64, count: usize, blocks: Vec<String> },
+    /// Mode checks at one instant that do not reach a consistent set of modes: `blocks`
+    /// keep changing.
     #[error("event iteration does not settle at t = {t} s: blocks {} keep changing mode", blocks.join(", "))]
     EventIteration { t: f64, blocks: Vec<String> },
+    /// More than `steps` ([`defaults::MAX_STEPS`]) solver steps.
     #[error("more than {steps} steps at t = {t} s; raise the step size or check the model")]
     TooManySteps { t: f64, steps: u64 },
+    /// Refused before the start: a fixed step of `step_s` over `span_s` needs `needed`
+    /// steps, more than `limit`.
     #[error(
         "a fixed step of {step_s:e} s over {span_s} s would take {needed:.3e} steps, more than the limit of {limit}; \
          raise the step size (or the output step if only that is fine-grained) or shorten the run"
     )]
     StepBudget { t: f64, step_s: f64, span_s: f64, needed: f64, limit: u64 },
+    /// The last window of `steps` advanced time by `advanced_s` only; the rest of the run
+    /// would need `needed` steps. `states` are the fastest-changing states
+    /// (`block.state`).
     #[error(
         "no progress at t = {t} s: {}; the fastest-changing states are {}. Something grows without bound or is \
          far stiffer than the solver can take (check the model's values, or use an implicit solver)",
@@ -37,6 +51,8 @@ pub enum SimError {
         if states.is_empty() { "unknown".to_string() } else { states.join(", ") }
     )]
     NoProgress { t: f64, steps: u64, advanced_s: f64, needed: f64, states: Vec<String> },
+    /// Refused before the start: `rows` rows of `columns` values, one every
+    /// `interval_s` over `span_s`, are more than `limit` values.
     #[error(
         "recording every {} over {span_s:e} s would write {rows:.3e} rows of {columns} values \
          ({:.2e} values, some {} as CSV), more than the limit of {limit:.0e} values; raise the output step, log \
@@ -44,15 +60,21 @@ pub enum SimError {
         seconds_text(*interval_s), *rows * *columns as f64, csv_size_text(*rows * *columns as f64)
     )]
     OutputTooLarge { t: f64, interval_s: f64, span_s: f64, rows: f64, columns: usize, limit: f64 },
+    /// Stopped on request ([`RunControl::stop`]: Ctrl-C, SIGTERM).
     #[error("interrupted at t = {t} s")]
     Interrupted { t: f64 },
+    /// An algebraic loop (`description`: its blocks) whose Newton iteration did not
+    /// converge; `residual` is where it stopped.
     #[error("{description} did not converge at t = {t} s (residual {residual:e})")]
     AlgebraicLoop { t: f64, description: String, residual: f64 },
+    /// A block reported a failure it cannot recover from (an impossible mode, a value
+    /// outside its table), in `message`.
     #[error("block `{block}` at t = {t} s: {message}")]
     Block { t: f64, block: String, message: String },
 }
 
 impl SimError {
+    /// The simulation time, s, at which the run stopped.
     pub fn time(&self) -> f64 {
         match self {
             SimError::Solver { t, .. }
@@ -101,17 +123,25 @@ pub struct RunControl<'a> {
     pub allow_large_output: bool,
 }
 
+/// What a run did: how far it got, at what cost, what happened, and whether it failed.
 #[derive(Debug, Clone)]
 pub struct RunResult {
+    /// The integration method the run used.
     pub method: Method,
+    /// The solver's counts: steps, rejected steps, right-hand sides, Jacobians, LU
+    /// factorisations.
     pub stats: SolverStats,
+    /// Every event, in time order (mode changes, lock-ups, controller phases, ...).
     pub events: Vec<EventRecord>,
     /// Rows sent to the sinks.
     pub samples: u64,
+    /// The start time, s.
     pub start_time_s: f64,
-    /// Time reached (the stop time, unless the run failed).
+    /// Time reached (the stop time, unless the run failed or ended early on request).
     pub end_time_s: f64,
+    /// Wall-clock time of the run, set-up included.
     pub wall_time: Duration,
+    /// `Ok` when the run reached where it was asked to go; else why it stopped.
     pub outcome: Result<(), SimError>,
     /// Sinks that failed and were dropped during the run, with the reason.
     pub sink_warnings: Vec<String>,
