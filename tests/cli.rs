@@ -541,3 +541,17 @@ fn run_help_names_every_solver() {
         assert!(out.status.success(), "{}: {}", method.name(), stderr(&out));
     }
 }
+
+/// An expression error behind an escape and a multi-byte character: the error's place,
+/// counted inside the string as if it had no escapes, falls inside the character. It is
+/// reported on the string's line; it once panicked ("byte index is not a char boundary").
+#[test]
+fn an_error_inside_an_escaped_string_with_wide_characters_is_reported() {
+    let text = format!("{SIM}[parameters]\na = \"\\t\u{a0}== 2\"\n");
+    let path = model("escaped", &[("model.toml", &text)]);
+    let out = blocksim(&["check", path.to_str().unwrap()]);
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(err.contains("model.toml:5:"), "{err}");
+}

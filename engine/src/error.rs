@@ -113,7 +113,10 @@ impl ModelError {
             help: None,
             notes: Vec::new(),
             source: Some(NamedSource::new(name, file.text.clone())),
-            span: Some((span.start, span.end.saturating_sub(span.start).max(1))),
+            span: Some({
+                let bytes = file.char_range(span);
+                (bytes.start, bytes.len())
+            }),
             place: Some(span),
         }))
     }

@@ -50,15 +50,25 @@ pub struct LineCol {
 }
 
 impl SourceFile {
-    /// Line and column of byte `offset` (clamped to the end of the text); `offset` must
-    /// lie on a character boundary.
+    /// Line and column of byte `offset` (clamped to the end of the text; an offset inside
+    /// a multi-byte character counts as that character's start).
     pub fn line_col(&self, offset: usize) -> LineCol {
-        let offset = offset.min(self.text.len());
+        let offset = self.text.floor_char_boundary(offset);
         let before = &self.text.as_bytes()[..offset];
         let line = before.iter().filter(|&&b| b == b'\n').count() + 1;
         let line_start = before.iter().rposition(|&b| b == b'\n').map_or(0, |p| p + 1);
         let column = self.text[line_start..offset].chars().count() + 1;
         LineCol { line, column }
+    }
+
+    /// `span`'s bytes widened to whole characters, at least one when the text has one
+    /// there. Spans computed inside string literals ([`Span::inside_string`]) can fall
+    /// inside a multi-byte character when the string holds escapes; the snippet of an
+    /// error must not cut one.
+    pub fn char_range(&self, span: Span) -> std::ops::Range<usize> {
+        let start = self.text.floor_char_boundary(span.start);
+        let end = self.text.ceil_char_boundary(span.end.max(span.start + 1)).max(start);
+        start..end
     }
 }
 
