@@ -12,7 +12,7 @@
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use blocksim_engine::{prepare, run, RunControl, RunEnd, RunInfo, Sink};
+use blocksim_engine::{RunEnd, RunInfo, Simulation, Sink};
 use blocksim_viz::rerun;
 use blocksim_viz::{CsvSink, RerunSink};
 
@@ -22,13 +22,12 @@ const REPEATS: usize = 7;
 /// One timed run of the model into `sinks` (to `stop_time_s` if given).
 fn timed(model: &Path, stop_time_s: Option<f64>, sinks: &mut [&mut dyn Sink]) -> Duration {
     let library = blocksim_blocks::library();
-    let mut prepared = prepare(model, &[], &library).expect("model");
-    let mut spec = prepared.model.simulation.clone().expect("runnable");
+    let mut sim = Simulation::from_path(model, &[], &library).expect("model");
     if let Some(t) = stop_time_s {
-        spec.stop_time_s = t;
+        sim.set_stop_time(t).expect("a stop time after the start");
     }
     let start = Instant::now();
-    let result = run(&mut prepared.system, &spec, &prepared.model.name, sinks, RunControl::default());
+    let result = sim.run(sinks);
     let took = start.elapsed();
     assert!(result.outcome.is_ok() && result.sink_warnings.is_empty(), "{:?}", result.sink_warnings);
     took

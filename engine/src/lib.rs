@@ -2,6 +2,46 @@
 //! blocksim's engine: model loading (TOML -> spanned values -> flat model), units and
 //! expressions, the block trait, the signal graph and its evaluation order, and the hybrid
 //! simulation loop that drives a solver from `blocksim-solvers` and feeds sinks.
+//!
+//! A model runs from Rust through [`Simulation`]: load it (from a file or, here, from
+//! text), compile it with a block library (`blocksim-blocks` has the shipped one), run it
+//! into sinks, change a setting, run it again.
+//!
+//! ```
+//! use blocksim_engine::{MemorySink, Simulation};
+//!
+//! // A mass on a spring, released from 10 mm: x(t) = 0.01 cos(20 t).
+//! let model = r#"
+//! [model]
+//! name = "spring_mass"
+//! [simulation]
+//! stop_time = "2 s"
+//! solver = { method = "dopri5", rtol = 1e-10, atol = 1e-13 }
+//! [blocks.acceleration]
+//! type = "gain"
+//! k = "-400 N/m / 1 kg"
+//! [blocks.velocity]
+//! type = "integrator"
+//! [blocks.position]
+//! type = "integrator"
+//! x0 = 0.01
+//! [connections]
+//! loop = ["acceleration.out -> velocity.in", "velocity.out -> position.in", "position.out -> acceleration.in"]
+//! "#;
+//! let library = blocksim_blocks::library();
+//! let mut sim = Simulation::from_text(model, "spring_mass.toml", &[], &library)?;
+//! let mut memory = MemorySink::default();
+//! let result = sim.run(&mut [&mut memory]);
+//! assert!(result.outcome.is_ok());
+//! let x = memory.series("position.out").unwrap();
+//! assert!((x.last().unwrap() - 0.01 * 40f64.cos()).abs() < 1e-8);
+//!
+//! // Again to 1 s, without recompiling: the run starts from the compiled state.
+//! sim.set_stop_time(1.0)?;
+//! let result = sim.run(&mut []);
+//! assert_eq!(result.end_time_s, 1.0);
+//! # Ok::<(), blocksim_engine::ModelError>(())
+//! ```
 
 pub mod block;
 pub mod build;

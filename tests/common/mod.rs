@@ -5,7 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
-use blocksim_engine::{prepare, run, MemorySink, ModelError, Override, RunControl, RunResult, Sink};
+use blocksim_engine::{MemorySink, ModelError, Override, RunResult, Simulation, Sink};
 
 pub fn repo_root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -51,18 +51,16 @@ pub fn run_model(
     stop_time: Option<f64>,
     extra: &mut [&mut dyn Sink],
 ) -> Result<Outcome, ModelError> {
-    let library = blocksim_blocks::library();
-    let mut prepared = prepare(path, &overrides(sets), &library)?;
-    let mut spec = prepared.model.simulation.clone().expect("a runnable model");
+    let mut sim = Simulation::from_path(path, &overrides(sets), &blocksim_blocks::library())?;
     if let Some(t) = stop_time {
-        spec.stop_time_s = t;
+        sim.set_stop_time(t)?;
     }
     let mut memory = MemorySink::default();
     let mut sinks: Vec<&mut dyn Sink> = vec![&mut memory];
     for s in extra.iter_mut() {
         sinks.push(&mut **s);
     }
-    let result = run(&mut prepared.system, &spec, &prepared.model.name, &mut sinks, RunControl::default());
+    let result = sim.run(&mut sinks);
     drop(sinks);
     Ok(Outcome { memory, result })
 }
@@ -78,15 +76,15 @@ pub fn run_ok(relative: &str) -> Outcome {
 /// Run a model with another solver: `method` by name, `step` for fixed-step ones,
 /// tolerances for variable-step ones.
 pub fn run_with_solver(relative: &str, method: &str, step: Option<f64>, rtol: f64, atol: f64) -> Outcome {
-    let library = blocksim_blocks::library();
-    let mut prepared = prepare(&model_path(relative), &[], &library).unwrap_or_else(|e| panic!("{}", e.render()));
-    let mut spec = prepared.model.simulation.clone().expect("a runnable model");
+    let mut sim = Simulation::from_path(model_path(relative), &[], &blocksim_blocks::library())
+        .unwrap_or_else(|e| panic!("{}", e.render()));
+    let spec = sim.spec_mut();
     spec.solver.method = blocksim_solvers::Method::from_name(method).expect("a solver name");
     spec.solver.options.step = step;
     spec.solver.options.rtol = rtol;
     spec.solver.options.atol = atol;
     let mut memory = MemorySink::default();
-    let result = run(&mut prepared.system, &spec, &prepared.model.name, &mut [&mut memory], RunControl::default());
+    let result = sim.run(&mut [&mut memory]);
     if let Err(e) = &result.outcome {
         panic!("{relative} with {method} failed: {e}");
     }

@@ -159,21 +159,17 @@ fn bounce_times_with_every_solver_fixed_step_ones_included() {
         ("dopri5", None, 1e-8),
     ] {
         let lib = blocksim_blocks::library();
-        let mut p = blocksim_engine::prepare(&model_path("models/examples/bouncing_ball.toml"), &[], &lib).unwrap();
-        let mut spec = p.model.simulation.clone().unwrap();
-        spec.stop_time_s = 7.5;
+        let mut sim =
+            blocksim_engine::Simulation::from_path(model_path("models/examples/bouncing_ball.toml"), &[], &lib)
+                .unwrap();
+        sim.set_stop_time(7.5).unwrap();
+        let spec = sim.spec_mut();
         spec.solver.method = blocksim_solvers::Method::from_name(method).unwrap();
         spec.solver.options.step = step;
         spec.solver.options.rtol = 1e-10;
         spec.solver.options.atol = 1e-10;
         let mut memory = blocksim_engine::MemorySink::default();
-        let r = blocksim_engine::run(
-            &mut p.system,
-            &spec,
-            "ball",
-            &mut [&mut memory],
-            blocksim_engine::RunControl::default(),
-        );
+        let r = sim.run(&mut [&mut memory]);
         assert!(r.outcome.is_ok(), "{method}: {:?}", r.outcome);
         assert_eq!(r.events.len(), expected.len(), "{method}: {:?}", r.events);
         for (ev, t) in r.events.iter().zip(&expected) {

@@ -4,7 +4,7 @@ use super::common;
 
 use std::path::PathBuf;
 
-use blocksim_engine::{prepare, run, MemorySink, RunControl, Sink};
+use blocksim_engine::{prepare, MemorySink, Simulation};
 use blocksim_solvers::{Jacobian, Method, OdeSystem};
 
 use common::{model_path, run_ok, Outcome};
@@ -29,14 +29,13 @@ fn run_path(path: &std::path::Path) -> Outcome {
 /// Runs a model with its solver replaced.
 fn run_with(relative: &str, method: Method, step: Option<f64>) -> Outcome {
     let library = blocksim_blocks::library();
-    let mut prepared = prepare(&model_path(relative), &[], &library).unwrap_or_else(|e| panic!("{}", e.render()));
-    let mut spec = prepared.model.simulation.clone().expect("a runnable model");
+    let mut sim =
+        Simulation::from_path(model_path(relative), &[], &library).unwrap_or_else(|e| panic!("{}", e.render()));
+    let spec = sim.spec_mut();
     spec.solver.method = method;
     spec.solver.options.step = step;
     let mut memory = MemorySink::default();
-    let mut sinks: Vec<&mut dyn Sink> = vec![&mut memory];
-    let result = run(&mut prepared.system, &spec, &prepared.model.name, &mut sinks, RunControl::default());
-    drop(sinks);
+    let result = sim.run(&mut [&mut memory]);
     if let Err(e) = &result.outcome {
         panic!("{relative} with {method:?} failed: {e}");
     }

@@ -37,14 +37,13 @@ fn check(model: &str, method: &str, rtol_digits: i32, signals: &[&str], referenc
     let rtol = 10f64.powi(-rtol_digits);
     let path = model_path(model);
     let lib = blocksim_blocks::library();
-    let mut p = blocksim_engine::prepare(&path, &[], &lib).unwrap();
-    let mut spec = p.model.simulation.clone().unwrap();
+    let mut sim = blocksim_engine::Simulation::from_path(&path, &[], &lib).unwrap();
+    let spec = sim.spec_mut();
     spec.solver.method = blocksim_solvers::Method::from_name(method).unwrap();
     spec.solver.options.rtol = rtol;
     spec.solver.options.atol = atol;
     let mut memory = blocksim_engine::MemorySink::default();
-    let result =
-        blocksim_engine::run(&mut p.system, &spec, "t", &mut [&mut memory], blocksim_engine::RunControl::default());
+    let result = sim.run(&mut [&mut memory]);
     if let Err(e) = &result.outcome {
         panic!("{model} with {method} at rtol {rtol:e}: {e}");
     }
@@ -99,15 +98,14 @@ fn robertson_dae_with_an_explicit_solver_eliminates_the_algebraic_variable() {
     // dopri5 cannot integrate 0 = y1 + y2 + y3 - 1; the engine solves it at every evaluation.
     let (y, _) = final_values(ROBER_DAE, &[], &Y3, Some(40.0));
     let lib = blocksim_blocks::library();
-    let mut p = blocksim_engine::prepare(&model_path(ROBER_DAE), &[], &lib).unwrap();
-    let mut spec = p.model.simulation.clone().unwrap();
-    spec.stop_time_s = 40.0;
+    let mut sim = blocksim_engine::Simulation::from_path(model_path(ROBER_DAE), &[], &lib).unwrap();
+    sim.set_stop_time(40.0).unwrap();
+    let spec = sim.spec_mut();
     spec.solver.method = blocksim_solvers::Method::Dopri5;
     spec.solver.options.rtol = 1e-8;
     spec.solver.options.atol = 1e-14;
     let mut memory = blocksim_engine::MemorySink::default();
-    let result =
-        blocksim_engine::run(&mut p.system, &spec, "t", &mut [&mut memory], blocksim_engine::RunControl::default());
+    let result = sim.run(&mut [&mut memory]);
     assert!(result.outcome.is_ok(), "{:?}", result.outcome);
     let y_explicit: Vec<f64> = Y3.iter().map(|s| *memory.series(s).unwrap().last().unwrap()).collect();
     assert!(significant_digits(&y_explicit, &ROBER_40) >= 7.0, "{y_explicit:?}");

@@ -57,27 +57,12 @@ pub(crate) mod testing {
 
     /// Run `toml` (a whole model) and return the memory sink and the event log.
     pub fn run(toml: &str) -> (MemorySink, Vec<blocksim_engine::EventRecord>) {
-        let dir = std::env::temp_dir().join(format!("blocksim-driveline-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let path = dir.join(format!("m{}.toml", rand_suffix()));
-        std::fs::write(&path, toml).unwrap();
         let lib = crate::library();
-        let prepared = blocksim_engine::prepare(&path, &[], &lib).unwrap_or_else(|e| panic!("{e:?}"));
-        let mut sys = prepared.system;
+        let mut sim = blocksim_engine::Simulation::from_text(toml, "test.toml", &[], &lib)
+            .unwrap_or_else(|e| panic!("{}", e.render()));
         let mut mem = MemorySink::default();
-        let result = {
-            let mut sinks: Vec<&mut dyn Sink> = vec![&mut mem];
-            let spec = prepared.model.simulation.as_ref().expect("[simulation]");
-            blocksim_engine::run(&mut sys, spec, "test", &mut sinks, Default::default())
-        };
-        let _ = std::fs::remove_file(&path);
+        let result = sim.run(&mut [&mut mem as &mut dyn Sink]);
         result.outcome.as_ref().unwrap_or_else(|e| panic!("{e}"));
         (mem, result.events)
-    }
-
-    fn rand_suffix() -> u64 {
-        use std::sync::atomic::{AtomicU64, Ordering};
-        static N: AtomicU64 = AtomicU64::new(0);
-        N.fetch_add(1, Ordering::Relaxed)
     }
 }
