@@ -555,3 +555,15 @@ fn an_error_inside_an_escaped_string_with_wide_characters_is_reported() {
     assert!(!err.contains("panicked"), "{err}");
     assert!(err.contains("model.toml:5:"), "{err}");
 }
+
+/// A parameter or an `equations` variable named after a built-in constant would be
+/// defined and never read (`2 * pi` is 6.28 whatever `pi` is set to): both are errors.
+#[test]
+fn names_of_built_in_constants_are_refused() {
+    let text = format!("{SIM}[parameters]\npi = 3\nr = \"2 * pi\"\n");
+    expect_error("param_pi", &text, "pi = 3", &["built-in constant", "choose another name"]);
+    let text = format!(
+        "{SIM}[blocks.c]\ntype = \"constant\"\nvalue = 1\n\n[blocks.e]\ntype = \"equations\"\ninputs = [\"inf\"]\noutputs = {{ y = \"2 * inf\" }}\n\n[connections]\ns = [\"c.out -> e.inf\"]\n"
+    );
+    expect_error("eq_inf", &text, "\"inf\"]", &["built in"]);
+}

@@ -188,7 +188,7 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
                 format!("`{name}` is not a valid name (letters, digits, _)"),
             ));
         }
-        if name == "time" || name == "pi" {
+        if name == "time" || blocksim_engine::expr::Constant::from_name(name).is_some() {
             return Err(ctx.error_at(
                 ModelErrorKind::BadValue,
                 span,

@@ -45,8 +45,9 @@ pub const CHATTER_EVENT_COUNT: usize = 64;
 /// ... within `CHATTER_SPAN_PER_EVENT * CHATTER_EVENT_COUNT * max(1, |t|)` seconds stop the
 /// run as chattering: the events accumulate towards a point in time the loop cannot pass.
 pub const CHATTER_SPAN_PER_EVENT: f64 = 1e-7;
-/// Also chattering: this many consecutive events, each interval shorter than the one
-/// before, the last shorter than `CHATTER_TINY_INTERVAL_REL * max(1, |t|)` seconds.
+/// Also chattering: this many consecutive intervals between events (one event more),
+/// each shorter than the one before, the last shorter than
+/// `CHATTER_TINY_INTERVAL_REL * max(1, |t|)` seconds.
 pub const CHATTER_GEOMETRIC_COUNT: usize = 8;
 /// What "tiny" means for [`CHATTER_GEOMETRIC_COUNT`]: this fraction of `max(1, |t|)` seconds.
 pub const CHATTER_TINY_INTERVAL_REL: f64 = 1e-6;

@@ -866,6 +866,16 @@ impl Block for RotationalNetwork {
         for k in 0..m {
             let engaged = ev.u[nf + 3 * k] > 0.5;
             let eff = ev.u[nf + 3 * k + 1];
+            // A block's bug, not the model's: taking some other factor in its place would
+            // be wrong physics, and comparing the raw value would see a change at every
+            // mode check.
+            if engaged && !(eff.is_finite() && eff > 0.0) {
+                ev.fail(format!(
+                    "coupling {} reports an efficiency factor of {eff}; a factor is positive and finite",
+                    self.couplings[k].label
+                ));
+                return;
+            }
             if engaged != self.engaged[k] || (engaged && eff != self.efficiency[k]) {
                 changed = true;
                 if engaged && !self.engaged[k] {
@@ -874,7 +884,9 @@ impl Block for RotationalNetwork {
                     released.push(self.couplings[k].label.clone());
                 }
                 self.engaged[k] = engaged;
-                self.efficiency[k] = if eff.is_finite() && eff > 0.0 { eff } else { 1.0 };
+                if engaged {
+                    self.efficiency[k] = eff;
+                }
             }
         }
         if !changed {
@@ -973,6 +985,25 @@ mod tests {
         let dwa = 10.0 / (2.0 + 3.0 / 4.0);
         assert!((dw[0] - dwa).abs() < 1e-12 && (dw[1] - dwa / 2.0).abs() < 1e-12, "{dw:?}");
         assert!((lambda[0] - (10.0 - 2.0 * dwa)).abs() < 1e-12, "{lambda:?}");
+    }
+
+    /// A coupling whose block reports a NaN or zero efficiency factor stops the event
+    /// with the coupling's name (it once took 1 in its place and saw a change at every
+    /// mode check).
+    #[test]
+    fn an_efficiency_factor_that_is_not_positive_fails_the_event() {
+        for bad in [f64::NAN, 0.0, -1.0] {
+            let mut net = pair(2.0, true, (4.0, 2.0));
+            let mut u = inputs(&[0.0; 4], true);
+            u[5] = bad;
+            let mut x = [0.0, 0.0, 4.0, 2.0];
+            let mut messages = Vec::new();
+            let cause = crate::block::EventCause::ModeCheck;
+            let mut ev = EventCtx::new(0.0, cause, &mut x, &u, &mut messages);
+            net.on_event(&mut ev);
+            let failure = ev.take_failure().expect("the event fails");
+            assert!(failure.contains("efficiency factor") && failure.contains("gear"), "{failure}");
+        }
     }
 
     #[test]

@@ -95,7 +95,9 @@ fn endpoint(text: &str, start: usize, end: usize) -> Result<EndpointText, Connec
     let (block, port) = (&trimmed[..dot], &trimmed[dot + 1..]);
     let valid = |s: &str| !s.is_empty() && s.chars().all(|c| c.is_alphanumeric() || c == '_' || c == '/' || c == '-');
     if !valid(block) || !valid(port) {
-        return Err(err(format!("`{trimmed}` should be `block.port` (letters, digits, `_`)")));
+        return Err(err(format!(
+            "`{trimmed}` should be `block.port` (letters, digits, `_` and `-`; `/` between an instance and its block)"
+        )));
     }
     Ok(EndpointText { block: block.to_string(), port: port.to_string(), offset, len: trimmed.len() })
 }

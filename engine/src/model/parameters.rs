@@ -163,6 +163,19 @@ pub fn evaluate(
             return Err(err.with_help_opt(help));
         }
     }
+    // Expressions read `pi` and `inf` as the constants, so a parameter of that name would
+    // be defined and never used.
+    if let Some((name, (key_span, _))) =
+        entries.iter().find(|(name, _)| crate::expr::Constant::from_name(name).is_some())
+    {
+        return Err(ModelError::at(
+            ModelErrorKind::BadValue,
+            sources,
+            *key_span,
+            format!("`{name}` is a built-in constant, which expressions would read instead of this parameter"),
+        )
+        .with_help("choose another name"));
+    }
     let mut eval = Evaluator {
         entries,
         overrides,
