@@ -192,13 +192,9 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     let mechanics = Mechanics {
         flanges: vec![FlangeDecl::new("flange_a"), FlangeDecl::new("flange_b")],
         couplings: vec![CouplingDecl {
-            name: "lock-up".into(),
-            kind: CouplingKind::Velocity,
-            a: 0,
-            b: Some(1),
-            ratio: 1.0,
             engaged_at_start: locked,
             switchable: true,
+            ..CouplingDecl::between("lock-up", CouplingKind::Velocity, 0, Some(1), 1.0)
         }],
         same_shaft: Vec::new(),
     };

@@ -25,15 +25,7 @@ struct Fixed {
 fn build(_ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     let mechanics = Mechanics {
         flanges: vec![FlangeDecl::new("flange")],
-        couplings: vec![CouplingDecl {
-            name: "ground".into(),
-            kind: CouplingKind::Velocity,
-            a: 0,
-            b: None,
-            ratio: 1.0,
-            engaged_at_start: true,
-            switchable: false,
-        }],
+        couplings: vec![CouplingDecl::between("ground", CouplingKind::Velocity, 0, None, 1.0)],
         same_shaft: Vec::new(),
     };
     let io = MechanicalPorts::new(&mechanics, 0, 1);

@@ -77,15 +77,7 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     }
     let mechanics = Mechanics {
         flanges: vec![FlangeDecl::new("flange_a"), FlangeDecl::new("flange_b")],
-        couplings: vec![CouplingDecl {
-            name: "mesh".into(),
-            kind: CouplingKind::Velocity,
-            a: 0,
-            b: Some(1),
-            ratio,
-            engaged_at_start: true,
-            switchable: false,
-        }],
+        couplings: vec![CouplingDecl::between("mesh", CouplingKind::Velocity, 0, Some(1), ratio)],
         same_shaft: Vec::new(),
     };
     let io = MechanicalPorts::new(&mechanics, 0, 3);

@@ -39,15 +39,7 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     }
     let mechanics = Mechanics {
         flanges: vec![FlangeDecl::new("flange")],
-        couplings: vec![CouplingDecl {
-            name: "drive".into(),
-            kind: CouplingKind::Acceleration,
-            a: 0,
-            b: None,
-            ratio: 1.0,
-            engaged_at_start: true,
-            switchable: false,
-        }],
+        couplings: vec![CouplingDecl::between("drive", CouplingKind::Acceleration, 0, None, 1.0)],
         same_shaft: Vec::new(),
     };
     let io = MechanicalPorts::new(&mechanics, 1, 1);

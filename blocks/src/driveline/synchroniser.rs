@@ -270,13 +270,9 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
         _ => Phase::Neutral,
     };
     let dog = |name: &str, gear: usize| CouplingDecl {
-        name: name.into(),
-        kind: CouplingKind::Velocity,
-        a: SHAFT,
-        b: Some(gear),
-        ratio: 1.0,
         engaged_at_start: initial == name.trim_start_matches("dog_"),
         switchable: true,
+        ..CouplingDecl::between(name, CouplingKind::Velocity, SHAFT, Some(gear), 1.0)
     };
     let mechanics = Mechanics {
         flanges: vec![FlangeDecl::new("shaft"), FlangeDecl::new("gear_left"), FlangeDecl::new("gear_right")],

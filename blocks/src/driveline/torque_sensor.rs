@@ -25,15 +25,7 @@ struct TorqueSensor {
 fn build(_ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     let mechanics = Mechanics {
         flanges: vec![FlangeDecl::new("flange_a"), FlangeDecl::new("flange_b")],
-        couplings: vec![CouplingDecl {
-            name: "measure".into(),
-            kind: CouplingKind::Velocity,
-            a: 0,
-            b: Some(1),
-            ratio: 1.0,
-            engaged_at_start: true,
-            switchable: false,
-        }],
+        couplings: vec![CouplingDecl::between("measure", CouplingKind::Velocity, 0, Some(1), 1.0)],
         same_shaft: Vec::new(),
     };
     let io = MechanicalPorts::new(&mechanics, 0, 1);

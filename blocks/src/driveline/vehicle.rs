@@ -159,13 +159,9 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     let mechanics = Mechanics {
         flanges: vec![wheel],
         couplings: vec![CouplingDecl {
-            name: "standstill".into(),
-            kind: CouplingKind::Velocity,
-            a: 0,
-            b: None,
-            ratio: 1.0,
             engaged_at_start: mode == Mode::Stopped,
             switchable: true,
+            ..CouplingDecl::between("standstill", CouplingKind::Velocity, 0, None, 1.0)
         }],
         same_shaft: Vec::new(),
     };

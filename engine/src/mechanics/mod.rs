@@ -5,7 +5,9 @@
 //! A mechanical block stays an ordinary [`Block`](crate::Block) with its own signal ports
 //! (a clutch's `normal_force` input, its `slip_speed` output). It declares, through
 //! [`Block::mechanics`](crate::Block::mechanics), its flanges (with the inertia it puts on
-//! each) and the rigid couplings it may engage (a locked clutch, an ideal gear, a ground).
+//! each) and the rigid couplings it may engage (a locked clutch, an ideal gear, a ground,
+//! a planetary set's Willis equation): each a linear row `sum c_i w_i = 0` over any number
+//! of its flanges ([`CouplingDecl`]), so a new kind of rigid element is a block alone.
 //! The engine then adds internal ports that link it to the network (see
 //! [`MechanicalPorts`]):
 //!
@@ -70,34 +72,56 @@ impl FlangeDecl {
 /// What an engaged coupling constrains.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum CouplingKind {
-    /// `w_a - ratio * w_b = 0` (or `w_a = 0` without a `b` flange: a ground). Speeds are
-    /// projected onto it, momentum conserved, when it engages.
+    /// Its row on the speeds, `sum c_i w_i = 0` (a gear `w_a - ratio * w_b = 0`, a ground
+    /// `w_a = 0`, a planetary set's Willis equation). Speeds are projected onto it,
+    /// momentum conserved, when it engages.
     Velocity,
-    /// `dw_a/dt - ratio * dw_b/dt = b(t)` with `b` given by the block each evaluation (a
-    /// speed source that makes its flange follow a set-point). Not projected.
+    /// Its row on the accelerations, `sum c_i dw_i/dt = b(t)`, with `b` given by the block
+    /// each evaluation (a speed source that makes its flange follow a set-point). Not
+    /// projected.
     Acceleration,
 }
 
-/// One rigid coupling a mechanical block may engage.
+/// One term `coefficient * w` of a coupling's row.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CouplingTerm {
+    /// Flange index into [`Mechanics::flanges`].
+    pub flange: usize,
+    /// Its coefficient in the row (dimensionless: every term is a speed).
+    pub coefficient: f64,
+}
+
+/// One rigid coupling a mechanical block may engage: a linear row over any number of its
+/// flanges' speeds. The network's constraint torque `lambda` acts on flange i as
+/// `c_i * lambda` (times the efficiency factor for every term but the first).
 #[derive(Debug, Clone, PartialEq)]
 pub struct CouplingDecl {
     /// For messages and `blocksim check` ("lock-up", "mesh").
     pub name: String,
     /// What it constrains when engaged.
     pub kind: CouplingKind,
-    /// Flange indices into [`Mechanics::flanges`].
-    pub a: usize,
-    /// The second flange; `None` constrains flange `a` alone (a ground, or a prescribed
-    /// acceleration).
-    pub b: Option<usize>,
-    /// Kinematic ratio: `w_a = ratio * w_b`.
-    pub ratio: f64,
+    /// The row's terms, at least one; one term alone holds that flange (a ground, or a
+    /// prescribed acceleration).
+    pub terms: Vec<CouplingTerm>,
     /// Whether it is engaged in the block's initial mode.
     pub engaged_at_start: bool,
     /// Engaged and released by the block's modes (a clutch's lock-up, a dog clutch);
     /// `false` for one that always holds (a gear mesh, a ground). `blocksim check` lists
     /// the degrees of freedom for each combination of the switchable ones.
     pub switchable: bool,
+}
+
+impl CouplingDecl {
+    /// The coupling `w_a - ratio * w_b = 0` between flanges `a` and `b`, or `w_a = 0`
+    /// without a `b` (a ground); always engaged, not switchable (set the two fields for a
+    /// clutch or a dog).
+    pub fn between(name: impl Into<String>, kind: CouplingKind, a: usize, b: Option<usize>, ratio: f64) -> Self {
+        let mut terms = vec![CouplingTerm { flange: a, coefficient: 1.0 }];
+        if let Some(b) = b {
+            terms.push(CouplingTerm { flange: b, coefficient: -ratio });
+        }
+        CouplingDecl { name: name.into(), kind, terms, engaged_at_start: true, switchable: false }
+    }
 }
 
 /// A mechanical block's declaration of its flanges and couplings.
@@ -119,9 +143,10 @@ pub struct CouplingState {
     /// checks only, so it must follow the block's mode (changed in its event handler)
     /// and not change between events.
     pub engaged: bool,
-    /// Factor on the torque the coupling passes to flange `b`: 1 for an ideal coupling,
-    /// `eta` or `1/eta` for a lossy gear by the direction of power flow. Read like
-    /// `engaged`, at mode checks only.
+    /// Factor on the torque the coupling passes to every flange of its row but the first
+    /// (flange `b` of a two-flange coupling): 1 for an ideal coupling, `eta` or `1/eta` for
+    /// a lossy gear by the direction of power flow. Read like `engaged`, at mode checks
+    /// only.
     pub efficiency_factor: f64,
     /// Right-hand side `b` of an acceleration coupling (rad/s^2), read at every
     /// evaluation; 0 otherwise.

@@ -70,6 +70,13 @@ pub enum NetworkError {
         /// Each shaft as its flanges (`a.flange = b.flange_a`).
         shafts: Vec<String>,
     },
+    /// A block declares a coupling without terms, or with a term on a flange it does not
+    /// have (a bug in the block).
+    #[error("coupling `{coupling}` has no terms or names a flange its block does not have")]
+    BadCoupling {
+        /// `block name`.
+        coupling: String,
+    },
     /// The network's matrix is singular for another reason (couplings that contradict
     /// each other).
     #[error("the rotational network's equations are singular in this mode (couplings that fight each other?)")]
@@ -119,13 +126,14 @@ pub struct TiedCoupling {
     pub block: String,
     /// The coupling's name within its block ("mesh", "lock-up").
     pub coupling: String,
-    /// Its kinematic ratio, `w_a = ratio * w_b`.
-    pub ratio: f64,
+    /// What it constrains: `ratio 2` for a two-flange coupling `w_a = 2 w_b`, else its
+    /// row over the shafts.
+    pub constraint: String,
 }
 
 impl std::fmt::Display for TiedCoupling {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "`{}` ({}, ratio {})", self.block, self.coupling, self.ratio)
+        write!(f, "`{}` ({}, {})", self.block, self.coupling, self.constraint)
     }
 }
 
@@ -289,15 +297,26 @@ impl NetworkBuilder {
                 wires.push(Wire { from: (Some(e.block), e.ports.torque_output(i)), to: (None, g) });
             }
             for (c, decl) in e.mechanics.couplings.iter().enumerate() {
+                if decl.terms.is_empty() || decl.terms.iter().any(|t| t.flange >= e.mechanics.flanges.len()) {
+                    return Err(NetworkError::BadCoupling { coupling: format!("{} {}", e.name, decl.name) });
+                }
                 let k = couplings.len();
+                // On shafts: terms of flanges on one shaft add up.
+                let mut terms: Vec<(usize, f64)> = Vec::new();
+                for t in &decl.terms {
+                    let shaft = shaft_of_flange[e.first_flange + t.flange];
+                    match terms.iter_mut().find(|(s, _)| *s == shaft) {
+                        Some((_, c)) => *c += t.coefficient,
+                        None => terms.push((shaft, t.coefficient)),
+                    }
+                }
                 couplings.push(Coupling {
                     label: format!("{} {}", e.name, decl.name),
                     block: e.name.clone(),
                     name: decl.name.clone(),
                     kind: decl.kind,
-                    a: shaft_of_flange[e.first_flange + decl.a],
-                    b: decl.b.map(|b| shaft_of_flange[e.first_flange + b]),
-                    ratio: decl.ratio,
+                    terms,
+                    grounds: decl.terms.len() == 1,
                     switchable: decl.switchable,
                 });
                 wires.push(Wire { from: (None, 2 * n + k), to: (Some(e.block), e.ports.torque_input(c)) });
@@ -370,6 +389,13 @@ impl ShaftGroups {
         let (ra, rb) = (self.root(a), self.root(b));
         self.0[ra.max(rb)] = ra.min(rb);
     }
+
+    /// Every shaft of a coupling's row into one group.
+    fn join_row(&mut self, terms: &[(usize, f64)]) {
+        for &(s, _) in terms.iter().skip(1) {
+            self.join(terms[0].0, s);
+        }
+    }
 }
 
 /// A speed for messages: six significant digits, and 0 below the size of a change that
@@ -409,10 +435,56 @@ struct Coupling {
     /// Within its block ("mesh", "lock-up").
     name: String,
     kind: CouplingKind,
-    a: usize,
-    b: Option<usize>,
-    ratio: f64,
+    /// Its row over the shafts, `(shaft, coefficient)`, one term per shaft; the first
+    /// term's shaft is the one an efficiency factor does not apply to.
+    terms: Vec<(usize, f64)>,
+    /// Its block's row has one flange: it holds that flange by design (a ground, a
+    /// prescribed speed). A row over several flanges that holds a shaft still (both
+    /// flanges of a gear on one shaft) does not.
+    grounds: bool,
     switchable: bool,
+}
+
+impl Coupling {
+    /// Whether it relates flanges (not a ground or a prescribed acceleration).
+    fn joins_shafts(&self) -> bool {
+        !self.grounds
+    }
+
+    /// Whether its row has a term on `shaft`.
+    fn touches(&self, shaft: usize) -> bool {
+        self.terms.iter().any(|(s, _)| *s == shaft)
+    }
+
+    /// `w_a = ratio * w_b` as `(a, b, ratio)` when the row is a two-term one with a leading 1.
+    fn two_flange(&self) -> Option<(usize, usize, f64)> {
+        match self.terms[..] {
+            [(a, 1.0), (b, cb)] => Some((a, b, -cb)),
+            _ => None,
+        }
+    }
+
+    /// The row for messages: `ratio 2`, or `w0 + 2 w1 - 3 w2 = 0` over shafts by number.
+    fn constraint_text(&self) -> String {
+        if let Some((_, _, ratio)) = self.two_flange() {
+            return format!("ratio {ratio}");
+        }
+        let mut text = String::new();
+        for (i, &(shaft, c)) in self.terms.iter().enumerate() {
+            text.push_str(match (i, c < 0.0) {
+                (0, true) => "-",
+                (0, false) => "",
+                (_, true) => " - ",
+                (_, false) => " + ",
+            });
+            if c.abs() != 1.0 {
+                text.push_str(&format!("{} ", c.abs()));
+            }
+            text.push_str(&format!("w{shaft}"));
+        }
+        text.push_str(" = 0");
+        text
+    }
 }
 
 /// The rotational network as one block of the signal graph (see the module docs of
@@ -460,9 +532,8 @@ impl RotationalNetwork {
                 continue;
             }
             let mut row = vec![0.0; n];
-            row[c.a] += 1.0;
-            if let Some(b) = c.b {
-                row[b] -= c.ratio;
+            for &(shaft, coefficient) in &c.terms {
+                row[shaft] += coefficient;
             }
             let scale = row.iter().fold(0.0f64, |a, v| a.max(v.abs()));
             for brow in &basis {
@@ -500,7 +571,7 @@ impl RotationalNetwork {
     /// it leaves the motion free and is no tie-up.
     fn check_tie_up(&self) -> Result<(), NetworkError> {
         let between_shafts = |k: usize| {
-            self.engaged[k] && self.couplings[k].kind == CouplingKind::Velocity && self.couplings[k].b.is_some()
+            self.engaged[k] && self.couplings[k].kind == CouplingKind::Velocity && self.couplings[k].joins_shafts()
         };
         let basis = self.reduced_rows(&between_shafts).basis;
         // In reduced row echelon form, a shaft's speed is forced to 0 exactly when a basis
@@ -517,29 +588,25 @@ impl RotationalNetwork {
             return Ok(());
         }
         let on_still: Vec<usize> = (0..self.couplings.len())
-            .filter(|&k| {
-                between_shafts(k) && still[self.couplings[k].a] && self.couplings[k].b.is_some_and(|b| still[b])
-            })
+            .filter(|&k| between_shafts(k) && self.couplings[k].terms.iter().all(|(s, _)| still[*s]))
             .collect();
         // Name the couplings that close a loop, not those hanging off it (a gear from a
         // tied-up shaft to one more shaft is held still too, but it is not the cause).
         let in_loop = |k: usize| {
             let mut groups = ShaftGroups::new(self.shafts.len());
             for &j in on_still.iter().filter(|&&j| j != k) {
-                groups.join(self.couplings[j].a, self.couplings[j].b.unwrap_or(self.couplings[j].a));
+                groups.join_row(&self.couplings[j].terms);
             }
             let c = &self.couplings[k];
-            let b = c.b.unwrap_or(c.a);
-            groups.root(c.a) == groups.root(b)
+            let first = groups.root(c.terms[0].0);
+            c.terms.iter().all(|(s, _)| groups.root(*s) == first)
         };
         let mut tied: Vec<usize> = on_still.iter().copied().filter(|&k| in_loop(k)).collect();
         if tied.is_empty() {
             tied = on_still;
         }
-        let mut shafts: Vec<usize> = tied
-            .iter()
-            .flat_map(|&k| [self.couplings[k].a, self.couplings[k].b.unwrap_or(self.couplings[k].a)])
-            .collect();
+        let mut shafts: Vec<usize> =
+            tied.iter().flat_map(|&k| self.couplings[k].terms.iter().map(|(s, _)| *s)).collect();
         shafts.sort_unstable();
         shafts.dedup();
         Err(NetworkError::TieUp {
@@ -548,7 +615,7 @@ impl RotationalNetwork {
                 .map(|&k| TiedCoupling {
                     block: self.couplings[k].block.clone(),
                     coupling: self.couplings[k].name.clone(),
-                    ratio: self.couplings[k].ratio,
+                    constraint: self.couplings[k].constraint_text(),
                 })
                 .collect(),
             shafts: shafts.iter().map(|&i| self.shafts[i].label()).collect(),
@@ -572,7 +639,7 @@ impl RotationalNetwork {
         let projecting = |k: usize| self.engaged[k] && self.couplings[k].kind == CouplingKind::Velocity;
         let mut groups = ShaftGroups::new(self.shafts.len());
         for (_, c) in self.couplings.iter().enumerate().filter(|(k, _)| projecting(*k)) {
-            groups.join(c.a, c.b.unwrap_or(c.a));
+            groups.join_row(&c.terms);
         }
         let mut warnings = Vec::new();
         for root in 0..self.shafts.len() {
@@ -582,7 +649,7 @@ impl RotationalNetwork {
                 continue;
             }
             let couplings: Vec<&Coupling> = (0..self.couplings.len())
-                .filter(|&k| projecting(k) && groups.root(self.couplings[k].a) == root)
+                .filter(|&k| projecting(k) && groups.root(self.couplings[k].terms[0].0) == root)
                 .map(|k| &self.couplings[k])
                 .collect();
             let setters: Vec<&InitialValue> =
@@ -607,10 +674,10 @@ impl RotationalNetwork {
                 named.join(", ")
             );
             let grounds: Vec<String> =
-                couplings.iter().filter(|c| c.b.is_none()).map(|c| format!("`{}`", c.block)).collect();
+                couplings.iter().filter(|c| !c.joins_shafts()).map(|c| format!("`{}`", c.block)).collect();
             let help = if grounds.is_empty() {
-                "declare speeds the couplings allow (w_a = ratio * w_b across each), or only one of them and let the \
-                 others follow"
+                "declare speeds the couplings allow (w_a = ratio * w_b across a gear or a clutch), or only one of \
+                 them and let the others follow"
                     .to_string()
             } else {
                 format!(
@@ -646,11 +713,9 @@ impl RotationalNetwork {
                 continue;
             }
             let eff = if kinematic { 1.0 } else { self.efficiency[j] };
-            k[(row, c.a)] += 1.0;
-            k[(c.a, row)] += 1.0;
-            if let Some(b) = c.b {
-                k[(row, b)] -= c.ratio;
-                k[(b, row)] -= c.ratio * eff;
+            for (i, &(shaft, coefficient)) in c.terms.iter().enumerate() {
+                k[(row, shaft)] += coefficient;
+                k[(shaft, row)] += if i == 0 { coefficient } else { coefficient * eff };
             }
         }
         k
@@ -678,7 +743,7 @@ impl RotationalNetwork {
             .enumerate()
             .filter(|(i, s)| {
                 s.inertia_kg_m2 == 0.0
-                    && !self.couplings.iter().enumerate().any(|(k, c)| self.active[k] && (c.a == *i || c.b == Some(*i)))
+                    && !self.couplings.iter().enumerate().any(|(k, c)| self.active[k] && c.touches(*i))
             })
             .map(|(_, s)| s.label())
             .collect();
@@ -759,11 +824,12 @@ impl RotationalNetwork {
             s.push_str(&format!("  shaft {i}: {} (J = {} kg m^2)\n", shaft.label(), shaft.inertia_kg_m2));
         }
         for (k, c) in self.couplings.iter().enumerate() {
-            let between = match c.b {
-                Some(b) if c.ratio == 1.0 => format!("shaft {} = shaft {b}", c.a),
-                Some(b) => format!("shaft {} = {} * shaft {b}", c.a, c.ratio),
-                None if c.kind == CouplingKind::Velocity => format!("shaft {} fixed", c.a),
-                None => format!("shaft {} speed prescribed", c.a),
+            let between = match (c.two_flange(), &c.terms[..]) {
+                (Some((a, b, 1.0)), _) => format!("shaft {a} = shaft {b}"),
+                (Some((a, b, ratio)), _) => format!("shaft {a} = {ratio} * shaft {b}"),
+                (None, [(a, _)]) if c.kind == CouplingKind::Velocity => format!("shaft {a} fixed"),
+                (None, [(a, _)]) => format!("shaft {a} speed prescribed"),
+                (None, _) => format!("{} (w_i: speed of shaft i)", c.constraint_text()),
             };
             let state = if self.active[k] {
                 "engaged"
@@ -940,14 +1006,90 @@ mod tests {
 
     fn coupling(a: usize, b: Option<usize>, ratio: f64, engaged: bool) -> CouplingDecl {
         CouplingDecl {
-            name: "c".into(),
-            kind: CouplingKind::Velocity,
-            a,
-            b,
-            ratio,
             engaged_at_start: engaged,
             switchable: true,
+            ..CouplingDecl::between("c", CouplingKind::Velocity, a, b, ratio)
         }
+    }
+
+    /// Sun, ring and carrier inertias (blocks 0-2, speeds `w0`) under a planetary set
+    /// (block 3) declared by the block alone as one three-flange row, Willis's
+    /// `w_s + k w_r - (1 + k) w_c = 0` with `k` = ring / sun teeth.
+    fn planetary(k: f64, w0: [f64; 3]) -> BuiltNetwork {
+        let mut nb = NetworkBuilder::new();
+        let inertias = [0.01, 0.05, 0.2];
+        for (b, name) in ["sun", "ring", "carrier"].iter().enumerate() {
+            let (m, p) = element(&[("flange", inertias[b], Some(w0[b]))], vec![]);
+            nb.add_element(b, name, m, &p);
+        }
+        let willis = CouplingDecl {
+            name: "willis".into(),
+            kind: CouplingKind::Velocity,
+            terms: [1.0, k, -(1.0 + k)]
+                .iter()
+                .enumerate()
+                .map(|(flange, &coefficient)| crate::mechanics::CouplingTerm { flange, coefficient })
+                .collect(),
+            engaged_at_start: true,
+            switchable: false,
+        };
+        let (m, p) = element(&[("sun", 0.0, None), ("ring", 0.0, None), ("carrier", 0.0, None)], vec![willis]);
+        nb.add_element(3, "set", m, &p);
+        for (b, flange) in ["sun", "ring", "carrier"].iter().enumerate() {
+            let (own, set) = (nb.flange_index(b, "flange").unwrap(), nb.flange_index(3, flange).unwrap());
+            nb.connect(own, set);
+        }
+        nb.build().expect("a valid network")
+    }
+
+    /// A row over three flanges is a block-only addition: the network solves the
+    /// accelerations and the constraint torque of a planetary set exactly, projects
+    /// speeds that break Willis's equation onto it along the constraint's impulse, and
+    /// counts its degrees of freedom.
+    #[test]
+    fn a_three_flange_row_is_a_planetary_set() {
+        let k = 75.0 / 50.0;
+        let c = [1.0, k, -(1.0 + k)];
+        let inertias = [0.01, 0.05, 0.2];
+        // Speeds that satisfy the row: w_c = (w_s + k w_r) / (1 + k).
+        let w_ok = [100.0, 20.0, (100.0 + k * 20.0) / (1.0 + k)];
+        let built = planetary(k, w_ok);
+        assert!(built.warnings.is_empty(), "{:?}", built.warnings);
+        let net = built.network;
+
+        // Torques on sun, ring, carrier (global flanges 0-2; the set's own flanges 3-5 take none).
+        let torques = [10.0, -4.0, 2.5];
+        let mut u = torques.to_vec();
+        u.extend([0.0; 3]);
+        u.extend([1.0, 1.0, 0.0]);
+        let (mut dw, mut lambda) = ([0.0; 3], [0.0; 1]);
+        net.solve(&u, Some(&mut dw), Some(&mut lambda));
+        let row: f64 = (0..3).map(|i| c[i] * dw[i]).sum();
+        assert!(row.abs() < 1e-12, "the accelerations keep the row: {row}");
+        // J_i dw_i = T_i - c_i lambda, with lambda = sum(c_i T_i / J_i) / sum(c_i^2 / J_i).
+        let expected = (0..3).map(|i| c[i] * torques[i] / inertias[i]).sum::<f64>()
+            / (0..3).map(|i| c[i] * c[i] / inertias[i]).sum::<f64>();
+        assert!((lambda[0] - expected).abs() < 1e-12 * expected.abs(), "{} vs {expected}", lambda[0]);
+        for i in 0..3 {
+            let balance = inertias[i] * dw[i] - (torques[i] - c[i] * lambda[0]);
+            assert!(balance.abs() < 1e-12, "torque balance of shaft {i}: {balance}");
+        }
+
+        // Declared speeds that break the row are projected onto it: the change is an
+        // impulse along the row's reaction, J (w+ - w-) = -c mu, and the row then holds.
+        let w_bad = [100.0, 20.0, 0.0];
+        let built = planetary(k, w_bad);
+        assert_eq!(built.warnings.len(), 1, "the changed speeds are reported");
+        let mut x0 = [0.0; 6];
+        built.network.initial_states(&mut x0);
+        let w = &x0[3..];
+        assert!((0..3).map(|i| c[i] * w[i]).sum::<f64>().abs() < 1e-9, "{w:?}");
+        let mu: Vec<f64> = (0..3).map(|i| -inertias[i] * (w[i] - w_bad[i]) / c[i]).collect();
+        assert!((mu[0] - mu[1]).abs() < 1e-9 * mu[0].abs() && (mu[0] - mu[2]).abs() < 1e-9 * mu[0].abs(), "{mu:?}");
+
+        let summary = built.network.summary();
+        assert!(summary.contains("degrees of freedom at start: 2"), "{summary}");
+        assert!(summary.contains("w0 + 1.5 w1 - 2.5 w2 = 0"), "{summary}");
     }
 
     /// Two inertias (blocks 0, 1) joined by a two-flange coupling block 2 of `ratio`.
