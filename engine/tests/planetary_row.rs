@@ -1,0 +1,123 @@
+//! A rigid coupling over three flanges is a block-only addition: a planetary set written
+//! here, outside the block library, as one `CouplingDecl` row (Willis's equation), runs
+//! through the compiler, the rotational network and the loop like any shipped block.
+
+use blocksim_engine::mechanics::{CouplingDecl, CouplingKind, CouplingTerm, FlangeDecl, MechanicalPorts, Mechanics};
+use blocksim_engine::{
+    Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, Library, MemorySink, ModelError, ParamKind, ParamSpec, Port,
+    PortDoc, Ports, Simulation,
+};
+
+/// Sun, ring and carrier with their inertias on one block, constant torques on each, and
+/// the Willis row `w_s + k w_r - (1 + k) w_c = 0` (`k` = ring teeth / sun teeth).
+#[derive(Clone)]
+struct LoadedPlanetary {
+    mechanics: Mechanics,
+    io: MechanicalPorts,
+    torques_nm: [f64; 3],
+}
+
+const FLANGES: [&str; 3] = ["sun", "ring", "carrier"];
+const INERTIAS_KG_M2: [f64; 3] = [0.01, 0.05, 0.2];
+const TORQUES_NM: [f64; 3] = [10.0, -4.0, 2.5];
+const W0_RAD_S: [f64; 2] = [100.0, 20.0];
+
+const SPEC: BlockSpec = BlockSpec {
+    type_name: "loaded_planetary",
+    category: "test",
+    summary: "A planetary set with inertias and torques on its three shafts",
+    description: "A test block: one coupling row over three flanges.",
+    params: &[ParamSpec::required("k", ParamKind::Scalar(Some(Dim::DIMENSIONLESS)), "ring / sun teeth")],
+    inputs: &[],
+    outputs: &[
+        PortDoc { name: "sun", doc: "sun speed (rad/s)" },
+        PortDoc { name: "ring", doc: "ring speed (rad/s)" },
+        PortDoc { name: "carrier", doc: "carrier speed (rad/s)" },
+    ],
+};
+
+fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
+    let k = ctx.scalar("k")?;
+    let w_carrier = (W0_RAD_S[0] + k * W0_RAD_S[1]) / (1.0 + k);
+    let speeds = [W0_RAD_S[0], W0_RAD_S[1], w_carrier];
+    let mechanics = Mechanics {
+        flanges: (0..3)
+            .map(|i| FlangeDecl {
+                inertia_kg_m2: INERTIAS_KG_M2[i],
+                initial_speed_rad_s: Some(speeds[i]),
+                ..FlangeDecl::new(FLANGES[i])
+            })
+            .collect(),
+        couplings: vec![CouplingDecl {
+            name: "willis".into(),
+            kind: CouplingKind::Velocity,
+            terms: [1.0, k, -(1.0 + k)]
+                .iter()
+                .enumerate()
+                .map(|(flange, &coefficient)| CouplingTerm { flange, coefficient })
+                .collect(),
+            engaged_at_start: true,
+            switchable: false,
+        }],
+        same_shaft: Vec::new(),
+    };
+    let io = MechanicalPorts::new(&mechanics, 0, 3);
+    Ok(Box::new(LoadedPlanetary { mechanics, io, torques_nm: TORQUES_NM }))
+}
+
+impl Block for LoadedPlanetary {
+    fn ports(&self) -> Ports {
+        let outputs = FLANGES.iter().map(|name| Port::output(*name).with_dim(Some(Dim::ANGULAR_SPEED))).collect();
+        self.io.ports(&self.mechanics, Vec::new(), outputs)
+    }
+
+    fn mechanics(&self) -> Option<Mechanics> {
+        Some(self.mechanics.clone())
+    }
+
+    fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
+        for f in 0..3 {
+            y[f] = self.io.speed(ctx.u, f);
+            self.io.apply_torque(y, f, self.torques_nm[f]);
+        }
+        self.io.set_coupling(y, 0, blocksim_engine::mechanics::CouplingState::ENGAGED);
+    }
+}
+
+#[test]
+fn a_planetary_set_declared_as_one_row_runs_to_the_closed_form() {
+    let mut library = Library::new();
+    library.register(BlockType { spec: &SPEC, build });
+    let model = r#"
+[model]
+name = "planetary"
+[simulation]
+stop_time = "1 s"
+solver = { method = "dopri5", rtol = 1e-10, atol = 1e-10 }
+output = { step = "0.1 s" }
+[blocks.set]
+type = "loaded_planetary"
+k = 1.5
+"#;
+    let mut sim =
+        Simulation::from_text(model, "planetary.toml", &[], &library).unwrap_or_else(|e| panic!("{}", e.render()));
+    assert_eq!(sim.warnings().count(), 0, "the declared speeds keep the row");
+    let mut memory = MemorySink::default();
+    let result = sim.run(&mut [&mut memory]);
+    assert!(result.outcome.is_ok(), "{:?}", result.outcome);
+
+    // Constant torques: constant accelerations J_i dw_i = T_i - c_i lambda, with
+    // lambda = sum(c_i T_i / J_i) / sum(c_i^2 / J_i).
+    let k = 1.5;
+    let c = [1.0, k, -(1.0 + k)];
+    let lambda = (0..3).map(|i| c[i] * TORQUES_NM[i] / INERTIAS_KG_M2[i]).sum::<f64>()
+        / (0..3).map(|i| c[i] * c[i] / INERTIAS_KG_M2[i]).sum::<f64>();
+    let w0 = [W0_RAD_S[0], W0_RAD_S[1], (W0_RAD_S[0] + k * W0_RAD_S[1]) / (1.0 + k)];
+    for (i, name) in FLANGES.iter().enumerate() {
+        let w_end = *memory.series(&format!("set.{name}")).unwrap().last().unwrap();
+        let exact = w0[i] + (TORQUES_NM[i] - c[i] * lambda) / INERTIAS_KG_M2[i] * 1.0;
+        assert!((w_end - exact).abs() < 1e-8 * exact.abs().max(1.0), "{name}: {w_end} vs {exact}");
+    }
+    let summary = sim.system().mechanics_summary.clone().unwrap_or_default();
+    assert!(summary.contains("degrees of freedom at start: 2"), "{summary}");
+}
