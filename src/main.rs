@@ -15,7 +15,7 @@ use blocksim_engine::{
     RunInfo, RunResult, Simulation, Sink, Warning,
 };
 use blocksim_solvers::Method;
-use blocksim_viz::{compare_files, CsvSink, Pacer, Tolerances};
+use blocksim_viz::{compare_files, CsvSink, EventsJsonSink, Pacer, Tolerances};
 
 #[derive(Parser)]
 #[command(
@@ -244,6 +244,11 @@ struct RunOptions {
     /// Print the event log (time, block, what happened).
     #[arg(long)]
     events: bool,
+    /// Write the event log to this file as JSON lines, as the run goes: time, block,
+    /// cause (zero crossing and its name, time event, mode check), mode before and after,
+    /// message; the last line says how the run ended.
+    #[arg(long, value_name = "FILE")]
+    events_json: Option<PathBuf>,
     /// Print nothing but errors.
     #[arg(long)]
     quiet: bool,
@@ -326,6 +331,13 @@ fn run_command(path: &Path, set: &[Override], opts: &RunOptions, library: &block
         },
         None => None,
     };
+    let mut events_json = match &opts.events_json {
+        Some(p) => match create_parent(p).and_then(|()| EventsJsonSink::create(p)) {
+            Ok(s) => Some(s),
+            Err(e) => return usage_error(format!("cannot create {}: {e}", p.display()), None),
+        },
+        None => None,
+    };
     let mut pacer = match opts.realtime {
         Some(f) if !(f.is_finite() && f > 0.0) => {
             return usage_error(format!("--realtime {f}: expected a positive factor such as 1 or 0.5"), None)
@@ -344,6 +356,9 @@ fn run_command(path: &Path, set: &[Override], opts: &RunOptions, library: &block
     }
     if let Some(c) = csv.as_mut() {
         sinks.push(c);
+    }
+    if let Some(e) = events_json.as_mut() {
+        sinks.push(e);
     }
     for v in viewers.iter_mut() {
         sinks.push(&mut **v);

@@ -567,3 +567,34 @@ fn names_of_built_in_constants_are_refused() {
     );
     expect_error("eq_inf", &text, "\"inf\"]", &["built in"]);
 }
+
+/// `--events-json` writes one JSON object per event, typed: the clutch of clutch_lockup
+/// locks at the closed-form 0.36 s on the zero crossing of its slip, from slipping to
+/// locked, and breaks away on its `breakaway` crossing; the last line says how the run
+/// ended.
+#[test]
+fn events_json_writes_typed_events() {
+    let model = common::model_path("models/validation/clutch_lockup.toml");
+    let file = std::env::temp_dir().join(format!("blocksim-cli-{}-events.jsonl", std::process::id()));
+    let out = blocksim(&["run", model.to_str().unwrap(), "--events-json", file.to_str().unwrap(), "--quiet"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let text = std::fs::read_to_string(&file).unwrap();
+    std::fs::remove_file(&file).unwrap();
+    let lines: Vec<serde_json::Value> = text.lines().map(|l| serde_json::from_str(l).expect("a JSON line")).collect();
+    let clutch = |crossing: &str| {
+        lines
+            .iter()
+            .find(|e| e["block"] == "clutch" && e["zero_crossing"] == crossing)
+            .unwrap_or_else(|| panic!("no {crossing} event in:\n{text}"))
+    };
+    let lock_up = clutch("slip");
+    assert_eq!(lock_up["cause"], "zero_crossing");
+    assert_eq!(lock_up["direction"], "falling");
+    assert_eq!(lock_up["mode_after"], "locked");
+    assert!(lock_up["mode_before"].as_str().unwrap().starts_with("slipping"));
+    assert!((lock_up["t"].as_f64().unwrap() - 0.36).abs() < 1e-9, "{lock_up}");
+    let breakaway = clutch("breakaway");
+    assert_eq!(breakaway["mode_before"], "locked");
+    assert!(breakaway["mode_after"].as_str().unwrap().starts_with("slipping"));
+    assert_eq!(lines.last().unwrap()["end"], "completed");
+}

@@ -34,7 +34,10 @@ fn a_second_run_repeats_the_first_bit_for_bit() {
     assert_eq!(first.times, second.times);
     assert_eq!(first.rows, second.rows, "rows differ");
     assert_eq!(event_lines(&first), event_lines(&second));
-    assert!(first.events.iter().any(|e| e.message.contains("locked")), "the run has clutch lock-ups");
+    assert!(
+        first.events.iter().any(|e| e.block == "clutch" && e.mode_after.as_deref() == Some("locked")),
+        "the run has clutch lock-ups"
+    );
 
     let fresh = run(&mut simulation("models/amt4.toml"));
     assert_eq!(first.rows, fresh.rows);
@@ -75,7 +78,8 @@ fn a_run_in_pieces_pauses_exactly_and_ends_where_the_whole_run_does() {
     // step's end takes the step's time).
     assert_eq!(memory.times.len(), whole.times.len(), "the same number of rows");
     assert!(memory.times.iter().zip(&whole.times).all(|(a, b)| (a - b).abs() < 1e-12), "the same output times");
-    let lock_up = |m: &MemorySink| m.events.iter().find(|e| e.message.contains("locked")).map(|e| e.t).unwrap();
+    let lock_up =
+        |m: &MemorySink| m.events.iter().find(|e| e.mode_after.as_deref() == Some("locked")).map(|e| e.t).unwrap();
     assert!((lock_up(&memory) - lock_up(&whole)).abs() < 1e-9, "{} vs {}", lock_up(&memory), lock_up(&whole));
     assert_eq!(memory.events.len(), whole.events.len());
     for (a, b) in memory.rows.iter().zip(&whole.rows) {

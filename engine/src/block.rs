@@ -318,6 +318,19 @@ pub trait Block: Send + dyn_clone::DynClone {
     /// Ports of this instance; called once when the system is compiled.
     fn ports(&self) -> Ports;
 
+    /// The block's current mode in words (`locked`, `slipping forward`), read before and
+    /// after each of its events for the event log; `None` for a block without named
+    /// modes.
+    fn mode_name(&self) -> Option<String> {
+        None
+    }
+
+    /// The name of zero-crossing function `index` (`slip`, `breakaway`), for the event
+    /// log; `None` logs it as `z` and its index.
+    fn zero_crossing_name(&self, _index: usize) -> Option<&'static str> {
+        None
+    }
+
     /// Number of continuous states.
     fn num_states(&self) -> usize {
         0

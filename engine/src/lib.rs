@@ -75,7 +75,7 @@ pub mod sink;
 pub use compile::{compile, System};
 pub use model::{load_model, FlatModel, Override, SimulationSpec};
 pub use sim::{run, run_start, ActiveRun, RunControl, RunResult, SimError};
-pub use sink::{EventRecord, MemorySink, RunEnd, RunInfo, SignalInfo, Sink};
+pub use sink::{EventKind, EventRecord, MemorySink, RunEnd, RunInfo, SignalInfo, Sink};
 pub mod pipeline;
 pub mod reference;
 pub mod simulation;

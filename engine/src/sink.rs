@@ -29,15 +29,50 @@ impl SignalInfo {
     }
 }
 
-/// One entry of the event log.
+/// One entry of the event log: a change a block made at an event.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EventRecord {
     /// Time of the event (s).
     pub t: f64,
     /// Hierarchical name of the block that reported it.
     pub block: String,
+    /// What called the block's handler.
+    pub cause: EventKind,
+    /// The block's mode before the event, when it has named modes
+    /// ([`Block::mode_name`](crate::Block::mode_name)).
+    pub mode_before: Option<String>,
+    /// Its mode after the event.
+    pub mode_after: Option<String>,
     /// What changed, as the block wrote it through [`EventCtx::changed`](crate::EventCtx::changed).
     pub message: String,
+}
+
+/// Why a block's event handler ran.
+#[derive(Debug, Clone, PartialEq)]
+pub enum EventKind {
+    /// One of the block's zero-crossing functions crossed zero.
+    ZeroCrossing {
+        /// Its name ([`Block::zero_crossing_name`](crate::Block::zero_crossing_name)), or
+        /// `z` and its index among the block's functions.
+        name: String,
+        /// The way it crossed.
+        direction: crate::Direction,
+    },
+    /// A time event the block scheduled.
+    TimeEvent,
+    /// A mode check after something else changed at the same instant.
+    ModeCheck,
+}
+
+impl EventKind {
+    /// A short machine-readable name: `zero_crossing`, `time_event`, `mode_check`.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            EventKind::ZeroCrossing { .. } => "zero_crossing",
+            EventKind::TimeEvent => "time_event",
+            EventKind::ModeCheck => "mode_check",
+        }
+    }
 }
 
 /// What the sinks are told before the first sample.

@@ -6,6 +6,7 @@
 pub mod compare;
 pub mod csv_sink;
 pub mod diagram;
+pub mod events_json;
 pub mod pacing;
 #[cfg(feature = "rerun")]
 pub mod rerun_sink;
@@ -13,6 +14,7 @@ pub mod rerun_sink;
 pub use compare::{compare_files, compare_tables, read_csv, Comparison, CsvTable, SignalDeviation, Tolerances};
 pub use csv_sink::CsvSink;
 pub use diagram::{Diagram, DiagramError};
+pub use events_json::EventsJsonSink;
 pub use pacing::Pacer;
 /// The `rerun` crate this build uses (for tools and benchmarks that log directly).
 #[cfg(feature = "rerun")]

@@ -100,6 +100,10 @@ impl PhaseScheduler {
 }
 
 impl Block for PhaseScheduler {
+    fn mode_name(&self) -> Option<String> {
+        Some(format!("phase {}", self.phase))
+    }
+
     fn ports(&self) -> Ports {
         Ports {
             inputs: vec![Port::input("trigger", false)],

@@ -370,6 +370,10 @@ fn holds(v: f64) -> bool {
 }
 
 impl Block for StateMachine {
+    fn mode_name(&self) -> Option<String> {
+        self.states.get(self.state).cloned()
+    }
+
     fn ports(&self) -> Ports {
         let mut outputs = vec![
             Port::output("state").with_dim(Some(Dim::DIMENSIONLESS)),

@@ -266,6 +266,24 @@ impl DryClutch {
 }
 
 impl Block for DryClutch {
+    fn mode_name(&self) -> Option<String> {
+        Some(
+            match self.mode {
+                Mode::Open => "open",
+                Mode::Slipping(dir) if dir > 0.0 => "slipping (a faster)",
+                Mode::Slipping(_) => "slipping (b faster)",
+                Mode::Locked => "locked",
+            }
+            .into(),
+        )
+    }
+
+    fn zero_crossing_name(&self, index: usize) -> Option<&'static str> {
+        [(ZC_SLIP, "slip"), (ZC_BREAKAWAY, "breakaway"), (ZC_FORCE, "normal_force")]
+            .into_iter()
+            .find_map(|(i, name)| (i == index).then_some(name))
+    }
+
     fn ports(&self) -> Ports {
         self.io.ports(
             &self.mechanics,

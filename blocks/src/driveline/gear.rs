@@ -103,6 +103,14 @@ impl Gear {
 }
 
 impl Block for Gear {
+    fn mode_name(&self) -> Option<String> {
+        self.lossy().then(|| if self.forward { "power forward" } else { "power backward" }.into())
+    }
+
+    fn zero_crossing_name(&self, _index: usize) -> Option<&'static str> {
+        Some("power_flow")
+    }
+
     fn ports(&self) -> Ports {
         self.io.ports(
             &self.mechanics,

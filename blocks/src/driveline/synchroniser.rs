@@ -421,6 +421,30 @@ impl Synchroniser {
 }
 
 impl Block for Synchroniser {
+    fn mode_name(&self) -> Option<String> {
+        let side = |s: f64| if s < 0.0 { "left" } else { "right" };
+        Some(match self.phase {
+            Phase::Neutral => "neutral".into(),
+            Phase::Synchronising { side: s, .. } => format!("synchronising {}", side(s)),
+            Phase::Travelling { side: s } => format!("travelling {}", side(s)),
+            Phase::Engaged { side: s } => format!("engaged {}", side(s)),
+        })
+    }
+
+    fn zero_crossing_name(&self, index: usize) -> Option<&'static str> {
+        [
+            (ZC_RING_RIGHT, "ring_right"),
+            (ZC_RING_LEFT, "ring_left"),
+            (ZC_SYNCHRONISED, "synchronised"),
+            (ZC_AXIAL_FORCE, "axial_force"),
+            (ZC_DOG, "dog"),
+            (ZC_BACK, "back"),
+            (ZC_RELEASE, "release"),
+        ]
+        .into_iter()
+        .find_map(|(i, name)| (i == index).then_some(name))
+    }
+
     fn ports(&self) -> Ports {
         self.io.ports(
             &self.mechanics,

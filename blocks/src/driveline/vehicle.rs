@@ -238,6 +238,21 @@ impl Vehicle {
 }
 
 impl Block for Vehicle {
+    fn mode_name(&self) -> Option<String> {
+        Some(
+            match self.mode {
+                Mode::Stopped => "stopped",
+                Mode::Rolling(dir) if dir > 0.0 => "rolling forward",
+                Mode::Rolling(_) => "rolling backward",
+            }
+            .into(),
+        )
+    }
+
+    fn zero_crossing_name(&self, index: usize) -> Option<&'static str> {
+        [(ZC_STOP, "stop"), (ZC_MOVE_OFF, "move_off")].into_iter().find_map(|(i, name)| (i == index).then_some(name))
+    }
+
     fn ports(&self) -> Ports {
         let mut inputs = vec![Port::input("brake", true).with_dim(Some(Dim::TORQUE))];
         if self.grade_input {

@@ -9,7 +9,7 @@ mod system;
 pub use dot::to_dot;
 
 pub use graph::Edge;
-pub use system::{BlockInfo, LoopInfo, System, TornInput};
+pub use system::{BlockInfo, LoopInfo, ModeChange, System, TornInput};
 
 use crate::block::Block;
 use crate::build::BuildCtx;

@@ -77,6 +77,16 @@ pub struct LoopFailure {
 const LOOP_TOLERANCE: f64 = 1e-12;
 const LOOP_MAX_ITERATIONS: usize = 30;
 
+/// A block's mode before and after one call of its event handler
+/// ([`Block::mode_name`]).
+#[derive(Debug, Clone, Default)]
+pub struct ModeChange {
+    /// Before the handler ran.
+    pub before: Option<String>,
+    /// After it.
+    pub after: Option<String>,
+}
+
 /// A compiled model: its blocks, sorted into evaluation order once, over flat state,
 /// signal and input buffers. The simulation loop evaluates it and hands it to the solver
 /// as an [`OdeSystem`]. Made by [`compile`](super::compile). Cloned to keep a pristine
@@ -490,7 +500,7 @@ impl System {
     }
 
     /// Call block `b`'s event handler; returns whether it changed anything, with its
-    /// messages appended to `messages`.
+    /// messages appended to `messages` and its mode before and after in `modes`.
     pub fn handle_event(
         &mut self,
         b: usize,
@@ -498,7 +508,9 @@ impl System {
         cause: EventCause,
         x: &mut [f64],
         messages: &mut Vec<String>,
+        modes: &mut ModeChange,
     ) -> bool {
+        modes.before = self.blocks[b].mode_name();
         self.gather(b);
         let info = &self.info[b];
         let mut ev =
@@ -507,7 +519,21 @@ impl System {
         if let Some(why) = ev.take_failure() {
             self.event_failure.get_or_insert((b, t, why));
         }
-        ev.has_changed()
+        let changed = ev.has_changed();
+        modes.after = self.blocks[b].mode_name();
+        changed
+    }
+
+    /// The log's kind of event for `cause` at block `b`, its zero crossing named.
+    pub fn event_kind(&self, b: usize, cause: EventCause) -> crate::sink::EventKind {
+        match cause {
+            EventCause::ZeroCrossing { index, direction } => crate::sink::EventKind::ZeroCrossing {
+                name: self.blocks[b].zero_crossing_name(index).map_or_else(|| format!("z{index}"), str::to_string),
+                direction,
+            },
+            EventCause::TimeEvent => crate::sink::EventKind::TimeEvent,
+            EventCause::ModeCheck => crate::sink::EventKind::ModeCheck,
+        }
     }
 
     /// Block `b`'s next time event after `t` ([`Block::next_time_event`]).

@@ -9,7 +9,7 @@ use super::events::{ChatterMonitor, Crossings};
 use super::schedule::{same_instant, seconds_text, Schedule};
 use super::stability::StabilityWatch;
 use crate::block::{Direction, EventCause};
-use crate::compile::System;
+use crate::compile::{ModeChange, System};
 use crate::defaults;
 use crate::model::SimulationSpec;
 use crate::sink::{EventRecord, RunEnd, RunInfo, SignalInfo, Sink};
@@ -341,6 +341,7 @@ fn set_up(
         integrator,
         events: Vec::new(),
         messages: Vec::new(),
+        modes: ModeChange::default(),
         changed_blocks: Vec::new(),
         due: Vec::new(),
         method: spec.solver.method,
@@ -375,6 +376,8 @@ struct Loop {
     integrator: Box<dyn Integrator>,
     events: Vec<EventRecord>,
     messages: Vec<String>,
+    /// The mode before and after of the event just handled.
+    modes: ModeChange,
     changed_blocks: Vec<usize>,
     due: Vec<usize>,
     method: Method,
@@ -666,15 +669,10 @@ impl Loop {
             let b = sys.zero_crossing_owner(i);
             let index = i - sys.info[b].zero_crossings.start;
             self.messages.clear();
-            if sys.handle_event(
-                b,
-                t_event,
-                EventCause::ZeroCrossing { index, direction: dir },
-                &mut self.x,
-                &mut self.messages,
-            ) {
+            let cause = EventCause::ZeroCrossing { index, direction: dir };
+            if sys.handle_event(b, t_event, cause, &mut self.x, &mut self.messages, &mut self.modes) {
                 any_change = true;
-                self.log(sys, out, b, t_event);
+                self.log(sys, out, b, t_event, cause);
             }
         }
         any_change |= self.settle(sys, out, t_event)?;
@@ -697,9 +695,9 @@ impl Loop {
         for k in 0..self.due.len() {
             let b = self.due[k];
             self.messages.clear();
-            if sys.handle_event(b, t, EventCause::TimeEvent, &mut self.x, &mut self.messages) {
+            if sys.handle_event(b, t, EventCause::TimeEvent, &mut self.x, &mut self.messages, &mut self.modes) {
                 any_change = true;
-                self.log(sys, out, b, t);
+                self.log(sys, out, b, t, EventCause::TimeEvent);
             }
         }
         if any_change {
@@ -806,9 +804,9 @@ impl Loop {
                 let index = i - sys.info[b].zero_crossings.start;
                 self.messages.clear();
                 let cause = EventCause::ZeroCrossing { index, direction: heading };
-                if sys.handle_event(b, t, cause, &mut self.x, &mut self.messages) {
+                if sys.handle_event(b, t, cause, &mut self.x, &mut self.messages, &mut self.modes) {
                     fired = true;
-                    self.log(sys, out, b, t);
+                    self.log(sys, out, b, t, cause);
                 }
             }
             if !fired {
@@ -842,9 +840,9 @@ impl Loop {
                     stale = false;
                 }
                 self.messages.clear();
-                if sys.handle_event(b, t, EventCause::ModeCheck, &mut self.x, &mut self.messages) {
+                if sys.handle_event(b, t, EventCause::ModeCheck, &mut self.x, &mut self.messages, &mut self.modes) {
                     self.changed_blocks.push(b);
-                    self.log(sys, out, b, t);
+                    self.log(sys, out, b, t, EventCause::ModeCheck);
                     stale = true;
                 }
             }
@@ -859,9 +857,18 @@ impl Loop {
         })
     }
 
-    fn log(&mut self, sys: &System, out: &mut Output, b: usize, t: f64) {
-        for m in self.messages.drain(..) {
-            let rec = EventRecord { t, block: sys.info[b].name.clone(), message: m };
+    /// The block's messages of the event just handled, as records with its cause and
+    /// its mode before and after.
+    fn log(&mut self, sys: &System, out: &mut Output, b: usize, t: f64, cause: EventCause) {
+        for message in self.messages.drain(..) {
+            let rec = EventRecord {
+                t,
+                block: sys.info[b].name.clone(),
+                cause: sys.event_kind(b, cause),
+                mode_before: self.modes.before.clone(),
+                mode_after: self.modes.after.clone(),
+                message,
+            };
             out.event(&rec);
             self.events.push(rec);
         }
