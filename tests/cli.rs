@@ -598,3 +598,17 @@ fn events_json_writes_typed_events() {
     assert!(breakaway["mode_after"].as_str().unwrap().starts_with("slipping"));
     assert_eq!(lines.last().unwrap()["end"], "completed");
 }
+
+/// A signal connected to a flange is told it is a flange (it once suggested the engine's
+/// internal port `@flange.w`, which the parser then rejects); no suggestion names an
+/// internal port.
+#[test]
+fn a_signal_to_a_flange_is_told_what_a_flange_takes() {
+    let text = format!(
+        "{SIM}[blocks.j]\ntype = \"inertia\"\nJ = \"1 kg*m^2\"\n\n[blocks.c]\ntype = \"constant\"\nvalue = 1\n\n[connections]\ns = [\"c.out -> j.flange\"]\n"
+    );
+    expect_error("signal_to_flange", &text, "j.flange\"]", &["is a flange of `j`", "--", "speed_sensor"]);
+    let path = model("signal_to_flange_at", &[("model.toml", &text)]);
+    let err = stderr(&blocksim(&["check", path.to_str().unwrap()]));
+    assert!(!err.contains('@'), "{err}");
+}

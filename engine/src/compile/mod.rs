@@ -348,9 +348,17 @@ fn port_index(
     let ports = if input { &info.ports.inputs } else { &info.ports.outputs };
     ports.iter().position(|p| p.name == ep.port).ok_or_else(|| {
         let (what, other) = if input { ("input", &info.ports.outputs) } else { ("output", &info.ports.inputs) };
-        let names: Vec<&str> = ports.iter().map(|p| p.name.as_str()).collect();
+        // The engine's own wiring to the rotational network is no port a model can name.
+        let names: Vec<&str> = ports.iter().filter(|p| !p.internal).map(|p| p.name.as_str()).collect();
         let mut help = suggestion(&ep.port, names.iter().copied());
-        if other.iter().any(|p| p.name == ep.port) {
+        let flange_speed = format!("@{}.w", ep.port);
+        if info.ports.inputs.iter().any(|p| p.internal && p.name == flange_speed) {
+            help = Some(format!(
+                "`{}` is a flange of `{}`, not a signal: join it to another flange with `--` \
+                 (`{}.{} -- other.flange`); a `speed_sensor` on it gives its speed, a `torque_source` drives it",
+                ep.port, info.name, info.name, ep.port
+            ));
+        } else if other.iter().any(|p| p.name == ep.port) {
             help = Some(format!(
                 "`{}` is an {} of `{}`, not an {what}",
                 ep.port,
