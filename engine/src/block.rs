@@ -319,9 +319,9 @@ pub trait Block: Send + dyn_clone::DynClone {
     fn ports(&self) -> Ports;
 
     /// The block's current mode in words (`locked`, `slipping forward`), read before and
-    /// after each of its events for the event log; `None` for a block without named
-    /// modes.
-    fn mode_name(&self) -> Option<String> {
+    /// after each call of its event handler for the event log (so at every mode check:
+    /// a `'static` name costs no allocation); `None` for a block without named modes.
+    fn mode_name(&self) -> Option<std::borrow::Cow<'static, str>> {
         None
     }
 

@@ -147,16 +147,17 @@ impl Simulation {
 
     /// One whole run, feeding `sinks`, stoppable through `control`.
     pub fn run_with(&mut self, sinks: &mut [&mut dyn Sink], control: RunControl) -> RunResult {
-        let stop_s = self.spec.stop_time_s;
-        let mut active = self.start(sinks, control);
-        active.advance_to(stop_s);
-        active.finish()
+        self.run_to(self.spec.stop_time_s, sinks, control)
     }
 
     /// A run that ends at `t_s` (before the stop time: the sinks get the rows up to it)
     /// and leaves the system there, in the modes it is in at `t_s`, to be looked at.
     pub fn run_until(&mut self, t_s: f64, sinks: &mut [&mut dyn Sink]) -> RunResult {
-        let mut active = self.start(sinks, RunControl::default());
+        self.run_to(t_s, sinks, RunControl::default())
+    }
+
+    fn run_to(&mut self, t_s: f64, sinks: &mut [&mut dyn Sink], control: RunControl) -> RunResult {
+        let mut active = self.start(sinks, control);
         active.advance_to(t_s);
         active.finish()
     }

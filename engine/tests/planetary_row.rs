@@ -2,7 +2,7 @@
 //! here, outside the block library, as one `CouplingDecl` row (Willis's equation), runs
 //! through the compiler, the rotational network and the loop like any shipped block.
 
-use blocksim_engine::mechanics::{CouplingDecl, CouplingKind, CouplingTerm, FlangeDecl, MechanicalPorts, Mechanics};
+use blocksim_engine::mechanics::{CouplingDecl, CouplingKind, FlangeDecl, MechanicalPorts, Mechanics};
 use blocksim_engine::{
     Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, Library, MemorySink, ModelError, ParamKind, ParamSpec, Port,
     PortDoc, Ports, Simulation,
@@ -48,17 +48,7 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
                 ..FlangeDecl::new(FLANGES[i])
             })
             .collect(),
-        couplings: vec![CouplingDecl {
-            name: "willis".into(),
-            kind: CouplingKind::Velocity,
-            terms: [1.0, k, -(1.0 + k)]
-                .iter()
-                .enumerate()
-                .map(|(flange, &coefficient)| CouplingTerm { flange, coefficient })
-                .collect(),
-            engaged_at_start: true,
-            switchable: false,
-        }],
+        couplings: vec![CouplingDecl::over_flanges("willis", CouplingKind::Velocity, &[1.0, k, -(1.0 + k)])],
         same_shaft: Vec::new(),
     };
     let io = MechanicalPorts::new(&mechanics, 0, 3);

@@ -1,6 +1,8 @@
 //! `phase_scheduler`: the phase of a timed sequence started by a trigger (seed 000's
 //! controller switching 0.2, 0.4 and 1.1 s after a shift request).
 
+use std::borrow::Cow;
+
 use super::{reached, EdgeDetector, TRIGGER_CHOICES};
 use blocksim_engine::{
     Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, Direction, EventCtx, ModelError, ParamKind, ParamSpec, Port,
@@ -100,8 +102,8 @@ impl PhaseScheduler {
 }
 
 impl Block for PhaseScheduler {
-    fn mode_name(&self) -> Option<String> {
-        Some(format!("phase {}", self.phase))
+    fn mode_name(&self) -> Option<Cow<'static, str>> {
+        Some(Cow::Owned(format!("phase {}", self.phase)))
     }
 
     fn ports(&self) -> Ports {

@@ -1,6 +1,8 @@
 //! `state_machine`: a finite state machine whose transitions fire on conditions written
 //! as expressions over its inputs, located as zero crossings; outputs per state.
 
+use std::borrow::Cow;
+
 use blocksim_engine::error::suggestion;
 use blocksim_engine::expr::{self, BinaryOp, CompiledExpr, Expr, ExprKind, Func, Slot, UnaryOp};
 use blocksim_engine::value::{Spanned, Value};
@@ -370,8 +372,8 @@ fn holds(v: f64) -> bool {
 }
 
 impl Block for StateMachine {
-    fn mode_name(&self) -> Option<String> {
-        self.states.get(self.state).cloned()
+    fn mode_name(&self) -> Option<Cow<'static, str>> {
+        self.states.get(self.state).map(|name| Cow::Owned(name.clone()))
     }
 
     fn ports(&self) -> Ports {

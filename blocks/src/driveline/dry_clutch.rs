@@ -1,5 +1,7 @@
 //! `dry_clutch`: a friction clutch with exact lock-up and breakaway.
 
+use std::borrow::Cow;
+
 use blocksim_engine::mechanics::{CouplingDecl, CouplingKind, CouplingState, FlangeDecl, MechanicalPorts, Mechanics};
 use blocksim_engine::{
     Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, Direction, EventCause, EventCtx, ModelError, ParamKind, ParamSpec,
@@ -90,6 +92,8 @@ enum Mode {
 const ZC_SLIP: usize = 0;
 const ZC_BREAKAWAY: usize = 1;
 const ZC_FORCE: usize = 2;
+/// Names of the zero crossings above, by index, for the event log.
+const ZC_NAMES: [&str; 3] = ["slip", "breakaway", "normal_force"];
 
 /// Slip speeds this small, relative to the shaft speeds, count as zero when a clutch
 /// closes on shafts already turning together.
@@ -266,7 +270,7 @@ impl DryClutch {
 }
 
 impl Block for DryClutch {
-    fn mode_name(&self) -> Option<String> {
+    fn mode_name(&self) -> Option<Cow<'static, str>> {
         Some(
             match self.mode {
                 Mode::Open => "open",
@@ -279,9 +283,7 @@ impl Block for DryClutch {
     }
 
     fn zero_crossing_name(&self, index: usize) -> Option<&'static str> {
-        [(ZC_SLIP, "slip"), (ZC_BREAKAWAY, "breakaway"), (ZC_FORCE, "normal_force")]
-            .into_iter()
-            .find_map(|(i, name)| (i == index).then_some(name))
+        ZC_NAMES.get(index).copied()
     }
 
     fn ports(&self) -> Ports {

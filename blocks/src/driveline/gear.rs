@@ -1,5 +1,7 @@
 //! `gear` and `final_drive`: an ideal or lossy fixed ratio between two shafts.
 
+use std::borrow::Cow;
+
 use blocksim_engine::mechanics::{CouplingDecl, CouplingKind, CouplingState, FlangeDecl, MechanicalPorts, Mechanics};
 use blocksim_engine::{
     Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, Direction, EventCause, EventCtx, ModelError, ParamKind, ParamSpec,
@@ -103,7 +105,7 @@ impl Gear {
 }
 
 impl Block for Gear {
-    fn mode_name(&self) -> Option<String> {
+    fn mode_name(&self) -> Option<Cow<'static, str>> {
         self.lossy().then(|| if self.forward { "power forward" } else { "power backward" }.into())
     }
 

@@ -1,6 +1,8 @@
 //! `synchroniser`: a two-sided cone synchroniser with a sliding sleeve, blocker rings and
 //! dog clutches (seed 004, section 1.2).
 
+use std::borrow::Cow;
+
 use blocksim_engine::mechanics::{CouplingDecl, CouplingKind, CouplingState, FlangeDecl, MechanicalPorts, Mechanics};
 use blocksim_engine::{
     Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, Direction, EventCause, EventCtx, ModelError, ParamKind, ParamSpec,
@@ -188,6 +190,8 @@ const ZC_DOG: usize = 4;
 const ZC_BACK: usize = 5;
 const ZC_RELEASE: usize = 6;
 const N_ZC: usize = 7;
+/// Names of the zero crossings above, by index, for the event log.
+const ZC_NAMES: [&str; N_ZC] = ["ring_right", "ring_left", "synchronised", "axial_force", "dog", "back", "release"];
 
 /// Slip speeds this small, relative to the shaft speeds, count as zero when the sleeve
 /// reaches a ring of a gear already turning with the shaft.
@@ -421,28 +425,24 @@ impl Synchroniser {
 }
 
 impl Block for Synchroniser {
-    fn mode_name(&self) -> Option<String> {
-        let side = |s: f64| if s < 0.0 { "left" } else { "right" };
-        Some(match self.phase {
-            Phase::Neutral => "neutral".into(),
-            Phase::Synchronising { side: s, .. } => format!("synchronising {}", side(s)),
-            Phase::Travelling { side: s } => format!("travelling {}", side(s)),
-            Phase::Engaged { side: s } => format!("engaged {}", side(s)),
-        })
+    fn mode_name(&self) -> Option<Cow<'static, str>> {
+        let left = |side: f64| side < 0.0;
+        Some(
+            match self.phase {
+                Phase::Neutral => "neutral",
+                Phase::Synchronising { side, .. } if left(side) => "synchronising left",
+                Phase::Synchronising { .. } => "synchronising right",
+                Phase::Travelling { side } if left(side) => "travelling left",
+                Phase::Travelling { .. } => "travelling right",
+                Phase::Engaged { side } if left(side) => "engaged left",
+                Phase::Engaged { .. } => "engaged right",
+            }
+            .into(),
+        )
     }
 
     fn zero_crossing_name(&self, index: usize) -> Option<&'static str> {
-        [
-            (ZC_RING_RIGHT, "ring_right"),
-            (ZC_RING_LEFT, "ring_left"),
-            (ZC_SYNCHRONISED, "synchronised"),
-            (ZC_AXIAL_FORCE, "axial_force"),
-            (ZC_DOG, "dog"),
-            (ZC_BACK, "back"),
-            (ZC_RELEASE, "release"),
-        ]
-        .into_iter()
-        .find_map(|(i, name)| (i == index).then_some(name))
+        ZC_NAMES.get(index).copied()
     }
 
     fn ports(&self) -> Ports {

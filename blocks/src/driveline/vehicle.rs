@@ -1,6 +1,8 @@
 //! `vehicle`: the vehicle as seen by the wheel shaft: its mass as inertia, road load and
 //! brakes, with an exact standstill.
 
+use std::borrow::Cow;
+
 use blocksim_engine::mechanics::{CouplingDecl, CouplingKind, CouplingState, FlangeDecl, MechanicalPorts, Mechanics};
 use blocksim_engine::{
     Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, Direction, EventCause, EventCtx, ModelError, ParamKind, ParamSpec,
@@ -87,6 +89,8 @@ enum Mode {
 
 const ZC_STOP: usize = 0;
 const ZC_MOVE_OFF: usize = 1;
+/// Names of the zero crossings above, by index, for the event log.
+const ZC_NAMES: [&str; 2] = ["stop", "move_off"];
 
 #[derive(Clone)]
 struct Vehicle {
@@ -238,7 +242,7 @@ impl Vehicle {
 }
 
 impl Block for Vehicle {
-    fn mode_name(&self) -> Option<String> {
+    fn mode_name(&self) -> Option<Cow<'static, str>> {
         Some(
             match self.mode {
                 Mode::Stopped => "stopped",
@@ -250,7 +254,7 @@ impl Block for Vehicle {
     }
 
     fn zero_crossing_name(&self, index: usize) -> Option<&'static str> {
-        [(ZC_STOP, "stop"), (ZC_MOVE_OFF, "move_off")].into_iter().find_map(|(i, name)| (i == index).then_some(name))
+        ZC_NAMES.get(index).copied()
     }
 
     fn ports(&self) -> Ports {

@@ -82,9 +82,9 @@ const LOOP_MAX_ITERATIONS: usize = 30;
 #[derive(Debug, Clone, Default)]
 pub struct ModeChange {
     /// Before the handler ran.
-    pub before: Option<String>,
+    pub before: Option<std::borrow::Cow<'static, str>>,
     /// After it.
-    pub after: Option<String>,
+    pub after: Option<std::borrow::Cow<'static, str>>,
 }
 
 /// A compiled model: its blocks, sorted into evaluation order once, over flat state,

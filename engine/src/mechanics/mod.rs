@@ -122,6 +122,17 @@ impl CouplingDecl {
         }
         CouplingDecl { name: name.into(), kind, terms, engaged_at_start: true, switchable: false }
     }
+
+    /// The row `sum c_i w_i = 0` with `coefficients[i]` on flange `i` (a planetary set's
+    /// `[1, k, -(1 + k)]` over sun, ring and carrier); always engaged, not switchable.
+    pub fn over_flanges(name: impl Into<String>, kind: CouplingKind, coefficients: &[f64]) -> Self {
+        let terms = coefficients
+            .iter()
+            .enumerate()
+            .map(|(flange, &coefficient)| CouplingTerm { flange, coefficient })
+            .collect();
+        CouplingDecl { name: name.into(), kind, terms, engaged_at_start: true, switchable: false }
+    }
 }
 
 /// A mechanical block's declaration of its flanges and couplings.

@@ -1022,17 +1022,7 @@ mod tests {
             let (m, p) = element(&[("flange", inertias[b], Some(w0[b]))], vec![]);
             nb.add_element(b, name, m, &p);
         }
-        let willis = CouplingDecl {
-            name: "willis".into(),
-            kind: CouplingKind::Velocity,
-            terms: [1.0, k, -(1.0 + k)]
-                .iter()
-                .enumerate()
-                .map(|(flange, &coefficient)| crate::mechanics::CouplingTerm { flange, coefficient })
-                .collect(),
-            engaged_at_start: true,
-            switchable: false,
-        };
+        let willis = CouplingDecl::over_flanges("willis", CouplingKind::Velocity, &[1.0, k, -(1.0 + k)]);
         let (m, p) = element(&[("sun", 0.0, None), ("ring", 0.0, None), ("carrier", 0.0, None)], vec![willis]);
         nb.add_element(3, "set", m, &p);
         for (b, flange) in ["sun", "ring", "carrier"].iter().enumerate() {

@@ -865,8 +865,8 @@ impl Loop {
                 t,
                 block: sys.info[b].name.clone(),
                 cause: sys.event_kind(b, cause),
-                mode_before: self.modes.before.clone(),
-                mode_after: self.modes.after.clone(),
+                mode_before: self.modes.before.as_deref().map(str::to_string),
+                mode_after: self.modes.after.as_deref().map(str::to_string),
                 message,
             };
             out.event(&rec);
