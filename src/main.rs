@@ -528,8 +528,9 @@ fn print_check(p: &Prepared) {
     outln!("\nblocks:");
     for b in &sys.info {
         // The links between mechanical blocks and their network are the engine's wiring.
-        let inputs: Vec<&str> = b.ports.inputs.iter().filter(|x| !x.internal).map(|x| x.name.as_str()).collect();
-        let outputs: Vec<&str> = b.ports.outputs.iter().filter(|x| !x.internal).map(|x| x.name.as_str()).collect();
+        let inputs: Vec<&str> = b.ports.inputs.iter().filter(|x| x.is_connectable()).map(|x| x.name.as_str()).collect();
+        let outputs: Vec<&str> =
+            b.ports.outputs.iter().filter(|x| x.is_connectable()).map(|x| x.name.as_str()).collect();
         let mut extra = Vec::new();
         if !b.state_names.is_empty() {
             extra.push(format!("states [{}]", b.state_names.join(", ")));

@@ -8,6 +8,8 @@
 //! output) never disturb it.
 
 use crate::dim::Dim;
+use crate::ports::ZeroCrossing;
+pub use crate::ports::{CouplingSpec, FlangeSpec, Port, PortDecl, Ports, ZeroCrossingDecl};
 
 /// How a parameter is written in a model file and what it must evaluate to.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -56,17 +58,8 @@ impl ParamSpec {
     }
 }
 
-/// A port as documented in the block's spec. Blocks whose ports depend on their
-/// parameters (a `sum` with N signs) document the pattern (`in1..inN`).
-#[derive(Debug, Clone, Copy)]
-pub struct PortDoc {
-    /// The port's name as connections write it (`out`, `flange_a`, `in1..inN`).
-    pub name: &'static str,
-    /// One line: what the signal is, with its unit.
-    pub doc: &'static str,
-}
-
-/// Static description of a block type.
+/// Static description of a block type: with its parameters, it declares each port,
+/// flange, coupling and zero-crossing function once (see [`crate::ports`]).
 #[derive(Debug, Clone, Copy)]
 pub struct BlockSpec {
     /// What a model's `type = "..."` names; the key of the [`Library`](crate::Library).
@@ -80,76 +73,43 @@ pub struct BlockSpec {
     /// Every parameter the block accepts; [`BuildCtx::new`](crate::BuildCtx::new) rejects
     /// any other key.
     pub params: &'static [ParamSpec],
-    /// Input ports, for the documentation only (the built block's [`Block::ports`] are
-    /// what the engine connects).
-    pub inputs: &'static [PortDoc],
-    /// Output ports, for the documentation only.
-    pub outputs: &'static [PortDoc],
+    /// Input ports, in slot order: what [`Block::ports`] gives by default and what
+    /// [`Input::named`](crate::ports::Input::named) finds. A block whose ports depend on
+    /// its parameters declares the pattern (`in1..inN`) and lists its ports itself.
+    pub inputs: &'static [PortDecl],
+    /// Output ports, in slot order, as for the inputs.
+    pub outputs: &'static [PortDecl],
+    /// A mechanical block's flanges, in the order of its
+    /// [`Mechanics::flanges`](crate::mechanics::Mechanics::flanges).
+    pub flanges: &'static [FlangeSpec],
+    /// A mechanical block's rigid couplings, in the order of its
+    /// [`Mechanics::couplings`](crate::mechanics::Mechanics::couplings).
+    pub couplings: &'static [CouplingSpec],
+    /// Zero-crossing functions with names and the direction each watches. Empty for a
+    /// block that has none, or whose number depends on its parameters (it then answers
+    /// [`Block::num_zero_crossings`] and the methods after it).
+    pub zero_crossings: &'static [ZeroCrossingDecl],
 }
 
 impl BlockSpec {
+    /// A spec with nothing in it, to fill in with `..BlockSpec::EMPTY`.
+    pub const EMPTY: BlockSpec = BlockSpec {
+        type_name: "",
+        category: "",
+        summary: "",
+        description: "",
+        params: &[],
+        inputs: &[],
+        outputs: &[],
+        flanges: &[],
+        couplings: &[],
+        zero_crossings: &[],
+    };
+
     /// The parameter called `name`, if the block type has one.
     pub fn param(&self, name: &str) -> Option<&ParamSpec> {
         self.params.iter().find(|p| p.name == name)
     }
-}
-
-/// A port of a built block instance.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Port {
-    /// Unique among the block's inputs (or outputs); what connections name after the `.`.
-    /// Internal ports start with `@`.
-    pub name: String,
-    /// SI dimension of the signal, if the block knows it (used for CSV headers and checks).
-    pub dim: Option<Dim>,
-    /// Inputs only: whether the block's outputs depend on this input at the same instant.
-    pub feedthrough: bool,
-    /// Evaluation stage. A block whose outputs do not all depend on the same inputs may
-    /// split them into stages: an output of stage `s` depends only on feedthrough inputs
-    /// of stage `s` or lower. The engine evaluates such a block once per stage, so that a
-    /// signal path may leave the block at an early stage and come back into a later one
-    /// without forming an algebraic loop (a driveline element's friction torque leaves
-    /// before the coupling torque that depends on it comes back). Most blocks: 0.
-    pub stage: u8,
-    /// Wired by the engine, not by the model (the links between mechanical blocks and
-    /// their rotational network); not logged and not connectable.
-    pub internal: bool,
-}
-
-impl Port {
-    /// An input of stage 0 without a known dimension; `feedthrough` as for
-    /// [`Port::feedthrough`].
-    pub fn input(name: impl Into<String>, feedthrough: bool) -> Self {
-        Port { name: name.into(), dim: None, feedthrough, stage: 0, internal: false }
-    }
-    /// An output of stage 0 without a known dimension.
-    pub fn output(name: impl Into<String>) -> Self {
-        Port { name: name.into(), dim: None, feedthrough: false, stage: 0, internal: false }
-    }
-    /// The same port with its SI dimension (`None`: unknown).
-    pub fn with_dim(mut self, dim: Option<Dim>) -> Self {
-        self.dim = dim;
-        self
-    }
-    /// The same port at evaluation stage `stage` (see [`Port::stage`]).
-    pub fn at_stage(mut self, stage: u8) -> Self {
-        self.stage = stage;
-        self
-    }
-    /// The same port marked [`Port::internal`].
-    pub fn internal(mut self) -> Self {
-        self.internal = true;
-        self
-    }
-}
-
-/// Input and output ports of a block instance, fixed when it is built.
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct Ports {
-    /// In the order of the `u` slice of [`Ctx`] and [`EventCtx`].
-    pub inputs: Vec<Port>,
-    /// In the order of the `y` slice [`Block::outputs`] writes.
-    pub outputs: Vec<Port>,
 }
 
 /// Time, the block's own continuous states and its inputs at one evaluation point.
@@ -193,10 +153,10 @@ pub struct SampleTime {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum EventCause {
     /// Zero-crossing function `index` crossed zero in `direction` (Rising or Falling),
-    /// and that direction is one [`Block::zero_crossing_direction`] watches.
+    /// and that direction is one it watches.
     ZeroCrossing {
-        /// Index among the block's own zero-crossing functions.
-        index: usize,
+        /// Which of the block's own zero-crossing functions.
+        index: ZeroCrossing,
         /// The way it crossed: never [`Direction::Both`].
         direction: Direction,
     },
@@ -315,19 +275,19 @@ impl Partials {
 /// Defaults describe a stateless, direct-feedthrough-free block without events, so a
 /// simple block implements `outputs` and nothing else.
 pub trait Block: Send + dyn_clone::DynClone {
-    /// Ports of this instance; called once when the system is compiled.
-    fn ports(&self) -> Ports;
+    /// Ports of this instance; called once when the system is compiled, with the block
+    /// type's spec. Default: every port the spec declares. A block with optional inputs
+    /// returns `Ports::declared(spec).without(...)`; one whose ports are numbered or named
+    /// by its parameters lists them (from the declared pattern, [`Port::like`]). A
+    /// mechanical block lists only its own ports: the engine appends its network ports.
+    fn ports(&self, spec: &BlockSpec) -> Ports {
+        Ports::declared(spec)
+    }
 
     /// The block's current mode in words (`locked`, `slipping forward`), read before and
     /// after each call of its event handler for the event log (so at every mode check:
     /// a `'static` name costs no allocation); `None` for a block without named modes.
     fn mode_name(&self) -> Option<std::borrow::Cow<'static, str>> {
-        None
-    }
-
-    /// The name of zero-crossing function `index` (`slip`, `breakaway`), for the event
-    /// log; `None` logs it as `z` and its index.
-    fn zero_crossing_name(&self, _index: usize) -> Option<&'static str> {
         None
     }
 
@@ -372,15 +332,23 @@ pub trait Block: Send + dyn_clone::DynClone {
     /// residuals). Called after all outputs at the same point, so every input is current.
     fn derivatives(&self, _ctx: &Ctx, _dx: &mut [f64]) {}
 
-    /// Number of zero-crossing functions.
+    /// Number of zero-crossing functions, for a block whose spec declares none
+    /// ([`BlockSpec::zero_crossings`]) because their number depends on its parameters;
+    /// ignored when the spec declares them. Read once, when the system is compiled.
     fn num_zero_crossings(&self) -> usize {
         0
     }
-    /// Direction that triggers zero-crossing function `index`. Read once, when a run
-    /// starts: a block whose watched direction depends on its mode flips the sign of the
+    /// Direction that triggers zero-crossing function `index`, for a block whose spec
+    /// declares none (as for [`Block::num_zero_crossings`]). Read once, when the system is
+    /// compiled: a block whose watched direction depends on its mode flips the sign of the
     /// function instead (see the `gear` block).
     fn zero_crossing_direction(&self, _index: usize) -> Direction {
         Direction::Both
+    }
+    /// The name of zero-crossing function `index` for the event log, for a block whose
+    /// spec declares none; `None` logs it as `z` and its index.
+    fn zero_crossing_name(&self, _index: usize) -> Option<String> {
+        None
     }
     /// Values of the zero-crossing functions into `z`, after all outputs at the same point;
     /// an event happens where one changes sign in a watched direction: the loop locates
@@ -440,8 +408,9 @@ pub trait Block: Send + dyn_clone::DynClone {
 
     /// A mechanical block's flanges, inertias and rigid couplings (see
     /// [`crate::mechanics`]); `None` for a signal block. Read once, when the system is
-    /// compiled; the block's [`Block::ports`] must end with the internal ports
-    /// [`MechanicalPorts`](crate::mechanics::MechanicalPorts) lays out for it.
+    /// compiled. Its flanges and couplings are the ones its spec declares, in that order;
+    /// the engine links them to the network through ports it appends to the block's own
+    /// (see [`crate::ports::Flange`]).
     fn mechanics(&self) -> Option<crate::mechanics::Mechanics> {
         None
     }

@@ -50,6 +50,7 @@ pub mod error;
 pub mod expr;
 pub mod library;
 pub mod mechanics;
+pub mod ports;
 pub mod quantity;
 pub mod source;
 pub mod units;
@@ -57,7 +58,7 @@ pub mod value;
 pub mod warning;
 
 pub use block::{
-    Block, BlockSpec, Ctx, Direction, EventCause, EventCtx, ParamKind, ParamSpec, Partials, Port, PortDoc, Ports,
+    Block, BlockSpec, Ctx, Direction, EventCause, EventCtx, ParamKind, ParamSpec, Partials, Port, PortDecl, Ports,
     SampleTime,
 };
 pub use build::{BlockType, BuildCtx, Scope};

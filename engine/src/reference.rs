@@ -3,7 +3,7 @@
 
 use std::fmt::Write;
 
-use crate::block::{BlockSpec, ParamKind};
+use crate::block::{BlockSpec, Direction, ParamKind, PortDecl};
 use crate::library::Library;
 
 fn kind_text(kind: ParamKind) -> String {
@@ -22,6 +22,24 @@ fn kind_text(kind: ParamKind) -> String {
     }
 }
 
+/// A port's unit, stage and feedthrough in one phrase: `force [N], feedthrough`.
+fn port_text(port: &PortDecl, input: bool) -> String {
+    let mut parts = vec![match port.dim {
+        Some(d) => format!("{} [{}]", d.name().unwrap_or("quantity"), d.si_unit()),
+        None => "any unit".to_string(),
+    }];
+    if input {
+        parts.push(if port.feedthrough { "feedthrough" } else { "not feedthrough" }.to_string());
+    }
+    if port.stage > 0 {
+        parts.push(format!("stage {}", port.stage));
+    }
+    if port.optional {
+        parts.push("optional".to_string());
+    }
+    parts.join(", ")
+}
+
 /// Reference text of one block type.
 pub fn render_block(spec: &BlockSpec) -> String {
     let mut s = String::new();
@@ -30,17 +48,40 @@ pub fn render_block(spec: &BlockSpec) -> String {
     for line in spec.description.lines() {
         let _ = writeln!(s, "    {}", line.trim_end());
     }
-    let ports = |s: &mut String, title: &str, ports: &[crate::block::PortDoc]| {
+    let ports = |s: &mut String, title: &str, ports: &[PortDecl]| {
         if ports.is_empty() {
             return;
         }
         let _ = writeln!(s, "\n  {title}:");
         for p in ports {
-            let _ = writeln!(s, "    {:<14} {}", p.name, p.doc);
+            let _ = writeln!(s, "    {:<14} {}", p.name, port_text(p, title == "inputs"));
+            let _ = writeln!(s, "    {:<14} {}", "", p.doc);
         }
     };
     ports(&mut s, "inputs", spec.inputs);
     ports(&mut s, "outputs", spec.outputs);
+    let named = |s: &mut String, title: &str, items: &mut dyn Iterator<Item = (&str, &str)>| {
+        let items: Vec<_> = items.collect();
+        if !items.is_empty() {
+            let _ = writeln!(s, "\n  {title}:");
+        }
+        for (name, doc) in items {
+            let _ = writeln!(s, "    {name:<14} {doc}");
+        }
+    };
+    named(&mut s, "flanges", &mut spec.flanges.iter().map(|f| (f.name, f.doc)));
+    named(&mut s, "couplings", &mut spec.couplings.iter().map(|c| (c.name, c.doc)));
+    if !spec.zero_crossings.is_empty() {
+        let _ = writeln!(s, "\n  zero crossings:");
+        for z in spec.zero_crossings {
+            let direction = match z.direction {
+                Direction::Rising => "rising",
+                Direction::Falling => "falling",
+                Direction::Both => "either way",
+            };
+            let _ = writeln!(s, "    {:<14} {direction}: {}", z.name, z.doc);
+        }
+    }
     if !spec.params.is_empty() {
         let _ = writeln!(s, "\n  parameters:");
         for p in spec.params {

@@ -2,10 +2,10 @@
 //! here, outside the block library, as one `CouplingDecl` row (Willis's equation), runs
 //! through the compiler, the rotational network and the loop like any shipped block.
 
-use blocksim_engine::mechanics::{CouplingDecl, CouplingKind, FlangeDecl, MechanicalPorts, Mechanics};
+use blocksim_engine::mechanics::{CouplingDecl, CouplingKind, CouplingState, FlangeDecl, Mechanics};
+use blocksim_engine::ports::{Coupling, CouplingSpec, Flange, FlangeSpec, Output, PortDecl};
 use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, Library, MemorySink, ModelError, ParamKind, ParamSpec, Port,
-    PortDoc, Ports, Simulation,
+    Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, Library, MemorySink, ModelError, ParamKind, ParamSpec, Simulation,
 };
 
 /// Sun, ring and carrier with their inertias on one block, constant torques on each, and
@@ -13,11 +13,15 @@ use blocksim_engine::{
 #[derive(Clone)]
 struct LoadedPlanetary {
     mechanics: Mechanics,
-    io: MechanicalPorts,
     torques_nm: [f64; 3],
 }
 
 const FLANGES: [&str; 3] = ["sun", "ring", "carrier"];
+const MEMBERS: [Flange; 3] =
+    [Flange::named(&SPEC, "sun"), Flange::named(&SPEC, "ring"), Flange::named(&SPEC, "carrier")];
+const SPEEDS: [Output; 3] =
+    [Output::named(&SPEC, "sun"), Output::named(&SPEC, "ring"), Output::named(&SPEC, "carrier")];
+const WILLIS: Coupling = Coupling::named(&SPEC, "willis");
 const INERTIAS_KG_M2: [f64; 3] = [0.01, 0.05, 0.2];
 const TORQUES_NM: [f64; 3] = [10.0, -4.0, 2.5];
 const W0_RAD_S: [f64; 2] = [100.0, 20.0];
@@ -28,12 +32,18 @@ const SPEC: BlockSpec = BlockSpec {
     summary: "A planetary set with inertias and torques on its three shafts",
     description: "A test block: one coupling row over three flanges.",
     params: &[ParamSpec::required("k", ParamKind::Scalar(Some(Dim::DIMENSIONLESS)), "ring / sun teeth")],
-    inputs: &[],
     outputs: &[
-        PortDoc { name: "sun", doc: "sun speed (rad/s)" },
-        PortDoc { name: "ring", doc: "ring speed (rad/s)" },
-        PortDoc { name: "carrier", doc: "carrier speed (rad/s)" },
+        PortDecl::output("sun", "sun speed").dim(Dim::ANGULAR_SPEED),
+        PortDecl::output("ring", "ring speed").dim(Dim::ANGULAR_SPEED),
+        PortDecl::output("carrier", "carrier speed").dim(Dim::ANGULAR_SPEED),
     ],
+    flanges: &[
+        FlangeSpec { name: "sun", doc: "sun gear" },
+        FlangeSpec { name: "ring", doc: "ring gear" },
+        FlangeSpec { name: "carrier", doc: "planet carrier" },
+    ],
+    couplings: &[CouplingSpec { name: "willis", doc: "w_s + k w_r - (1 + k) w_c = 0" }],
+    ..BlockSpec::EMPTY
 };
 
 fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
@@ -45,32 +55,26 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
             .map(|i| FlangeDecl {
                 inertia_kg_m2: INERTIAS_KG_M2[i],
                 initial_speed_rad_s: Some(speeds[i]),
-                ..FlangeDecl::new(FLANGES[i])
+                ..FlangeDecl::new(MEMBERS[i])
             })
             .collect(),
-        couplings: vec![CouplingDecl::over_flanges("willis", CouplingKind::Velocity, &[1.0, k, -(1.0 + k)])],
+        couplings: vec![CouplingDecl::over_flanges(WILLIS, CouplingKind::Velocity, &[1.0, k, -(1.0 + k)])],
         same_shaft: Vec::new(),
     };
-    let io = MechanicalPorts::new(&mechanics, 0, 3);
-    Ok(Box::new(LoadedPlanetary { mechanics, io, torques_nm: TORQUES_NM }))
+    Ok(Box::new(LoadedPlanetary { mechanics, torques_nm: TORQUES_NM }))
 }
 
 impl Block for LoadedPlanetary {
-    fn ports(&self) -> Ports {
-        let outputs = FLANGES.iter().map(|name| Port::output(*name).with_dim(Some(Dim::ANGULAR_SPEED))).collect();
-        self.io.ports(&self.mechanics, Vec::new(), outputs)
-    }
-
     fn mechanics(&self) -> Option<Mechanics> {
         Some(self.mechanics.clone())
     }
 
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
-        for f in 0..3 {
-            y[f] = self.io.speed(ctx.u, f);
-            self.io.apply_torque(y, f, self.torques_nm[f]);
+        for ((member, speed), torque_nm) in MEMBERS.iter().zip(SPEEDS).zip(self.torques_nm) {
+            y[speed] = ctx.u[member.speed()];
+            y[member.torque()] = torque_nm;
         }
-        self.io.set_coupling(y, 0, blocksim_engine::mechanics::CouplingState::ENGAGED);
+        WILLIS.set_state(y, CouplingState::ENGAGED);
     }
 }
 

@@ -2,10 +2,12 @@
 
 use std::borrow::Cow;
 
-use blocksim_engine::mechanics::{CouplingDecl, CouplingKind, CouplingState, FlangeDecl, MechanicalPorts, Mechanics};
+use blocksim_engine::mechanics::{CouplingDecl, CouplingKind, CouplingState, FlangeDecl, Mechanics};
+use blocksim_engine::ports::{
+    Coupling, CouplingSpec, Flange, FlangeSpec, Input, Output, PortDecl, ZeroCrossing, ZeroCrossingDecl,
+};
 use blocksim_engine::{
     Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, Direction, EventCause, EventCtx, ModelError, ParamKind, ParamSpec,
-    Port, PortDoc, Ports,
 };
 
 pub const SPEC: BlockSpec = BlockSpec {
@@ -69,13 +71,27 @@ pub const SPEC: BlockSpec = BlockSpec {
         ),
         ParamSpec::optional("locked", ParamKind::Bool, "false", "locked at the start (if F > 0)"),
     ],
-    inputs: &[PortDoc { name: "normal_force", doc: "clamping force F (N)" }],
+    inputs: &[PortDecl::input("normal_force", "clamping force F").dim(Dim::FORCE).feedthrough()],
     outputs: &[
-        PortDoc { name: "slip_speed", doc: "w_a - w_b (rad/s)" },
-        PortDoc { name: "torque", doc: "torque transmitted from flange_a to flange_b (N m)" },
-        PortDoc { name: "mode", doc: "0 open, 1 slipping, 2 locked" },
-        PortDoc { name: "power_loss", doc: "friction power T |w_rel| (W)" },
-        PortDoc { name: "capacity", doc: "static capacity T_s (N m)" },
+        PortDecl::output("slip_speed", "w_a - w_b").dim(Dim::ANGULAR_SPEED),
+        PortDecl::output("torque", "torque transmitted from flange_a to flange_b").dim(Dim::TORQUE).stage(1),
+        PortDecl::output("mode", "0 open, 1 slipping, 2 locked"),
+        PortDecl::output("power_loss", "friction power T |w_rel|").dim(Dim::POWER),
+        PortDecl::output("capacity", "static capacity T_s").dim(Dim::TORQUE),
+    ],
+    flanges: &[
+        FlangeSpec { name: "flange_a", doc: "driving side (the engine's)" },
+        FlangeSpec { name: "flange_b", doc: "driven side (the gearbox input's)" },
+    ],
+    couplings: &[CouplingSpec { name: "lock-up", doc: "w_a = w_b while locked" }],
+    zero_crossings: &[
+        ZeroCrossingDecl { name: "slip", direction: Direction::Falling, doc: "slipping: the slip speed reaches zero" },
+        ZeroCrossingDecl {
+            name: "breakaway",
+            direction: Direction::Falling,
+            doc: "locked: the static capacity falls below the transmitted torque",
+        },
+        ZeroCrossingDecl { name: "normal_force", direction: Direction::Both, doc: "the clutch opens or closes" },
     ],
 };
 
@@ -89,11 +105,18 @@ enum Mode {
     Locked,
 }
 
-const ZC_SLIP: usize = 0;
-const ZC_BREAKAWAY: usize = 1;
-const ZC_FORCE: usize = 2;
-/// Names of the zero crossings above, by index, for the event log.
-const ZC_NAMES: [&str; 3] = ["slip", "breakaway", "normal_force"];
+const NORMAL_FORCE: Input = Input::named(&SPEC, "normal_force");
+const SLIP_SPEED: Output = Output::named(&SPEC, "slip_speed");
+const TORQUE: Output = Output::named(&SPEC, "torque");
+const MODE: Output = Output::named(&SPEC, "mode");
+const POWER_LOSS: Output = Output::named(&SPEC, "power_loss");
+const CAPACITY: Output = Output::named(&SPEC, "capacity");
+const FLANGE_A: Flange = Flange::named(&SPEC, "flange_a");
+const FLANGE_B: Flange = Flange::named(&SPEC, "flange_b");
+const LOCK_UP: Coupling = Coupling::named(&SPEC, "lock-up");
+const ZC_SLIP: ZeroCrossing = ZeroCrossing::named(&SPEC, "slip");
+const ZC_BREAKAWAY: ZeroCrossing = ZeroCrossing::named(&SPEC, "breakaway");
+const ZC_FORCE: ZeroCrossing = ZeroCrossing::named(&SPEC, "normal_force");
 
 /// Slip speeds this small, relative to the shaft speeds, count as zero when a clutch
 /// closes on shafts already turning together.
@@ -102,7 +125,6 @@ const ZERO_SLIP_TOLERANCE: f64 = 1e-12;
 #[derive(Clone)]
 struct DryClutch {
     mechanics: Mechanics,
-    io: MechanicalPorts,
     mu_kinetic: f64,
     mu_static: f64,
     surfaces: f64,
@@ -194,18 +216,16 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     }
     let locked = ctx.boolean("locked")?;
     let mechanics = Mechanics {
-        flanges: vec![FlangeDecl::new("flange_a"), FlangeDecl::new("flange_b")],
+        flanges: vec![FlangeDecl::new(FLANGE_A), FlangeDecl::new(FLANGE_B)],
         couplings: vec![CouplingDecl {
             engaged_at_start: locked,
             switchable: true,
-            ..CouplingDecl::between("lock-up", CouplingKind::Velocity, 0, Some(1), 1.0)
+            ..CouplingDecl::between(LOCK_UP, CouplingKind::Velocity, FLANGE_A, Some(FLANGE_B), 1.0)
         }],
         same_shaft: Vec::new(),
     };
-    let io = MechanicalPorts::new(&mechanics, 1, 5);
     Ok(Box::new(DryClutch {
         mechanics,
-        io,
         mu_kinetic,
         mu_static,
         surfaces: surfaces as f64,
@@ -227,7 +247,7 @@ fn sign_of(v: f64) -> f64 {
 
 impl DryClutch {
     fn slip(&self, u: &[f64]) -> f64 {
-        self.io.speed(u, 0) - self.io.speed(u, 1)
+        u[FLANGE_A.speed()] - u[FLANGE_B.speed()]
     }
 
     /// Kinetic friction torque magnitude at normal force `force` and slip `slip`. Not
@@ -251,14 +271,14 @@ impl DryClutch {
     /// The mode its inputs call for, from `self.mode`, at an instant that is not a
     /// located crossing of its own.
     fn consistent_mode(&self, t: f64, u: &[f64]) -> Mode {
-        let force = u[0];
+        let force = u[NORMAL_FORCE];
         let slip = self.slip(u);
-        let lambda = self.io.coupling_torque(u, 0);
+        let lambda = u[LOCK_UP.torque()];
         if force <= 0.0 {
             return Mode::Open;
         }
         let zero_slip =
-            slip.abs() <= ZERO_SLIP_TOLERANCE * (1.0 + self.io.speed(u, 0).abs() + self.io.speed(u, 1).abs());
+            slip.abs() <= ZERO_SLIP_TOLERANCE * (1.0 + u[FLANGE_A.speed()].abs() + u[FLANGE_B.speed()].abs());
         match self.mode {
             Mode::Open if zero_slip => Mode::Locked,
             Mode::Open => Mode::Slipping(sign_of(slip)),
@@ -282,30 +302,12 @@ impl Block for DryClutch {
         )
     }
 
-    fn zero_crossing_name(&self, index: usize) -> Option<&'static str> {
-        ZC_NAMES.get(index).copied()
-    }
-
-    fn ports(&self) -> Ports {
-        self.io.ports(
-            &self.mechanics,
-            vec![Port::input("normal_force", true).with_dim(Some(Dim::FORCE))],
-            vec![
-                Port::output("slip_speed").with_dim(Some(Dim::ANGULAR_SPEED)),
-                Port::output("torque").with_dim(Some(Dim::TORQUE)).at_stage(1),
-                Port::output("mode"),
-                Port::output("power_loss").with_dim(Some(Dim::POWER)),
-                Port::output("capacity").with_dim(Some(Dim::TORQUE)),
-            ],
-        )
-    }
-
     fn mechanics(&self) -> Option<Mechanics> {
         Some(self.mechanics.clone())
     }
 
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
-        let force = ctx.u[0];
+        let force = ctx.u[NORMAL_FORCE];
         let slip = self.slip(ctx.u);
         let (torque, mode_code, loss) = match self.mode {
             Mode::Open => (0.0, 0.0, 0.0),
@@ -313,33 +315,22 @@ impl Block for DryClutch {
                 let t = self.kinetic_torque(force, slip);
                 (dir * t, 1.0, t * dir * slip)
             }
-            Mode::Locked => (self.io.coupling_torque(ctx.u, 0), 2.0, 0.0),
+            Mode::Locked => (ctx.u[LOCK_UP.torque()], 2.0, 0.0),
         };
-        y[0] = slip;
-        y[1] = torque;
-        y[2] = mode_code;
-        y[3] = loss;
-        y[4] = self.static_capacity(force.max(0.0));
+        y[SLIP_SPEED] = slip;
+        y[TORQUE] = torque;
+        y[MODE] = mode_code;
+        y[POWER_LOSS] = loss;
+        y[CAPACITY] = self.static_capacity(force.max(0.0));
         let friction = if let Mode::Slipping(_) = self.mode { torque } else { 0.0 };
-        self.io.apply_torque(y, 0, -friction);
-        self.io.apply_torque(y, 1, friction);
+        y[FLANGE_A.torque()] = -friction;
+        y[FLANGE_B.torque()] = friction;
         let state = if self.mode == Mode::Locked { CouplingState::ENGAGED } else { CouplingState::RELEASED };
-        self.io.set_coupling(y, 0, state);
-    }
-
-    fn num_zero_crossings(&self) -> usize {
-        3
-    }
-
-    fn zero_crossing_direction(&self, index: usize) -> Direction {
-        match index {
-            ZC_FORCE => Direction::Both,
-            _ => Direction::Falling,
-        }
+        LOCK_UP.set_state(y, state);
     }
 
     fn zero_crossings(&self, ctx: &Ctx, z: &mut [f64]) {
-        let force = ctx.u[0];
+        let force = ctx.u[NORMAL_FORCE];
         // Functions that do not apply in the current mode are held at a constant, so that
         // round-off around zero (a locked clutch's slip) raises no events.
         z[ZC_SLIP] = match self.mode {
@@ -347,7 +338,7 @@ impl Block for DryClutch {
             _ => 1.0,
         };
         z[ZC_BREAKAWAY] = match self.mode {
-            Mode::Locked => self.static_capacity(force) - self.io.coupling_torque(ctx.u, 0).abs(),
+            Mode::Locked => self.static_capacity(force) - ctx.u[LOCK_UP.torque()].abs(),
             _ => 1.0,
         };
         z[ZC_FORCE] = force;
@@ -358,12 +349,12 @@ impl Block for DryClutch {
     }
 
     fn on_event(&mut self, ev: &mut EventCtx) {
-        let force = ev.u[0];
+        let force = ev.u[NORMAL_FORCE];
         let next = match ev.cause {
             EventCause::ZeroCrossing { index: ZC_SLIP, .. } if force > 0.0 => Mode::Locked,
             EventCause::ZeroCrossing { index: ZC_BREAKAWAY, .. } => {
                 self.released_at = ev.t;
-                Mode::Slipping(sign_of(self.io.coupling_torque(ev.u, 0)))
+                Mode::Slipping(sign_of(ev.u[LOCK_UP.torque()]))
             }
             EventCause::ZeroCrossing { index: ZC_FORCE, direction: Direction::Falling, .. } => Mode::Open,
             _ => {
@@ -375,7 +366,7 @@ impl Block for DryClutch {
             }
         };
         if next != self.mode {
-            let lambda = self.io.coupling_torque(ev.u, 0);
+            let lambda = ev.u[LOCK_UP.torque()];
             let message = match (self.mode, next) {
                 (_, Mode::Locked) => format!("locked (slip {:.3e} rad/s)", self.slip(ev.u)),
                 (Mode::Locked, Mode::Slipping(_)) => format!(

@@ -9,15 +9,16 @@ mod system;
 pub use dot::to_dot;
 
 pub use graph::Edge;
-pub use system::{BlockInfo, LoopInfo, ModeChange, System, TornInput};
+pub use system::{BlockInfo, LoopInfo, ModeChange, System, TornInput, WatchedCrossing};
 
-use crate::block::Block;
+use crate::block::{Block, BlockSpec};
 use crate::build::BuildCtx;
 use crate::error::{suggestion, ModelError, ModelErrorKind};
 use crate::library::Library;
 use crate::mechanics::network::{BuiltNetwork, FlangeLookup};
-use crate::mechanics::NetworkBuilder;
+use crate::mechanics::{Mechanics, NetworkBuilder};
 use crate::model::{Endpoint, FlatBlock, FlatModel};
+use crate::ports::{PortRole, Ports};
 use crate::sink::SignalInfo;
 use crate::source::Span;
 use crate::value::{Spanned, Value};
@@ -45,22 +46,35 @@ pub fn compile(model: &FlatModel, library: &Library) -> Result<System, ModelErro
         let built = BuildCtx::new(&fb.name, ty.spec, &fb.params, sources, &fb.scope, &fb.base_dir, fb.span)
             .and_then(|ctx| (ty.build)(&ctx));
         let block = built.map_err(|e| with_derivations(e, fb))?;
-        let ports = block.ports();
+        let mut ports = block.ports(ty.spec);
+        let undeclared_absence = ports.inputs.iter().enumerate().find(|(i, p)| {
+            p.role == PortRole::Absent && !ty.spec.inputs.get(*i).is_some_and(|d| d.optional && d.name == p.name)
+        });
+        if let Some((_, p)) = undeclared_absence {
+            return Err(ModelError::at(
+                ModelErrorKind::BadValue,
+                sources,
+                fb.span,
+                format!(
+                    "block type `{}` leaves out input `{}`, which its spec does not declare optional (a library bug)",
+                    fb.type_name, p.name
+                ),
+            ));
+        }
         if let Some(m) = block.mechanics() {
-            if !network.add_element(blocks.len(), &fb.name, m, &ports) {
+            if let Some(why) = undeclared_mechanics(ty.spec, &m, &ports) {
                 return Err(ModelError::at(
                     ModelErrorKind::BadValue,
                     sources,
                     fb.span,
-                    format!(
-                        "block type `{}` declares flanges but not their network ports (a library bug)",
-                        fb.type_name
-                    ),
+                    format!("block type `{}` {why} (a library bug)", fb.type_name),
                 ));
             }
+            network.add_element(blocks.len(), &fb.name, m, &mut ports);
         }
         let ns = block.num_states();
-        let nz = block.num_zero_crossings();
+        let watched = watched_crossings(ty.spec, block.as_ref());
+        let nz = watched.len();
         let info = BlockInfo {
             name: fb.name.clone(),
             type_name: fb.type_name.clone(),
@@ -70,6 +84,7 @@ pub fn compile(model: &FlatModel, library: &Library) -> Result<System, ModelErro
             outputs: n_signals..n_signals + ports.outputs.len(),
             inputs: n_inputs..n_inputs + ports.inputs.len(),
             zero_crossings: n_zc..n_zc + nz,
+            watched,
             has_modes: block.has_modes(),
             sample_time: block.sample_time(),
             wants_major_steps: block.wants_major_steps(),
@@ -142,10 +157,17 @@ pub fn compile(model: &FlatModel, library: &Library) -> Result<System, ModelErro
             });
         }
     }
+    // Optional inputs an instance was built without read a slot that stays 0.
+    let zero_slot = n_signals;
+    let mut n_signals = n_signals;
     let mut input_slots: Vec<usize> = Vec::with_capacity(n_inputs);
     for (info, input) in infos.iter().flat_map(|b| b.inputs.clone().map(move |i| (b, i))) {
         match input_source[input] {
             Some((slot, _)) => input_slots.push(slot),
+            None if info.ports.inputs[input - info.inputs.start].role == PortRole::Absent => {
+                n_signals = zero_slot + 1;
+                input_slots.push(zero_slot);
+            }
             None => {
                 let port = &info.ports.inputs[input - info.inputs.start].name;
                 return Err(ModelError::at(
@@ -270,7 +292,7 @@ fn attach_network(
             .with_label(label)
             .with_help_opt(help.map(str::to_string))
     })?;
-    let ports = net.ports();
+    let ports = net.network_ports();
     let ns = net.num_states();
     let info = BlockInfo {
         name: NETWORK_BLOCK.to_string(),
@@ -281,6 +303,7 @@ fn attach_network(
         outputs: counts.signals..counts.signals + ports.outputs.len(),
         inputs: counts.inputs..counts.inputs + ports.inputs.len(),
         zero_crossings: counts.zero_crossings..counts.zero_crossings,
+        watched: Vec::new(),
         has_modes: net.has_modes(),
         sample_time: None,
         wants_major_steps: false,
@@ -346,13 +369,25 @@ fn port_index(
     sources: &crate::source::SourceMap,
 ) -> Result<usize, ModelError> {
     let ports = if input { &info.ports.inputs } else { &info.ports.outputs };
-    ports.iter().position(|p| p.name == ep.port).ok_or_else(|| {
+    if let Some(absent) = ports.iter().find(|p| p.name == ep.port && p.role == PortRole::Absent) {
+        return Err(ModelError::at(
+            ModelErrorKind::BadConnection,
+            sources,
+            ep.span,
+            format!(
+                "block `{}` ({}) was built without its optional input `{}`",
+                info.name, info.type_name, absent.name
+            ),
+        )
+        .with_help(format!("`blocksim blocks {}` says which parameter gives it the input", info.type_name)));
+    }
+    ports.iter().position(|p| p.name == ep.port && p.is_connectable()).ok_or_else(|| {
         let (what, other) = if input { ("input", &info.ports.outputs) } else { ("output", &info.ports.inputs) };
         // The engine's own wiring to the rotational network is no port a model can name.
-        let names: Vec<&str> = ports.iter().filter(|p| !p.internal).map(|p| p.name.as_str()).collect();
+        let names: Vec<&str> = ports.iter().filter(|p| p.is_connectable()).map(|p| p.name.as_str()).collect();
         let mut help = suggestion(&ep.port, names.iter().copied());
         let flange_speed = format!("@{}.w", ep.port);
-        if info.ports.inputs.iter().any(|p| p.internal && p.name == flange_speed) {
+        if info.ports.inputs.iter().any(|p| p.is_internal() && p.name == flange_speed) {
             help = Some(format!(
                 "`{}` is a flange of `{}`, not a signal: join it to another flange with `--` \
                  (`{}.{} -- other.flange`); a `speed_sensor` on it gives its speed, a `torque_source` drives it",
@@ -378,6 +413,48 @@ fn port_index(
     })
 }
 
+/// Why a mechanical block's flanges, couplings or own ports are not the ones its spec
+/// declares (the handles a block uses locate its network ports from the spec), if so.
+fn undeclared_mechanics(spec: &BlockSpec, mechanics: &Mechanics, ports: &Ports) -> Option<String> {
+    let flanges: Vec<&str> = mechanics.flanges.iter().map(|f| f.name.as_str()).collect();
+    let declared_flanges: Vec<&str> = spec.flanges.iter().map(|f| f.name).collect();
+    let couplings: Vec<&str> = mechanics.couplings.iter().map(|c| c.name.as_str()).collect();
+    let declared_couplings: Vec<&str> = spec.couplings.iter().map(|c| c.name).collect();
+    if flanges != declared_flanges {
+        Some(format!("has flanges {flanges:?} but declares {declared_flanges:?}"))
+    } else if couplings != declared_couplings {
+        Some(format!("has couplings {couplings:?} but declares {declared_couplings:?}"))
+    } else if ports.inputs.len() != spec.inputs.len() || ports.outputs.len() != spec.outputs.len() {
+        Some(format!(
+            "has {} inputs and {} outputs of its own but declares {} and {}",
+            ports.inputs.len(),
+            ports.outputs.len(),
+            spec.inputs.len(),
+            spec.outputs.len()
+        ))
+    } else {
+        None
+    }
+}
+
+/// The zero-crossing functions of a block: as its spec declares them, or, for a block
+/// whose number of them depends on its parameters, as the block answers.
+fn watched_crossings(spec: &BlockSpec, block: &dyn Block) -> Vec<WatchedCrossing> {
+    if !spec.zero_crossings.is_empty() {
+        return spec
+            .zero_crossings
+            .iter()
+            .map(|z| WatchedCrossing { name: z.name.to_string(), direction: z.direction })
+            .collect();
+    }
+    (0..block.num_zero_crossings())
+        .map(|i| WatchedCrossing {
+            name: block.zero_crossing_name(i).unwrap_or_else(|| format!("z{i}")),
+            direction: block.zero_crossing_direction(i),
+        })
+        .collect()
+}
+
 /// "algebraic loop of a, b, c, solved by Newton on the torn connection b.out -> a.in"
 fn loop_description(infos: &[BlockInfo], torn: &[Edge], blocks: &[String]) -> String {
     let edges: Vec<String> = torn
@@ -401,7 +478,7 @@ fn logged_signals(model: &FlatModel, infos: &[BlockInfo]) -> Result<Vec<(SignalI
                 .outputs
                 .iter()
                 .enumerate()
-                .filter(|(_, p)| !p.internal)
+                .filter(|(_, p)| p.is_connectable())
                 .map(move |(i, p)| (SignalInfo::new(b.name.clone(), p.name.clone(), p.dim), b.outputs.start + i))
         })
         .collect();

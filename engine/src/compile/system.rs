@@ -31,12 +31,24 @@ pub struct BlockInfo {
     pub inputs: Range<usize>,
     /// Its zero-crossing functions' indices among the system's.
     pub zero_crossings: Range<usize>,
+    /// Its zero-crossing functions' names and directions, one per function.
+    pub watched: Vec<WatchedCrossing>,
     /// [`Block::has_modes`], read when compiled.
     pub has_modes: bool,
     /// [`Block::sample_time`], read when compiled.
     pub sample_time: Option<SampleTime>,
     /// [`Block::wants_major_steps`], read when compiled.
     pub wants_major_steps: bool,
+}
+
+/// A zero-crossing function of a block: its name for the event log and the direction it
+/// watches.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WatchedCrossing {
+    /// Declared in the block's spec (`slip`), or `z` and its index.
+    pub name: String,
+    /// The way it must cross zero to trigger an event.
+    pub direction: crate::block::Direction,
 }
 
 /// A connection torn open to solve an algebraic loop.
@@ -528,7 +540,7 @@ impl System {
     pub fn event_kind(&self, b: usize, cause: EventCause) -> crate::sink::EventKind {
         match cause {
             EventCause::ZeroCrossing { index, direction } => crate::sink::EventKind::ZeroCrossing {
-                name: self.blocks[b].zero_crossing_name(index).map_or_else(|| format!("z{index}"), str::to_string),
+                name: self.info[b].watched[index.index()].name.clone(),
                 direction,
             },
             EventCause::TimeEvent => crate::sink::EventKind::TimeEvent,
@@ -615,10 +627,10 @@ impl System {
     }
 
     /// The direction that triggers zero-crossing function `i` (global index), as its block
-    /// says.
+    /// declares.
     pub fn zero_crossing_direction(&self, i: usize) -> crate::block::Direction {
         let b = self.zero_crossing_owner(i);
-        self.blocks[b].zero_crossing_direction(i - self.info[b].zero_crossings.start)
+        self.info[b].watched[i - self.info[b].zero_crossings.start].direction
     }
 
     /// Values of the logged signals, written into `out`.

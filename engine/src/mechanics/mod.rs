@@ -8,8 +8,8 @@
 //! each) and the rigid couplings it may engage (a locked clutch, an ideal gear, a ground,
 //! a planetary set's Willis equation): each a linear row `sum c_i w_i = 0` over any number
 //! of its flanges ([`CouplingDecl`]), so a new kind of rigid element is a block alone.
-//! The engine then adds internal ports that link it to the network (see
-//! [`MechanicalPorts`]):
+//! The engine then adds internal ports that link it to the network, which the block reads
+//! and writes through its [`Flange`] and [`Coupling`] handles:
 //!
 //! - stage 0: the network gives each flange its shaft's angle and speed (states); the block
 //!   returns the torque it applies to each flange (friction of a slipping clutch, a shaft's
@@ -44,8 +44,7 @@ pub(crate) mod network;
 
 pub use network::{BuiltNetwork, NetworkBuilder, NetworkError, RotationalNetwork, TiedCoupling, MAX_NETWORK_SIZE};
 
-use crate::block::Port;
-use crate::dim::Dim;
+use crate::ports::{Coupling, Flange, Ports, COUPLING_OUTPUTS};
 
 /// One flange of a mechanical block.
 #[derive(Debug, Clone, PartialEq)]
@@ -63,9 +62,15 @@ pub struct FlangeDecl {
 }
 
 impl FlangeDecl {
-    /// A flange that puts no inertia on its shaft and sets no initial values.
-    pub fn new(name: impl Into<String>) -> Self {
-        FlangeDecl { name: name.into(), inertia_kg_m2: 0.0, initial_speed_rad_s: None, initial_angle_rad: None }
+    /// The declared flange `flange`, putting no inertia on its shaft and setting no
+    /// initial values.
+    pub fn new(flange: Flange) -> Self {
+        FlangeDecl {
+            name: flange.name().into(),
+            inertia_kg_m2: 0.0,
+            initial_speed_rad_s: None,
+            initial_angle_rad: None,
+        }
     }
 }
 
@@ -112,26 +117,27 @@ pub struct CouplingDecl {
 }
 
 impl CouplingDecl {
-    /// The coupling `w_a - ratio * w_b = 0` between flanges `a` and `b`, or `w_a = 0`
-    /// without a `b` (a ground); always engaged, not switchable (set the two fields for a
-    /// clutch or a dog).
-    pub fn between(name: impl Into<String>, kind: CouplingKind, a: usize, b: Option<usize>, ratio: f64) -> Self {
-        let mut terms = vec![CouplingTerm { flange: a, coefficient: 1.0 }];
+    /// The declared coupling `coupling` as the row `w_a - ratio * w_b = 0` between flanges
+    /// `a` and `b`, or `w_a = 0` without a `b` (a ground); always engaged, not switchable
+    /// (set the two fields for a clutch or a dog).
+    pub fn between(coupling: Coupling, kind: CouplingKind, a: Flange, b: Option<Flange>, ratio: f64) -> Self {
+        let mut terms = vec![CouplingTerm { flange: a.index(), coefficient: 1.0 }];
         if let Some(b) = b {
-            terms.push(CouplingTerm { flange: b, coefficient: -ratio });
+            terms.push(CouplingTerm { flange: b.index(), coefficient: -ratio });
         }
-        CouplingDecl { name: name.into(), kind, terms, engaged_at_start: true, switchable: false }
+        CouplingDecl { name: coupling.name().into(), kind, terms, engaged_at_start: true, switchable: false }
     }
 
-    /// The row `sum c_i w_i = 0` with `coefficients[i]` on flange `i` (a planetary set's
-    /// `[1, k, -(1 + k)]` over sun, ring and carrier); always engaged, not switchable.
-    pub fn over_flanges(name: impl Into<String>, kind: CouplingKind, coefficients: &[f64]) -> Self {
+    /// The declared coupling `coupling` as the row `sum c_i w_i = 0` with `coefficients[i]`
+    /// on flange `i` (a planetary set's `[1, k, -(1 + k)]` over sun, ring and carrier);
+    /// always engaged, not switchable.
+    pub fn over_flanges(coupling: Coupling, kind: CouplingKind, coefficients: &[f64]) -> Self {
         let terms = coefficients
             .iter()
             .enumerate()
             .map(|(flange, &coefficient)| CouplingTerm { flange, coefficient })
             .collect();
-        CouplingDecl { name: name.into(), kind, terms, engaged_at_start: true, switchable: false }
+        CouplingDecl { name: coupling.name().into(), kind, terms, engaged_at_start: true, switchable: false }
     }
 }
 
@@ -171,106 +177,26 @@ impl CouplingState {
     pub const RELEASED: CouplingState = CouplingState { engaged: false, efficiency_factor: 1.0, acceleration: 0.0 };
 }
 
-/// Internal outputs per coupling: engaged flag, efficiency factor, acceleration.
-const COUPLING_OUTPUTS: usize = 3;
-
 /// Where a mechanical block's internal network ports sit among its ports: after its own
-/// inputs and outputs. Built once with the block; its accessors read and write the
-/// internal ports in the block's `u` and `y` slices.
+/// inputs and outputs, in the layout its [`Flange`] and [`Coupling`] handles compute.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct MechanicalPorts {
+pub(crate) struct MechanicalPorts {
     n_flanges: usize,
-    n_couplings: usize,
     input_base: usize,
     output_base: usize,
 }
 
 impl MechanicalPorts {
-    /// The layout for `mechanics`, placed after `own_inputs` inputs and `own_outputs`
-    /// outputs of the block itself.
-    pub fn new(mechanics: &Mechanics, own_inputs: usize, own_outputs: usize) -> Self {
-        MechanicalPorts {
+    /// Append the network ports for `mechanics` to a block's own `ports`, and return
+    /// where they are.
+    pub(crate) fn append(mechanics: &Mechanics, ports: &mut Ports) -> Self {
+        let layout = MechanicalPorts {
             n_flanges: mechanics.flanges.len(),
-            n_couplings: mechanics.couplings.len(),
-            input_base: own_inputs,
-            output_base: own_outputs,
-        }
-    }
-
-    /// A mechanical block's ports: its own `inputs` and `outputs`, then the internal
-    /// network ports (what [`Block::ports`](crate::Block::ports) returns).
-    pub fn ports(&self, mechanics: &Mechanics, inputs: Vec<Port>, outputs: Vec<Port>) -> crate::block::Ports {
-        let mut ports = crate::block::Ports { inputs, outputs };
-        self.append_to(mechanics, &mut ports);
-        ports
-    }
-
-    /// The internal ports to append to the block's own, in layout order.
-    pub fn append_to(&self, mechanics: &Mechanics, ports: &mut crate::block::Ports) {
-        debug_assert_eq!(ports.inputs.len(), self.input_base);
-        debug_assert_eq!(ports.outputs.len(), self.output_base);
-        for f in &mechanics.flanges {
-            ports.inputs.push(Port::input(format!("@{}.phi", f.name), true).with_dim(Some(Dim::ANGLE)).internal());
-            ports
-                .inputs
-                .push(Port::input(format!("@{}.w", f.name), true).with_dim(Some(Dim::ANGULAR_SPEED)).internal());
-        }
-        for c in &mechanics.couplings {
-            ports.inputs.push(
-                Port::input(format!("@{}.torque", c.name), true).with_dim(Some(Dim::TORQUE)).at_stage(1).internal(),
-            );
-        }
-        for f in &mechanics.flanges {
-            ports.outputs.push(Port::output(format!("@{}.tau", f.name)).with_dim(Some(Dim::TORQUE)).internal());
-        }
-        for c in &mechanics.couplings {
-            for what in ["engaged", "efficiency", "acceleration"] {
-                ports.outputs.push(Port::output(format!("@{}.{what}", c.name)).internal());
-            }
-        }
-    }
-
-    /// The layout of a built block's ports: the internal ports are the last ones.
-    pub(crate) fn locate(mechanics: &Mechanics, ports: &crate::block::Ports) -> Option<Self> {
-        let (nf, nc) = (mechanics.flanges.len(), mechanics.couplings.len());
-        let input_base = ports.inputs.len().checked_sub(2 * nf + nc)?;
-        let output_base = ports.outputs.len().checked_sub(nf + COUPLING_OUTPUTS * nc)?;
-        let internal = ports.inputs[input_base..].iter().chain(&ports.outputs[output_base..]).all(|p| p.internal);
-        internal.then_some(MechanicalPorts { n_flanges: nf, n_couplings: nc, input_base, output_base })
-    }
-
-    /// Number of flanges of the block.
-    pub fn n_flanges(&self) -> usize {
-        self.n_flanges
-    }
-
-    /// Shaft angle at flange `f` (rad).
-    pub fn angle(&self, u: &[f64], f: usize) -> f64 {
-        u[self.input_base + 2 * f]
-    }
-
-    /// Shaft speed at flange `f` (rad/s).
-    pub fn speed(&self, u: &[f64], f: usize) -> f64 {
-        u[self.input_base + 2 * f + 1]
-    }
-
-    /// Torque transmitted by coupling `k` from flange `a` to flange `b` (N m); valid at
-    /// stage 1, zero while the coupling is released.
-    pub fn coupling_torque(&self, u: &[f64], k: usize) -> f64 {
-        u[self.input_base + 2 * self.n_flanges + k]
-    }
-
-    /// Set the torque the block applies to flange `f` (N m, positive accelerates it).
-    pub fn apply_torque(&self, y: &mut [f64], f: usize, torque_nm: f64) {
-        y[self.output_base + f] = torque_nm;
-    }
-
-    /// Report the state of coupling `k` (stage 0), from the block's current mode.
-    pub fn set_coupling(&self, y: &mut [f64], k: usize, state: CouplingState) {
-        let base = self.output_base + self.n_flanges + COUPLING_OUTPUTS * k;
-        y[base] = if state.engaged { 1.0 } else { 0.0 };
-        y[base + 1] = state.efficiency_factor;
-        y[base + 2] = state.acceleration;
+            input_base: ports.inputs.len(),
+            output_base: ports.outputs.len(),
+        };
+        ports.append_network(mechanics);
+        layout
     }
 
     /// Index (among the block's outputs) of the torque output of flange `f`.

@@ -4,9 +4,10 @@
 use nalgebra::DMatrix;
 
 use super::{CouplingKind, MechanicalPorts, Mechanics};
-use crate::block::{Block, Ctx, EventCtx, Port, Ports};
+use crate::block::{Block, Ctx, EventCtx};
 use crate::defaults::{INITIAL_SPEED_CHANGE_ABS_RAD_S, INITIAL_SPEED_CHANGE_REL};
 use crate::dim::Dim;
+use crate::ports::{Port, Ports};
 use crate::Warning;
 
 /// Largest shafts + couplings count of one network: each evaluation keeps its
@@ -195,12 +196,9 @@ impl NetworkBuilder {
         self.elements.is_empty()
     }
 
-    /// Add a mechanical block; `false` if its ports do not end with the internal
-    /// network ports its declaration implies (a bug in the block).
-    pub fn add_element(&mut self, block: usize, name: &str, mechanics: Mechanics, ports: &Ports) -> bool {
-        let Some(layout) = MechanicalPorts::locate(&mechanics, ports) else {
-            return false;
-        };
+    /// Add a mechanical block, appending the internal network ports to its own `ports`.
+    pub fn add_element(&mut self, block: usize, name: &str, mechanics: Mechanics, ports: &mut Ports) {
+        let layout = MechanicalPorts::append(&mechanics, ports);
         let first_flange = self.parent.len();
         self.parent.extend(first_flange..first_flange + mechanics.flanges.len());
         for &(a, b) in &mechanics.same_shaft {
@@ -209,7 +207,6 @@ impl NetworkBuilder {
             }
         }
         self.elements.push(Element { block, name: name.to_string(), mechanics, ports: layout, first_flange });
-        true
     }
 
     /// Global index of flange `flange` of block `block` (the compiler's index, as given to
@@ -861,8 +858,10 @@ impl RotationalNetwork {
     }
 }
 
-impl Block for RotationalNetwork {
-    fn ports(&self) -> Ports {
+impl RotationalNetwork {
+    /// Its ports, all internal: shaft angles, speeds and coupling torques out, flange
+    /// torques and coupling states in.
+    pub(crate) fn network_ports(&self) -> Ports {
         let mut p = Ports::default();
         for s in &self.shafts {
             p.outputs.push(Port::output(format!("@phi[{}]", s.label())).with_dim(Some(Dim::ANGLE)).internal());
@@ -883,6 +882,12 @@ impl Block for RotationalNetwork {
             }
         }
         p
+    }
+}
+
+impl Block for RotationalNetwork {
+    fn ports(&self, _spec: &crate::block::BlockSpec) -> Ports {
+        self.network_ports()
     }
 
     fn num_states(&self) -> usize {
@@ -987,29 +992,40 @@ struct ReducedRows {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mechanics::{CouplingDecl, FlangeDecl};
+    use crate::mechanics::{CouplingDecl, CouplingTerm, FlangeDecl};
 
     /// A mechanical element's declaration and its ports (no own ports).
     fn element(flanges: &[(&str, f64, Option<f64>)], couplings: Vec<CouplingDecl>) -> (Mechanics, Ports) {
         let mechanics = Mechanics {
             flanges: flanges
                 .iter()
-                .map(|&(name, j, w0)| FlangeDecl { inertia_kg_m2: j, initial_speed_rad_s: w0, ..FlangeDecl::new(name) })
+                .map(|&(name, j, w0)| FlangeDecl {
+                    name: name.into(),
+                    inertia_kg_m2: j,
+                    initial_speed_rad_s: w0,
+                    initial_angle_rad: None,
+                })
                 .collect(),
             couplings,
             same_shaft: Vec::new(),
         };
-        let mut ports = Ports::default();
-        MechanicalPorts::new(&mechanics, 0, 0).append_to(&mechanics, &mut ports);
-        (mechanics, ports)
+        (mechanics, Ports::default())
+    }
+
+    /// The row `sum coefficients[i] w_i = 0` over the element's flanges, always engaged.
+    fn row(name: &str, coefficients: &[(usize, f64)]) -> CouplingDecl {
+        CouplingDecl {
+            name: name.into(),
+            kind: CouplingKind::Velocity,
+            terms: coefficients.iter().map(|&(flange, coefficient)| CouplingTerm { flange, coefficient }).collect(),
+            engaged_at_start: true,
+            switchable: false,
+        }
     }
 
     fn coupling(a: usize, b: Option<usize>, ratio: f64, engaged: bool) -> CouplingDecl {
-        CouplingDecl {
-            engaged_at_start: engaged,
-            switchable: true,
-            ..CouplingDecl::between("c", CouplingKind::Velocity, a, b, ratio)
-        }
+        let terms: Vec<(usize, f64)> = std::iter::once((a, 1.0)).chain(b.map(|b| (b, -ratio))).collect();
+        CouplingDecl { engaged_at_start: engaged, switchable: true, ..row("c", &terms) }
     }
 
     /// Sun, ring and carrier inertias (blocks 0-2, speeds `w0`) under a planetary set
@@ -1019,12 +1035,12 @@ mod tests {
         let mut nb = NetworkBuilder::new();
         let inertias = [0.01, 0.05, 0.2];
         for (b, name) in ["sun", "ring", "carrier"].iter().enumerate() {
-            let (m, p) = element(&[("flange", inertias[b], Some(w0[b]))], vec![]);
-            nb.add_element(b, name, m, &p);
+            let (m, mut p) = element(&[("flange", inertias[b], Some(w0[b]))], vec![]);
+            nb.add_element(b, name, m, &mut p);
         }
-        let willis = CouplingDecl::over_flanges("willis", CouplingKind::Velocity, &[1.0, k, -(1.0 + k)]);
-        let (m, p) = element(&[("sun", 0.0, None), ("ring", 0.0, None), ("carrier", 0.0, None)], vec![willis]);
-        nb.add_element(3, "set", m, &p);
+        let willis = row("willis", &[(0, 1.0), (1, k), (2, -(1.0 + k))]);
+        let (m, mut p) = element(&[("sun", 0.0, None), ("ring", 0.0, None), ("carrier", 0.0, None)], vec![willis]);
+        nb.add_element(3, "set", m, &mut p);
         for (b, flange) in ["sun", "ring", "carrier"].iter().enumerate() {
             let (own, set) = (nb.flange_index(b, "flange").unwrap(), nb.flange_index(3, flange).unwrap());
             nb.connect(own, set);
@@ -1085,13 +1101,13 @@ mod tests {
     /// Two inertias (blocks 0, 1) joined by a two-flange coupling block 2 of `ratio`.
     fn pair(ratio: f64, engaged: bool, w: (f64, f64)) -> RotationalNetwork {
         let mut nb = NetworkBuilder::new();
-        let (m, p) = element(&[("flange", 2.0, Some(w.0))], vec![]);
-        assert!(nb.add_element(0, "a", m, &p));
-        let (m, p) = element(&[("flange", 3.0, Some(w.1))], vec![]);
-        assert!(nb.add_element(1, "b", m, &p));
+        let (m, mut p) = element(&[("flange", 2.0, Some(w.0))], vec![]);
+        nb.add_element(0, "a", m, &mut p);
+        let (m, mut p) = element(&[("flange", 3.0, Some(w.1))], vec![]);
+        nb.add_element(1, "b", m, &mut p);
         let (m, p) =
             element(&[("flange_a", 0.0, None), ("flange_b", 0.0, None)], vec![coupling(0, Some(1), ratio, engaged)]);
-        assert!(nb.add_element(2, "gear", m, &p));
+        nb.add_element(2, "gear", m, &mut p);
         let (a, ga) = (nb.flange_index(0, "flange").unwrap(), nb.flange_index(2, "flange_a").unwrap());
         let (b, gb) = (nb.flange_index(1, "flange").unwrap(), nb.flange_index(2, "flange_b").unwrap());
         nb.connect(a, ga);
@@ -1154,14 +1170,14 @@ mod tests {
     #[test]
     fn a_coupling_parallel_to_an_engaged_one_is_redundant_and_carries_nothing() {
         let mut nb = NetworkBuilder::new();
-        let (m, p) = element(&[("flange", 1.0, Some(0.0))], vec![]);
-        nb.add_element(0, "a", m, &p);
-        let (m, p) = element(&[("flange", 1.0, Some(0.0))], vec![]);
-        nb.add_element(1, "b", m, &p);
+        let (m, mut p) = element(&[("flange", 1.0, Some(0.0))], vec![]);
+        nb.add_element(0, "a", m, &mut p);
+        let (m, mut p) = element(&[("flange", 1.0, Some(0.0))], vec![]);
+        nb.add_element(1, "b", m, &mut p);
         for k in 2..4 {
             let (m, p) =
                 element(&[("flange_a", 0.0, None), ("flange_b", 0.0, None)], vec![coupling(0, Some(1), 1.0, true)]);
-            nb.add_element(k, &format!("clutch{k}"), m, &p);
+            nb.add_element(k, &format!("clutch{k}"), m, &mut p);
             let (fa, fb) = (nb.flange_index(k, "flange_a").unwrap(), nb.flange_index(k, "flange_b").unwrap());
             let (a, b) = (nb.flange_index(0, "flange").unwrap(), nb.flange_index(1, "flange").unwrap());
             nb.connect(a, fa);
@@ -1183,11 +1199,11 @@ mod tests {
     #[test]
     fn a_shaft_without_inertia_is_an_error_naming_its_flanges() {
         let mut nb = NetworkBuilder::new();
-        let (m, p) = element(&[("flange", 1.0, None)], vec![]);
-        nb.add_element(0, "a", m, &p);
+        let (m, mut p) = element(&[("flange", 1.0, None)], vec![]);
+        nb.add_element(0, "a", m, &mut p);
         let (m, p) =
             element(&[("flange_a", 0.0, None), ("flange_b", 0.0, None)], vec![coupling(0, Some(1), 1.0, false)]);
-        nb.add_element(1, "clutch", m, &p);
+        nb.add_element(1, "clutch", m, &mut p);
         let (a, fa) = (nb.flange_index(0, "flange").unwrap(), nb.flange_index(1, "flange_a").unwrap());
         nb.connect(a, fa);
         let err = nb.build().err().expect("clutch.flange_b has no inertia").to_string();
@@ -1198,8 +1214,8 @@ mod tests {
     fn shafts_on_one_body_must_agree_on_the_initial_speed() {
         let mut nb = NetworkBuilder::new();
         for (k, w) in [(0, 1.0), (1, 2.0)] {
-            let (m, p) = element(&[("flange", 1.0, Some(w))], vec![]);
-            nb.add_element(k, &format!("j{k}"), m, &p);
+            let (m, mut p) = element(&[("flange", 1.0, Some(w))], vec![]);
+            nb.add_element(k, &format!("j{k}"), m, &mut p);
         }
         let (a, b) = (nb.flange_index(0, "flange").unwrap(), nb.flange_index(1, "flange").unwrap());
         nb.connect(a, b);
@@ -1214,8 +1230,8 @@ mod tests {
     fn chain(w0: &[Option<f64>], couplings: &[(usize, Option<usize>, f64)]) -> Result<BuiltNetwork, NetworkError> {
         let mut nb = NetworkBuilder::new();
         for (k, &w) in w0.iter().enumerate() {
-            let (m, p) = element(&[("flange", 1.0, w)], vec![]);
-            nb.add_element(k, &format!("j{k}"), m, &p);
+            let (m, mut p) = element(&[("flange", 1.0, w)], vec![]);
+            nb.add_element(k, &format!("j{k}"), m, &mut p);
         }
         for (i, &(a, b, ratio)) in couplings.iter().enumerate() {
             let k = w0.len() + i;
@@ -1224,8 +1240,8 @@ mod tests {
             } else {
                 &[("flange_a", 0.0, None)]
             };
-            let (m, p) = element(flanges, vec![coupling(0, b.map(|_| 1), ratio, true)]);
-            nb.add_element(k, &format!("c{i}"), m, &p);
+            let (m, mut p) = element(flanges, vec![coupling(0, b.map(|_| 1), ratio, true)]);
+            nb.add_element(k, &format!("c{i}"), m, &mut p);
             let (fa, sa) = (nb.flange_index(k, "flange_a").unwrap(), nb.flange_index(a, "flange").unwrap());
             nb.connect(fa, sa);
             if let Some(b) = b {
@@ -1292,8 +1308,8 @@ mod tests {
 
     fn nb_lookup_error() -> FlangeLookup {
         let mut nb = NetworkBuilder::new();
-        let (m, p) = element(&[("flange", 1.0, None)], vec![]);
-        nb.add_element(0, "j", m, &p);
+        let (m, mut p) = element(&[("flange", 1.0, None)], vec![]);
+        nb.add_element(0, "j", m, &mut p);
         assert_eq!(nb.flange_index(1, "flange"), Err(FlangeLookup::NotMechanical));
         nb.flange_index(0, "flang").unwrap_err()
     }

@@ -12,6 +12,7 @@ use crate::block::{Direction, EventCause};
 use crate::compile::{ModeChange, System};
 use crate::defaults;
 use crate::model::SimulationSpec;
+use crate::ports::ZeroCrossing;
 use crate::sink::{EventRecord, RunEnd, RunInfo, SignalInfo, Sink};
 
 /// Why a run stopped early. Whatever was computed before is in the sinks. Every variant
@@ -667,7 +668,7 @@ impl Loop {
                 continue;
             }
             let b = sys.zero_crossing_owner(i);
-            let index = i - sys.info[b].zero_crossings.start;
+            let index = ZeroCrossing::nth(i - sys.info[b].zero_crossings.start);
             self.messages.clear();
             let cause = EventCause::ZeroCrossing { index, direction: dir };
             if sys.handle_event(b, t_event, cause, &mut self.x, &mut self.messages, &mut self.modes) {
@@ -801,7 +802,7 @@ impl Loop {
                     continue;
                 }
                 let b = sys.zero_crossing_owner(i);
-                let index = i - sys.info[b].zero_crossings.start;
+                let index = ZeroCrossing::nth(i - sys.info[b].zero_crossings.start);
                 self.messages.clear();
                 let cause = EventCause::ZeroCrossing { index, direction: heading };
                 if sys.handle_event(b, t, cause, &mut self.x, &mut self.messages, &mut self.modes) {
