@@ -110,6 +110,26 @@ impl BlockSpec {
     pub fn param(&self, name: &str) -> Option<&ParamSpec> {
         self.params.iter().find(|p| p.name == name)
     }
+
+    /// How long the `u` and `y` slices of an instance with exactly the declared ports
+    /// are, the network ports of its flanges and couplings included (for block unit tests
+    /// that call a block's methods directly).
+    pub const fn slots(&self) -> Slots {
+        let (flanges, couplings) = (self.flanges.len(), self.couplings.len());
+        Slots {
+            inputs: self.inputs.len() + 2 * flanges + couplings,
+            outputs: self.outputs.len() + flanges + crate::ports::COUPLING_OUTPUTS * couplings,
+        }
+    }
+}
+
+/// The lengths of a block's input and output slices ([`BlockSpec::slots`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Slots {
+    /// Length of `u`.
+    pub inputs: usize,
+    /// Length of `y`.
+    pub outputs: usize,
 }
 
 /// Time, the block's own continuous states and its inputs at one evaluation point.

@@ -309,6 +309,8 @@ impl Coupling {
     }
 }
 
+// On `Vec<f64>` as well: indexing does not look through `Vec`'s own `Index` to the slice's
+// (block tests build their `u` and `y` as vectors).
 macro_rules! index_slice_by {
     ($handle:ty) => {
         impl Index<$handle> for [f64] {
@@ -318,6 +320,17 @@ macro_rules! index_slice_by {
             }
         }
         impl IndexMut<$handle> for [f64] {
+            fn index_mut(&mut self, at: $handle) -> &mut f64 {
+                &mut self[at.0]
+            }
+        }
+        impl Index<$handle> for Vec<f64> {
+            type Output = f64;
+            fn index(&self, at: $handle) -> &f64 {
+                &self[at.0]
+            }
+        }
+        impl IndexMut<$handle> for Vec<f64> {
             fn index_mut(&mut self, at: $handle) -> &mut f64 {
                 &mut self[at.0]
             }

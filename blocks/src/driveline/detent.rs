@@ -1,8 +1,7 @@
 //! `detent`: the ball-and-spring detent that holds a synchroniser sleeve in neutral.
 
-use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Port, PortDoc, Ports,
-};
+use blocksim_engine::ports::{Input, Output, PortDecl};
+use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec};
 
 /// The detent law in words, shared with the synchroniser's description.
 pub(crate) const DETENT_LAW: &str = "Detent (seed 004, eq. 16): n_s balls, each pressed into a \
@@ -59,11 +58,12 @@ pub const SPEC: BlockSpec = BlockSpec {
             "x_c: width of the seated zone and of the rounded crest, 0 < x_c < x_d; 0: x_d / 20",
         ),
     ],
-    inputs: &[PortDoc { name: "x", doc: "sleeve displacement from neutral (m)" }],
+    inputs: &[PortDecl::input("x", "sleeve displacement from neutral").dim(Dim::LENGTH).feedthrough()],
     outputs: &[
-        PortDoc { name: "force", doc: "force the detent applies to the sleeve, -sign(x) F_x (N)" },
-        PortDoc { name: "spring_force", doc: "spring force on each ball F_y (N)" },
+        PortDecl::output("force", "force the detent applies to the sleeve, -sign(x) F_x").dim(Dim::FORCE),
+        PortDecl::output("spring_force", "spring force on each ball F_y").dim(Dim::FORCE),
     ],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
@@ -91,6 +91,10 @@ pub(crate) struct DetentParams {
     pub travel: &'static str,
     pub contact: &'static str,
 }
+
+const X: Input = Input::named(&SPEC, "x");
+const FORCE: Output = Output::named(&SPEC, "force");
+const SPRING_FORCE: Output = Output::named(&SPEC, "spring_force");
 
 const OWN_PARAMS: DetentParams = DetentParams {
     preload: "F_y",
@@ -224,20 +228,10 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
 }
 
 impl Block for Detent {
-    fn ports(&self) -> Ports {
-        Ports {
-            inputs: vec![Port::input("x", true).with_dim(Some(Dim::LENGTH))],
-            outputs: vec![
-                Port::output("force").with_dim(Some(Dim::FORCE)),
-                Port::output("spring_force").with_dim(Some(Dim::FORCE)),
-            ],
-        }
-    }
-
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
-        let x = ctx.u[0];
-        y[0] = -detent_force(&self.law, x);
-        y[1] = self.law.spring_force(x.abs());
+        let x = ctx.u[X];
+        y[FORCE] = -detent_force(&self.law, x);
+        y[SPRING_FORCE] = self.law.spring_force(x.abs());
     }
 }
 

@@ -1,9 +1,8 @@
 //! `dynamometer`: a speed-controlled absorber with limited torque, as on a test bench.
 
-use blocksim_engine::mechanics::{FlangeDecl, MechanicalPorts, Mechanics};
-use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Port, PortDoc, Ports,
-};
+use blocksim_engine::mechanics::{FlangeDecl, Mechanics};
+use blocksim_engine::ports::{Flange, FlangeSpec, Input, Output, PortDecl};
+use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec};
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "dynamometer",
@@ -49,21 +48,29 @@ pub const SPEC: BlockSpec = BlockSpec {
             "initial speed of the flange's shaft, if given (with J > 0 it otherwise starts at rest)",
         ),
     ],
-    inputs: &[PortDoc { name: "w_ref", doc: "speed set-point (rad/s)" }],
+    inputs: &[PortDecl::input("w_ref", "speed set-point").dim(Dim::ANGULAR_SPEED).feedthrough()],
     outputs: &[
-        PortDoc { name: "torque", doc: "torque the dynamometer applies to the shaft T (N m)" },
-        PortDoc { name: "load_torque", doc: "measured (absorbed) torque -T (N m)" },
-        PortDoc { name: "power", doc: "absorbed power -T w (W)" },
-        PortDoc { name: "speed", doc: "shaft speed w (rad/s)" },
+        PortDecl::output("torque", "torque the dynamometer applies to the shaft T").dim(Dim::TORQUE),
+        PortDecl::output("load_torque", "measured (absorbed) torque -T").dim(Dim::TORQUE),
+        PortDecl::output("power", "absorbed power -T w").dim(Dim::POWER),
+        PortDecl::output("speed", "shaft speed w").dim(Dim::ANGULAR_SPEED),
     ],
+    flanges: &[FlangeSpec { name: "flange", doc: "the shaft it drives or absorbs" }],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
 
+const W_REF: Input = Input::named(&SPEC, "w_ref");
+const TORQUE: Output = Output::named(&SPEC, "torque");
+const LOAD_TORQUE: Output = Output::named(&SPEC, "load_torque");
+const POWER: Output = Output::named(&SPEC, "power");
+const SPEED: Output = Output::named(&SPEC, "speed");
+const FLANGE: Flange = Flange::named(&SPEC, "flange");
+
 #[derive(Clone)]
 struct Dynamometer {
     mechanics: Mechanics,
-    io: MechanicalPorts,
     proportional: f64,
     integral: f64,
     torque_limit: f64,
@@ -106,11 +113,10 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     let flange = FlangeDecl {
         inertia_kg_m2: inertia,
         initial_speed_rad_s: ctx.is_set("w0").then_some(w0),
-        ..FlangeDecl::new("flange")
+        ..FlangeDecl::new(FLANGE)
     };
     let mechanics = Mechanics { flanges: vec![flange], couplings: Vec::new(), same_shaft: Vec::new() };
-    let io = MechanicalPorts::new(&mechanics, 1, 4);
-    Ok(Box::new(Dynamometer { mechanics, io, proportional, integral, torque_limit, tracking_s, initial_torque }))
+    Ok(Box::new(Dynamometer { mechanics, proportional, integral, torque_limit, tracking_s, initial_torque }))
 }
 
 impl Dynamometer {
@@ -120,7 +126,7 @@ impl Dynamometer {
 
     /// Speed error, commanded and applied torque.
     fn control(&self, ctx: &Ctx) -> (f64, f64, f64) {
-        let error = ctx.u[0] - self.io.speed(ctx.u, 0);
+        let error = ctx.u[W_REF] - ctx.u[FLANGE.speed()];
         let integral = if self.has_integral() { ctx.x[0] } else { 0.0 };
         let command = self.proportional * error + integral;
         (error, command, command.clamp(-self.torque_limit, self.torque_limit))
@@ -128,19 +134,6 @@ impl Dynamometer {
 }
 
 impl Block for Dynamometer {
-    fn ports(&self) -> Ports {
-        self.io.ports(
-            &self.mechanics,
-            vec![Port::input("w_ref", true).with_dim(Some(Dim::ANGULAR_SPEED))],
-            vec![
-                Port::output("torque").with_dim(Some(Dim::TORQUE)),
-                Port::output("load_torque").with_dim(Some(Dim::TORQUE)),
-                Port::output("power").with_dim(Some(Dim::POWER)),
-                Port::output("speed").with_dim(Some(Dim::ANGULAR_SPEED)),
-            ],
-        )
-    }
-
     fn mechanics(&self) -> Option<Mechanics> {
         Some(self.mechanics.clone())
     }
@@ -165,12 +158,12 @@ impl Block for Dynamometer {
 
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         let (_, _, torque) = self.control(ctx);
-        let w = self.io.speed(ctx.u, 0);
-        y[0] = torque;
-        y[1] = -torque;
-        y[2] = -torque * w;
-        y[3] = w;
-        self.io.apply_torque(y, 0, torque);
+        let w = ctx.u[FLANGE.speed()];
+        y[TORQUE] = torque;
+        y[LOAD_TORQUE] = -torque;
+        y[POWER] = -torque * w;
+        y[SPEED] = w;
+        y[FLANGE.torque()] = torque;
     }
 
     fn derivatives(&self, ctx: &Ctx, dx: &mut [f64]) {

@@ -1,11 +1,10 @@
 //! `engine`: a combustion engine as a torque map over throttle and speed, with torque lag
 //! and an idle governor.
 
-use blocksim_engine::mechanics::{FlangeDecl, MechanicalPorts, Mechanics};
+use blocksim_engine::mechanics::{FlangeDecl, Mechanics};
+use blocksim_engine::ports::{Flange, FlangeSpec, Input, Output, PortDecl};
 use blocksim_engine::value::Value;
-use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Port, PortDoc, Ports,
-};
+use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec};
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "engine",
@@ -64,13 +63,15 @@ pub const SPEC: BlockSpec = BlockSpec {
             "initial speed of the flange's shaft, if given",
         ),
     ],
-    inputs: &[PortDoc { name: "throttle", doc: "throttle x, 0..1 (clamped)" }],
+    inputs: &[PortDecl::input("throttle", "throttle x, 0..1 (clamped)").feedthrough()],
     outputs: &[
-        PortDoc { name: "torque", doc: "torque applied to the flange T (N m)" },
-        PortDoc { name: "demand", doc: "demanded torque T_d, map plus governor (N m)" },
-        PortDoc { name: "speed", doc: "engine speed w (rad/s)" },
-        PortDoc { name: "power", doc: "T w (W)" },
+        PortDecl::output("torque", "torque applied to the flange T").dim(Dim::TORQUE),
+        PortDecl::output("demand", "demanded torque T_d, map plus governor").dim(Dim::TORQUE),
+        PortDecl::output("speed", "engine speed w").dim(Dim::ANGULAR_SPEED),
+        PortDecl::output("power", "T w").dim(Dim::POWER),
     ],
+    flanges: &[FlangeSpec { name: "flange", doc: "the crankshaft" }],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
@@ -165,10 +166,16 @@ fn torque_map(ctx: &BuildCtx) -> Result<TorqueMap, ModelError> {
     Ok(TorqueMap { throttle, speed, torque })
 }
 
+const THROTTLE: Input = Input::named(&SPEC, "throttle");
+const TORQUE: Output = Output::named(&SPEC, "torque");
+const DEMAND: Output = Output::named(&SPEC, "demand");
+const SPEED: Output = Output::named(&SPEC, "speed");
+const POWER: Output = Output::named(&SPEC, "power");
+const FLANGE: Flange = Flange::named(&SPEC, "flange");
+
 #[derive(Clone)]
 struct Engine {
     mechanics: Mechanics,
-    io: MechanicalPorts,
     map: TorqueMap,
     lag_s: f64,
     initial_torque_nm: f64,
@@ -210,17 +217,16 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     let flange = FlangeDecl {
         inertia_kg_m2: inertia,
         initial_speed_rad_s: ctx.is_set("w0").then_some(w0),
-        ..FlangeDecl::new("flange")
+        ..FlangeDecl::new(FLANGE)
     };
     let mechanics = Mechanics { flanges: vec![flange], couplings: Vec::new(), same_shaft: Vec::new() };
-    let io = MechanicalPorts::new(&mechanics, 1, 4);
-    Ok(Box::new(Engine { mechanics, io, map, lag_s, initial_torque_nm, idle_speed_rad_s, idle_gain }))
+    Ok(Box::new(Engine { mechanics, map, lag_s, initial_torque_nm, idle_speed_rad_s, idle_gain }))
 }
 
 impl Engine {
     fn demand(&self, u: &[f64]) -> f64 {
-        let throttle = u[0].clamp(0.0, 1.0);
-        let speed = self.io.speed(u, 0);
+        let throttle = u[THROTTLE].clamp(0.0, 1.0);
+        let speed = u[FLANGE.speed()];
         let from_map = self.map.torque(throttle, speed);
         if self.idle_speed_rad_s <= 0.0 {
             return from_map;
@@ -235,19 +241,6 @@ impl Engine {
 }
 
 impl Block for Engine {
-    fn ports(&self) -> Ports {
-        self.io.ports(
-            &self.mechanics,
-            vec![Port::input("throttle", true)],
-            vec![
-                Port::output("torque").with_dim(Some(Dim::TORQUE)),
-                Port::output("demand").with_dim(Some(Dim::TORQUE)),
-                Port::output("speed").with_dim(Some(Dim::ANGULAR_SPEED)),
-                Port::output("power").with_dim(Some(Dim::POWER)),
-            ],
-        )
-    }
-
     fn mechanics(&self) -> Option<Mechanics> {
         Some(self.mechanics.clone())
     }
@@ -273,12 +266,12 @@ impl Block for Engine {
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         let demand = self.demand(ctx.u);
         let torque = if self.lagged() { ctx.x[0] } else { demand };
-        let speed = self.io.speed(ctx.u, 0);
-        y[0] = torque;
-        y[1] = demand;
-        y[2] = speed;
-        y[3] = torque * speed;
-        self.io.apply_torque(y, 0, torque);
+        let speed = ctx.u[FLANGE.speed()];
+        y[TORQUE] = torque;
+        y[DEMAND] = demand;
+        y[SPEED] = speed;
+        y[POWER] = torque * speed;
+        y[FLANGE.torque()] = torque;
     }
 
     fn derivatives(&self, ctx: &Ctx, dx: &mut [f64]) {

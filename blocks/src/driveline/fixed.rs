@@ -1,7 +1,8 @@
 //! `fixed`: the ground, a shaft that cannot turn.
 
-use blocksim_engine::mechanics::{CouplingDecl, CouplingKind, CouplingState, FlangeDecl, MechanicalPorts, Mechanics};
-use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, Port, PortDoc, Ports};
+use blocksim_engine::mechanics::{CouplingDecl, CouplingKind, CouplingState, FlangeDecl, Mechanics};
+use blocksim_engine::ports::{Coupling, CouplingSpec, Flange, FlangeSpec, Output, PortDecl};
+use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError};
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "fixed",
@@ -9,43 +10,42 @@ pub const SPEC: BlockSpec = BlockSpec {
     summary: "Ground: holds its shaft at rest",
     description: "Rigid coupling w = 0 on `flange` (a constraint of the network, not a stiff spring). \
         Output: the reaction torque the ground applies to the shaft.",
-    params: &[],
-    inputs: &[],
-    outputs: &[PortDoc { name: "torque", doc: "reaction torque on the shaft (N m)" }],
+    outputs: &[PortDecl::output("torque", "reaction torque on the shaft").dim(Dim::TORQUE).stage(1)],
+    flanges: &[FlangeSpec { name: "flange", doc: "the shaft it holds" }],
+    couplings: &[CouplingSpec { name: "ground", doc: "w = 0, always" }],
+    ..BlockSpec::EMPTY
 };
+
+const TORQUE: Output = Output::named(&SPEC, "torque");
+const FLANGE: Flange = Flange::named(&SPEC, "flange");
+const GROUND: Coupling = Coupling::named(&SPEC, "ground");
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
 
 #[derive(Clone)]
 struct Fixed {
     mechanics: Mechanics,
-    io: MechanicalPorts,
 }
 
 fn build(_ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     let mechanics = Mechanics {
-        flanges: vec![FlangeDecl::new("flange")],
-        couplings: vec![CouplingDecl::between("ground", CouplingKind::Velocity, 0, None, 1.0)],
+        flanges: vec![FlangeDecl::new(FLANGE)],
+        couplings: vec![CouplingDecl::between(GROUND, CouplingKind::Velocity, FLANGE, None, 1.0)],
         same_shaft: Vec::new(),
     };
-    let io = MechanicalPorts::new(&mechanics, 0, 1);
-    Ok(Box::new(Fixed { mechanics, io }))
+    Ok(Box::new(Fixed { mechanics }))
 }
 
 impl Block for Fixed {
-    fn ports(&self) -> Ports {
-        self.io.ports(&self.mechanics, Vec::new(), vec![Port::output("torque").with_dim(Some(Dim::TORQUE)).at_stage(1)])
-    }
-
     fn mechanics(&self) -> Option<Mechanics> {
         Some(self.mechanics.clone())
     }
 
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         // The coupling takes lambda from the shaft; the ground applies -lambda.
-        y[0] = -self.io.coupling_torque(ctx.u, 0);
-        self.io.apply_torque(y, 0, 0.0);
-        self.io.set_coupling(y, 0, CouplingState::ENGAGED);
+        y[TORQUE] = -ctx.u[GROUND.torque()];
+        y[FLANGE.torque()] = 0.0;
+        GROUND.set_state(y, CouplingState::ENGAGED);
     }
 }
 

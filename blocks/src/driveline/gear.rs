@@ -2,10 +2,10 @@
 
 use std::borrow::Cow;
 
-use blocksim_engine::mechanics::{CouplingDecl, CouplingKind, CouplingState, FlangeDecl, MechanicalPorts, Mechanics};
+use blocksim_engine::mechanics::{CouplingDecl, CouplingKind, CouplingState, FlangeDecl, Mechanics};
+use blocksim_engine::ports::{Coupling, CouplingSpec, Flange, FlangeSpec, Output, PortDecl, ZeroCrossing};
 use blocksim_engine::{
     Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, Direction, EventCause, EventCtx, ModelError, ParamKind, ParamSpec,
-    Port, PortDoc, Ports,
 };
 
 const DESCRIPTION: &str = "Rigid coupling w_a = i w_b (i = ratio, input speed over output speed): a \
@@ -29,31 +29,41 @@ const PARAMS: &[ParamSpec] = &[
     ),
 ];
 
-const OUTPUTS: &[PortDoc] = &[
-    PortDoc { name: "torque", doc: "torque taken from flange_a (N m)" },
-    PortDoc { name: "torque_out", doc: "torque delivered to flange_b (N m)" },
-    PortDoc { name: "power_loss", doc: "dissipated power (W)" },
-];
-
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "gear",
     category: "driveline",
     summary: "Fixed gear ratio between two shafts, with mesh efficiency by direction of power flow",
     description: DESCRIPTION,
     params: PARAMS,
-    inputs: &[],
-    outputs: OUTPUTS,
+    outputs: &[
+        PortDecl::output("torque", "torque taken from flange_a").dim(Dim::TORQUE).stage(1),
+        PortDecl::output("torque_out", "torque delivered to flange_b").dim(Dim::TORQUE).stage(1),
+        PortDecl::output("power_loss", "dissipated power").dim(Dim::POWER).stage(1),
+    ],
+    flanges: &[
+        FlangeSpec { name: "flange_a", doc: "input shaft (w_a = i w_b)" },
+        FlangeSpec { name: "flange_b", doc: "output shaft" },
+    ],
+    couplings: &[CouplingSpec { name: "mesh", doc: "w_a - i w_b = 0, always" }],
+    ..BlockSpec::EMPTY
 };
 
+/// The same block under the name a driveline layout reads best with: the same ports, so
+/// the handles below serve both.
 pub const FINAL_DRIVE_SPEC: BlockSpec = BlockSpec {
     type_name: "final_drive",
-    category: "driveline",
     summary: "Final drive (axle) reduction: a gear between propeller shaft and wheels",
-    description: DESCRIPTION,
-    params: PARAMS,
-    inputs: &[],
-    outputs: OUTPUTS,
+    ..SPEC
 };
+
+const TORQUE: Output = Output::named(&SPEC, "torque");
+const TORQUE_OUT: Output = Output::named(&SPEC, "torque_out");
+const POWER_LOSS: Output = Output::named(&SPEC, "power_loss");
+const FLANGE_A: Flange = Flange::named(&SPEC, "flange_a");
+const FLANGE_B: Flange = Flange::named(&SPEC, "flange_b");
+const MESH: Coupling = Coupling::named(&SPEC, "mesh");
+// Only a lossy gear has it, so it is not declared in the spec.
+const ZC_POWER_FLOW: ZeroCrossing = ZeroCrossing::nth(0);
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
 pub const FINAL_DRIVE_TYPE: BlockType = BlockType { spec: &FINAL_DRIVE_SPEC, build };
@@ -61,7 +71,6 @@ pub const FINAL_DRIVE_TYPE: BlockType = BlockType { spec: &FINAL_DRIVE_SPEC, bui
 #[derive(Clone)]
 struct Gear {
     mechanics: Mechanics,
-    io: MechanicalPorts,
     ratio: f64,
     efficiency: f64,
     /// Power flows from flange_a to flange_b.
@@ -78,12 +87,11 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
         return Err(ctx.error("efficiency", format!("the efficiency must be in (0, 1], not {efficiency}")));
     }
     let mechanics = Mechanics {
-        flanges: vec![FlangeDecl::new("flange_a"), FlangeDecl::new("flange_b")],
-        couplings: vec![CouplingDecl::between("mesh", CouplingKind::Velocity, 0, Some(1), ratio)],
+        flanges: vec![FlangeDecl::new(FLANGE_A), FlangeDecl::new(FLANGE_B)],
+        couplings: vec![CouplingDecl::between(MESH, CouplingKind::Velocity, FLANGE_A, Some(FLANGE_B), ratio)],
         same_shaft: Vec::new(),
     };
-    let io = MechanicalPorts::new(&mechanics, 0, 3);
-    Ok(Box::new(Gear { mechanics, io, ratio, efficiency, forward: true }))
+    Ok(Box::new(Gear { mechanics, ratio, efficiency, forward: true }))
 }
 
 impl Gear {
@@ -100,7 +108,7 @@ impl Gear {
     }
 
     fn input_power(&self, u: &[f64]) -> f64 {
-        self.io.coupling_torque(u, 0) * self.io.speed(u, 0)
+        u[MESH.torque()] * u[FLANGE_A.speed()]
     }
 }
 
@@ -109,35 +117,19 @@ impl Block for Gear {
         self.lossy().then(|| if self.forward { "power forward" } else { "power backward" }.into())
     }
 
-    fn zero_crossing_name(&self, _index: usize) -> Option<&'static str> {
-        Some("power_flow")
-    }
-
-    fn ports(&self) -> Ports {
-        self.io.ports(
-            &self.mechanics,
-            Vec::new(),
-            vec![
-                Port::output("torque").with_dim(Some(Dim::TORQUE)).at_stage(1),
-                Port::output("torque_out").with_dim(Some(Dim::TORQUE)).at_stage(1),
-                Port::output("power_loss").with_dim(Some(Dim::POWER)).at_stage(1),
-            ],
-        )
-    }
-
     fn mechanics(&self) -> Option<Mechanics> {
         Some(self.mechanics.clone())
     }
 
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
-        let lambda = self.io.coupling_torque(ctx.u, 0);
+        let lambda = ctx.u[MESH.torque()];
         let factor = self.factor();
-        y[0] = lambda;
-        y[1] = self.ratio * factor * lambda;
-        y[2] = (1.0 - factor) * self.input_power(ctx.u);
-        self.io.apply_torque(y, 0, 0.0);
-        self.io.apply_torque(y, 1, 0.0);
-        self.io.set_coupling(y, 0, CouplingState { efficiency_factor: factor, ..CouplingState::ENGAGED });
+        y[TORQUE] = lambda;
+        y[TORQUE_OUT] = self.ratio * factor * lambda;
+        y[POWER_LOSS] = (1.0 - factor) * self.input_power(ctx.u);
+        y[FLANGE_A.torque()] = 0.0;
+        y[FLANGE_B.torque()] = 0.0;
+        MESH.set_state(y, CouplingState { efficiency_factor: factor, ..CouplingState::ENGAGED });
     }
 
     fn num_zero_crossings(&self) -> usize {
@@ -148,11 +140,15 @@ impl Block for Gear {
         Direction::Falling
     }
 
+    fn zero_crossing_name(&self, _index: usize) -> Option<String> {
+        Some("power_flow".into())
+    }
+
     /// The power in the direction of the current mode: it falls through zero when the
     /// flow reverses, whichever way it went before (a direction is fixed per function).
     fn zero_crossings(&self, ctx: &Ctx, z: &mut [f64]) {
         let power = self.input_power(ctx.u);
-        z[0] = if self.forward { power } else { -power };
+        z[ZC_POWER_FLOW] = if self.forward { power } else { -power };
     }
 
     fn has_modes(&self) -> bool {
@@ -164,7 +160,7 @@ impl Block for Gear {
         let forward = match ev.cause {
             EventCause::ZeroCrossing { .. } => !self.forward,
             // Keep the mode where the power is (about) zero: both factors then agree.
-            _ if power.abs() <= f64::EPSILON * (1.0 + self.io.coupling_torque(ev.u, 0).abs()) => self.forward,
+            _ if power.abs() <= f64::EPSILON * (1.0 + ev.u[MESH.torque()].abs()) => self.forward,
             _ => power > 0.0,
         };
         if forward != self.forward {

@@ -1,9 +1,8 @@
 //! `inertia`: a rigid rotating body.
 
-use blocksim_engine::mechanics::{FlangeDecl, MechanicalPorts, Mechanics};
-use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Port, PortDoc, Ports,
-};
+use blocksim_engine::mechanics::{FlangeDecl, Mechanics};
+use blocksim_engine::ports::{Flange, FlangeSpec, Output, PortDecl};
+use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec};
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "inertia",
@@ -21,16 +20,29 @@ pub const SPEC: BlockSpec = BlockSpec {
         ParamSpec::optional("w0", ParamKind::Scalar(Some(Dim::ANGULAR_SPEED)), "0 rad/s", "initial speed"),
         ParamSpec::optional("phi0", ParamKind::Scalar(Some(Dim::ANGLE)), "0 rad", "initial angle"),
     ],
-    inputs: &[],
-    outputs: &[PortDoc { name: "w", doc: "speed (rad/s)" }, PortDoc { name: "phi", doc: "angle (rad)" }],
+    outputs: &[
+        PortDecl::output("w", "speed").dim(Dim::ANGULAR_SPEED),
+        PortDecl::output("phi", "angle (rad)").dim(Dim::ANGLE),
+    ],
+    flanges: &[
+        FlangeSpec { name: "flange", doc: "the body" },
+        FlangeSpec { name: "flange_a", doc: "the body, by another name (one end)" },
+        FlangeSpec { name: "flange_b", doc: "the body, by another name (the other end)" },
+    ],
+    ..BlockSpec::EMPTY
 };
+
+const W: Output = Output::named(&SPEC, "w");
+const PHI: Output = Output::named(&SPEC, "phi");
+const BODY: Flange = Flange::named(&SPEC, "flange");
+const FLANGE_A: Flange = Flange::named(&SPEC, "flange_a");
+const FLANGE_B: Flange = Flange::named(&SPEC, "flange_b");
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
 
 #[derive(Clone)]
 struct Inertia {
     mechanics: Mechanics,
-    io: MechanicalPorts,
 }
 
 fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
@@ -41,40 +53,31 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     let w0 = ctx.scalar("w0")?;
     let phi0 = ctx.scalar("phi0")?;
     let body = FlangeDecl {
-        name: "flange".into(),
         inertia_kg_m2: inertia,
         // Only a given w0 is one the start may warn about changing; without it the shaft
         // follows whatever it is coupled to.
         initial_speed_rad_s: ctx.is_set("w0").then_some(w0),
         initial_angle_rad: Some(phi0),
+        ..FlangeDecl::new(BODY)
     };
     let mechanics = Mechanics {
-        flanges: vec![body, FlangeDecl::new("flange_a"), FlangeDecl::new("flange_b")],
+        flanges: vec![body, FlangeDecl::new(FLANGE_A), FlangeDecl::new(FLANGE_B)],
         couplings: Vec::new(),
-        same_shaft: vec![(0, 1), (0, 2)],
+        same_shaft: vec![(BODY.index(), FLANGE_A.index()), (BODY.index(), FLANGE_B.index())],
     };
-    let io = MechanicalPorts::new(&mechanics, 0, 2);
-    Ok(Box::new(Inertia { mechanics, io }))
+    Ok(Box::new(Inertia { mechanics }))
 }
 
 impl Block for Inertia {
-    fn ports(&self) -> Ports {
-        self.io.ports(
-            &self.mechanics,
-            Vec::new(),
-            vec![Port::output("w").with_dim(Some(Dim::ANGULAR_SPEED)), Port::output("phi").with_dim(Some(Dim::ANGLE))],
-        )
-    }
-
     fn mechanics(&self) -> Option<Mechanics> {
         Some(self.mechanics.clone())
     }
 
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
-        y[0] = self.io.speed(ctx.u, 0);
-        y[1] = self.io.angle(ctx.u, 0);
-        for f in 0..3 {
-            self.io.apply_torque(y, f, 0.0);
+        y[W] = ctx.u[BODY.speed()];
+        y[PHI] = ctx.u[BODY.angle()];
+        for flange in [BODY, FLANGE_A, FLANGE_B] {
+            y[flange.torque()] = 0.0;
         }
     }
 }

@@ -1,9 +1,9 @@
 //! `shaft`: a torsional spring-damper between two flanges, optionally with backlash.
 
-use blocksim_engine::mechanics::{FlangeDecl, MechanicalPorts, Mechanics};
+use blocksim_engine::mechanics::{FlangeDecl, Mechanics};
+use blocksim_engine::ports::{Flange, FlangeSpec, Output, PortDecl, ZeroCrossing};
 use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, Direction, EventCtx, ModelError, ParamKind, ParamSpec, Port,
-    PortDoc, Ports,
+    Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, Direction, EventCtx, ModelError, ParamKind, ParamSpec,
 };
 
 pub const SPEC: BlockSpec = BlockSpec {
@@ -23,13 +23,24 @@ pub const SPEC: BlockSpec = BlockSpec {
         ParamSpec::optional("d", ParamKind::Scalar(Some(Dim::TORSIONAL_DAMPING)), "0 N*m*s/rad", "damping, >= 0"),
         ParamSpec::optional("backlash", ParamKind::Scalar(Some(Dim::ANGLE)), "0 rad", "total play (rad), >= 0"),
     ],
-    inputs: &[],
     outputs: &[
-        PortDoc { name: "torque", doc: "torque passed from flange_a to flange_b (N m)" },
-        PortDoc { name: "twist", doc: "phi_a - phi_b (rad)" },
-        PortDoc { name: "power_loss", doc: "power dissipated in the damper (W)" },
+        PortDecl::output("torque", "torque passed from flange_a to flange_b").dim(Dim::TORQUE),
+        PortDecl::output("twist", "phi_a - phi_b (rad)").dim(Dim::ANGLE),
+        PortDecl::output("power_loss", "power dissipated in the damper").dim(Dim::POWER),
     ],
+    flanges: &[FlangeSpec { name: "flange_a", doc: "one end" }, FlangeSpec { name: "flange_b", doc: "the other end" }],
+    ..BlockSpec::EMPTY
 };
+
+const TORQUE: Output = Output::named(&SPEC, "torque");
+const TWIST: Output = Output::named(&SPEC, "twist");
+const POWER_LOSS: Output = Output::named(&SPEC, "power_loss");
+const FLANGE_A: Flange = Flange::named(&SPEC, "flange_a");
+const FLANGE_B: Flange = Flange::named(&SPEC, "flange_b");
+// Only a shaft with backlash has them, so they are not declared in the spec.
+const ZC_FORWARD: ZeroCrossing = ZeroCrossing::nth(0);
+const ZC_BACKWARD: ZeroCrossing = ZeroCrossing::nth(1);
+const ZC_NAMES: [&str; 2] = ["contact_forward", "contact_backward"];
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
 
@@ -47,7 +58,6 @@ enum Contact {
 #[derive(Clone)]
 struct Shaft {
     mechanics: Mechanics,
-    io: MechanicalPorts,
     stiffness: f64,
     damping: f64,
     half_play: f64,
@@ -64,9 +74,8 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
         }
     }
     let mechanics =
-        Mechanics { flanges: vec![FlangeDecl::new("flange_a"), FlangeDecl::new("flange_b")], ..Default::default() };
-    let io = MechanicalPorts::new(&mechanics, 0, 3);
-    Ok(Box::new(Shaft { mechanics, io, stiffness, damping, half_play: play / 2.0, contact: Contact::Forward }))
+        Mechanics { flanges: vec![FlangeDecl::new(FLANGE_A), FlangeDecl::new(FLANGE_B)], ..Default::default() };
+    Ok(Box::new(Shaft { mechanics, stiffness, damping, half_play: play / 2.0, contact: Contact::Forward }))
 }
 
 impl Shaft {
@@ -97,32 +106,20 @@ impl Shaft {
 }
 
 impl Block for Shaft {
-    fn ports(&self) -> Ports {
-        self.io.ports(
-            &self.mechanics,
-            Vec::new(),
-            vec![
-                Port::output("torque").with_dim(Some(Dim::TORQUE)),
-                Port::output("twist").with_dim(Some(Dim::ANGLE)),
-                Port::output("power_loss").with_dim(Some(Dim::POWER)),
-            ],
-        )
-    }
-
     fn mechanics(&self) -> Option<Mechanics> {
         Some(self.mechanics.clone())
     }
 
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
-        let twist = self.io.angle(ctx.u, 0) - self.io.angle(ctx.u, 1);
-        let rate = self.io.speed(ctx.u, 0) - self.io.speed(ctx.u, 1);
+        let twist = ctx.u[FLANGE_A.angle()] - ctx.u[FLANGE_B.angle()];
+        let rate = ctx.u[FLANGE_A.speed()] - ctx.u[FLANGE_B.speed()];
         let torque = self.torque(twist, rate);
         let in_contact = !self.has_backlash() || self.contact != Contact::Free;
-        y[0] = torque;
-        y[1] = twist;
-        y[2] = if in_contact && torque != 0.0 { self.damping * rate * rate } else { 0.0 };
-        self.io.apply_torque(y, 0, -torque);
-        self.io.apply_torque(y, 1, torque);
+        y[TORQUE] = torque;
+        y[TWIST] = twist;
+        y[POWER_LOSS] = if in_contact && torque != 0.0 { self.damping * rate * rate } else { 0.0 };
+        y[FLANGE_A.torque()] = -torque;
+        y[FLANGE_B.torque()] = torque;
     }
 
     fn num_zero_crossings(&self) -> usize {
@@ -137,10 +134,14 @@ impl Block for Shaft {
         Direction::Both
     }
 
+    fn zero_crossing_name(&self, index: usize) -> Option<String> {
+        ZC_NAMES.get(index).map(|name| name.to_string())
+    }
+
     fn zero_crossings(&self, ctx: &Ctx, z: &mut [f64]) {
-        let twist = self.io.angle(ctx.u, 0) - self.io.angle(ctx.u, 1);
-        z[0] = twist - self.half_play;
-        z[1] = twist + self.half_play;
+        let twist = ctx.u[FLANGE_A.angle()] - ctx.u[FLANGE_B.angle()];
+        z[ZC_FORWARD] = twist - self.half_play;
+        z[ZC_BACKWARD] = twist + self.half_play;
     }
 
     fn has_modes(&self) -> bool {
@@ -148,14 +149,14 @@ impl Block for Shaft {
     }
 
     fn on_event(&mut self, ev: &mut EventCtx) {
-        let twist = self.io.angle(ev.u, 0) - self.io.angle(ev.u, 1);
+        let twist = ev.u[FLANGE_A.angle()] - ev.u[FLANGE_B.angle()];
         let near_boundary = (twist.abs() - self.half_play).abs() <= BOUNDARY_TOLERANCE * self.half_play;
         let mut next = if near_boundary { self.contact } else { self.contact_for(twist) };
         // At a located crossing the twist sits on the boundary: take the side it moves to.
         if let blocksim_engine::EventCause::ZeroCrossing { index, direction } = ev.cause {
             next = match (index, direction) {
-                (0, Direction::Rising) => Contact::Forward,
-                (0, _) | (1, Direction::Rising) => Contact::Free,
+                (ZC_FORWARD, Direction::Rising) => Contact::Forward,
+                (ZC_FORWARD, _) | (ZC_BACKWARD, Direction::Rising) => Contact::Free,
                 _ => Contact::Backward,
             };
         }

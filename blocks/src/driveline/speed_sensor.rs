@@ -1,7 +1,8 @@
 //! `speed_sensor`: a shaft's speed and angle as signals.
 
-use blocksim_engine::mechanics::{FlangeDecl, MechanicalPorts, Mechanics};
-use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, Port, PortDoc, Ports};
+use blocksim_engine::mechanics::{FlangeDecl, Mechanics};
+use blocksim_engine::ports::{Flange, FlangeSpec, Output, PortDecl};
+use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError};
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "speed_sensor",
@@ -9,42 +10,39 @@ pub const SPEC: BlockSpec = BlockSpec {
     summary: "Measure a shaft's speed and angle",
     description: "w and phi of the shaft at `flange`; ideal (no inertia, no torque). They are \
         states of the network, so a controller may read them without forming an algebraic loop.",
-    params: &[],
-    inputs: &[],
-    outputs: &[PortDoc { name: "w", doc: "speed (rad/s)" }, PortDoc { name: "phi", doc: "angle (rad)" }],
+    outputs: &[
+        PortDecl::output("w", "the shaft's speed").dim(Dim::ANGULAR_SPEED),
+        PortDecl::output("phi", "the shaft's angle (rad)").dim(Dim::ANGLE),
+    ],
+    flanges: &[FlangeSpec { name: "flange", doc: "the measured shaft" }],
+    ..BlockSpec::EMPTY
 };
+
+const W: Output = Output::named(&SPEC, "w");
+const PHI: Output = Output::named(&SPEC, "phi");
+const FLANGE: Flange = Flange::named(&SPEC, "flange");
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
 
 #[derive(Clone)]
 struct SpeedSensor {
     mechanics: Mechanics,
-    io: MechanicalPorts,
 }
 
 fn build(_ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
-    let mechanics = Mechanics { flanges: vec![FlangeDecl::new("flange")], ..Default::default() };
-    let io = MechanicalPorts::new(&mechanics, 0, 2);
-    Ok(Box::new(SpeedSensor { mechanics, io }))
+    let mechanics = Mechanics { flanges: vec![FlangeDecl::new(FLANGE)], ..Default::default() };
+    Ok(Box::new(SpeedSensor { mechanics }))
 }
 
 impl Block for SpeedSensor {
-    fn ports(&self) -> Ports {
-        self.io.ports(
-            &self.mechanics,
-            Vec::new(),
-            vec![Port::output("w").with_dim(Some(Dim::ANGULAR_SPEED)), Port::output("phi").with_dim(Some(Dim::ANGLE))],
-        )
-    }
-
     fn mechanics(&self) -> Option<Mechanics> {
         Some(self.mechanics.clone())
     }
 
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
-        y[0] = self.io.speed(ctx.u, 0);
-        y[1] = self.io.angle(ctx.u, 0);
-        self.io.apply_torque(y, 0, 0.0);
+        y[W] = ctx.u[FLANGE.speed()];
+        y[PHI] = ctx.u[FLANGE.angle()];
+        y[FLANGE.torque()] = 0.0;
     }
 }
 

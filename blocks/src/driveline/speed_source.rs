@@ -1,9 +1,8 @@
 //! `speed_source`: makes a shaft follow a speed set-point.
 
-use blocksim_engine::mechanics::{CouplingDecl, CouplingKind, CouplingState, FlangeDecl, MechanicalPorts, Mechanics};
-use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Port, PortDoc, Ports,
-};
+use blocksim_engine::mechanics::{CouplingDecl, CouplingKind, CouplingState, FlangeDecl, Mechanics};
+use blocksim_engine::ports::{Coupling, CouplingSpec, Flange, FlangeSpec, Input, Output, PortDecl};
+use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec};
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "speed_source",
@@ -19,16 +18,23 @@ pub const SPEC: BlockSpec = BlockSpec {
         "50 Hz",
         "corner frequency of the speed filter; > 0",
     )],
-    inputs: &[PortDoc { name: "w_ref", doc: "speed set-point (rad/s)" }],
-    outputs: &[PortDoc { name: "torque", doc: "torque the source applies to the shaft (N m)" }],
+    inputs: &[PortDecl::input("w_ref", "speed set-point").dim(Dim::ANGULAR_SPEED).feedthrough()],
+    outputs: &[PortDecl::output("torque", "torque the source applies to the shaft").dim(Dim::TORQUE).stage(1)],
+    flanges: &[FlangeSpec { name: "flange", doc: "the driven shaft" }],
+    couplings: &[CouplingSpec { name: "drive", doc: "dw/dt = 2 pi f_c (w_ref - w), always" }],
+    ..BlockSpec::EMPTY
 };
+
+const W_REF: Input = Input::named(&SPEC, "w_ref");
+const TORQUE: Output = Output::named(&SPEC, "torque");
+const FLANGE: Flange = Flange::named(&SPEC, "flange");
+const DRIVE: Coupling = Coupling::named(&SPEC, "drive");
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
 
 #[derive(Clone)]
 struct SpeedSource {
     mechanics: Mechanics,
-    io: MechanicalPorts,
     bandwidth_rad_s: f64,
 }
 
@@ -38,33 +44,24 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
         return Err(ctx.error("f_c", format!("the corner frequency must be positive, not {f_c} Hz")));
     }
     let mechanics = Mechanics {
-        flanges: vec![FlangeDecl::new("flange")],
-        couplings: vec![CouplingDecl::between("drive", CouplingKind::Acceleration, 0, None, 1.0)],
+        flanges: vec![FlangeDecl::new(FLANGE)],
+        couplings: vec![CouplingDecl::between(DRIVE, CouplingKind::Acceleration, FLANGE, None, 1.0)],
         same_shaft: Vec::new(),
     };
-    let io = MechanicalPorts::new(&mechanics, 1, 1);
-    Ok(Box::new(SpeedSource { mechanics, io, bandwidth_rad_s: 2.0 * std::f64::consts::PI * f_c }))
+    Ok(Box::new(SpeedSource { mechanics, bandwidth_rad_s: 2.0 * std::f64::consts::PI * f_c }))
 }
 
 impl Block for SpeedSource {
-    fn ports(&self) -> Ports {
-        self.io.ports(
-            &self.mechanics,
-            vec![Port::input("w_ref", true).with_dim(Some(Dim::ANGULAR_SPEED))],
-            vec![Port::output("torque").with_dim(Some(Dim::TORQUE)).at_stage(1)],
-        )
-    }
-
     fn mechanics(&self) -> Option<Mechanics> {
         Some(self.mechanics.clone())
     }
 
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
-        let w = self.io.speed(ctx.u, 0);
-        y[0] = -self.io.coupling_torque(ctx.u, 0);
-        self.io.apply_torque(y, 0, 0.0);
-        let acceleration = self.bandwidth_rad_s * (ctx.u[0] - w);
-        self.io.set_coupling(y, 0, CouplingState { acceleration, ..CouplingState::ENGAGED });
+        let w = ctx.u[FLANGE.speed()];
+        y[TORQUE] = -ctx.u[DRIVE.torque()];
+        y[FLANGE.torque()] = 0.0;
+        let acceleration = self.bandwidth_rad_s * (ctx.u[W_REF] - w);
+        DRIVE.set_state(y, CouplingState { acceleration, ..CouplingState::ENGAGED });
     }
 }
 

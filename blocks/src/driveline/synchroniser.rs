@@ -3,10 +3,12 @@
 
 use std::borrow::Cow;
 
-use blocksim_engine::mechanics::{CouplingDecl, CouplingKind, CouplingState, FlangeDecl, MechanicalPorts, Mechanics};
+use blocksim_engine::mechanics::{CouplingDecl, CouplingKind, CouplingState, FlangeDecl, Mechanics};
+use blocksim_engine::ports::{
+    Coupling, CouplingSpec, Flange, FlangeSpec, Input, Output, PortDecl, ZeroCrossing, ZeroCrossingDecl,
+};
 use blocksim_engine::{
     Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, Direction, EventCause, EventCtx, ModelError, ParamKind, ParamSpec,
-    Port, PortDoc, Ports,
 };
 
 use super::detent::{detent_force, DetentLaw, DetentParams};
@@ -131,19 +133,65 @@ pub const SPEC: BlockSpec = BlockSpec {
             "detent seated zone and crest width x_c; 0: x_d / 20",
         ),
     ],
-    inputs: &[PortDoc { name: "force", doc: "actuator (fork) force on the sleeve F, positive towards gear_right (N)" }],
+    inputs: &[PortDecl::input("force", "actuator (fork) force on the sleeve F, positive towards gear_right")
+        .dim(Dim::FORCE)
+        .feedthrough()],
     outputs: &[
-        PortDoc { name: "position", doc: "sleeve position x (m)" },
-        PortDoc { name: "velocity", doc: "sleeve velocity v (m/s)" },
-        PortDoc { name: "phase", doc: "0 neutral, 1 synchronising (blocked at the ring), 2 travelling, 3 engaged" },
-        PortDoc { name: "side", doc: "-1 left, +1 right (ring or dog the phase refers to), 0 in neutral" },
-        PortDoc { name: "axial_force", doc: "axial force on the cone F_a while synchronising, else 0 (N)" },
-        PortDoc { name: "cone_torque", doc: "torque the cone applies to the gear being synchronised (N m)" },
-        PortDoc { name: "slip_left", doc: "w_shaft - w_gear_left (rad/s)" },
-        PortDoc { name: "slip_right", doc: "w_shaft - w_gear_right (rad/s)" },
-        PortDoc { name: "dog_torque", doc: "torque the engaged dog passes from the shaft to its gear (N m), else 0" },
-        PortDoc { name: "power_loss", doc: "cone friction power M_s |w_rel| (W)" },
-        PortDoc { name: "detent_force", doc: "force of the detent on the sleeve, -F_det(x) (N)" },
+        PortDecl::output("position", "sleeve position x").dim(Dim::LENGTH),
+        PortDecl::output("velocity", "sleeve velocity v").dim(Dim::SPEED),
+        PortDecl::output("phase", "0 neutral, 1 synchronising (blocked at the ring), 2 travelling, 3 engaged"),
+        PortDecl::output("side", "-1 left, +1 right (ring or dog the phase refers to), 0 in neutral"),
+        PortDecl::output("axial_force", "axial force on the cone F_a while synchronising, else 0").dim(Dim::FORCE),
+        PortDecl::output("cone_torque", "torque the cone applies to the gear being synchronised").dim(Dim::TORQUE),
+        PortDecl::output("slip_left", "w_shaft - w_gear_left").dim(Dim::ANGULAR_SPEED),
+        PortDecl::output("slip_right", "w_shaft - w_gear_right").dim(Dim::ANGULAR_SPEED),
+        PortDecl::output("dog_torque", "torque the engaged dog passes from the shaft to its gear, else 0")
+            .dim(Dim::TORQUE)
+            .stage(1),
+        PortDecl::output("power_loss", "cone friction power M_s |w_rel|").dim(Dim::POWER),
+        PortDecl::output("detent_force", "force of the detent on the sleeve, -F_det(x)").dim(Dim::FORCE),
+    ],
+    flanges: &[
+        FlangeSpec { name: "shaft", doc: "the shaft that carries the hub and sleeve" },
+        FlangeSpec { name: "gear_left", doc: "the idler gear on the left" },
+        FlangeSpec { name: "gear_right", doc: "the idler gear on the right" },
+    ],
+    couplings: &[
+        CouplingSpec { name: "dog_left", doc: "w_shaft = w_gear_left while engaged left" },
+        CouplingSpec { name: "dog_right", doc: "w_shaft = w_gear_right while engaged right" },
+    ],
+    zero_crossings: &[
+        ZeroCrossingDecl {
+            name: "ring_right",
+            direction: Direction::Rising,
+            doc: "neutral: the sleeve reaches the right ring",
+        },
+        ZeroCrossingDecl {
+            name: "ring_left",
+            direction: Direction::Rising,
+            doc: "neutral: the sleeve reaches the left ring",
+        },
+        ZeroCrossingDecl {
+            name: "synchronised",
+            direction: Direction::Falling,
+            doc: "synchronising: the slip reaches zero",
+        },
+        ZeroCrossingDecl {
+            name: "axial_force",
+            direction: Direction::Falling,
+            doc: "synchronising: the axial force on the cone falls to zero",
+        },
+        ZeroCrossingDecl { name: "dog", direction: Direction::Rising, doc: "travelling: the sleeve reaches the dogs" },
+        ZeroCrossingDecl {
+            name: "back",
+            direction: Direction::Falling,
+            doc: "travelling: the sleeve falls back past the ring",
+        },
+        ZeroCrossingDecl {
+            name: "release",
+            direction: Direction::Falling,
+            doc: "engaged: the pull exceeds what holds the dog in",
+        },
     ],
 };
 
@@ -159,11 +207,23 @@ const DETENT_PARAMS: DetentParams = DetentParams {
     contact: "detent_contact",
 };
 
-const SHAFT: usize = 0;
-const GEAR_LEFT: usize = 1;
-const GEAR_RIGHT: usize = 2;
-const DOG_LEFT: usize = 0;
-const DOG_RIGHT: usize = 1;
+const FORCE: Input = Input::named(&SPEC, "force");
+const POSITION: Output = Output::named(&SPEC, "position");
+const VELOCITY: Output = Output::named(&SPEC, "velocity");
+const PHASE: Output = Output::named(&SPEC, "phase");
+const SIDE: Output = Output::named(&SPEC, "side");
+const AXIAL_FORCE: Output = Output::named(&SPEC, "axial_force");
+const CONE_TORQUE: Output = Output::named(&SPEC, "cone_torque");
+const SLIP_LEFT: Output = Output::named(&SPEC, "slip_left");
+const SLIP_RIGHT: Output = Output::named(&SPEC, "slip_right");
+const DOG_TORQUE: Output = Output::named(&SPEC, "dog_torque");
+const POWER_LOSS: Output = Output::named(&SPEC, "power_loss");
+const DETENT_FORCE: Output = Output::named(&SPEC, "detent_force");
+const SHAFT: Flange = Flange::named(&SPEC, "shaft");
+const GEAR_LEFT: Flange = Flange::named(&SPEC, "gear_left");
+const GEAR_RIGHT: Flange = Flange::named(&SPEC, "gear_right");
+const DOG_LEFT: Coupling = Coupling::named(&SPEC, "dog_left");
+const DOG_RIGHT: Coupling = Coupling::named(&SPEC, "dog_right");
 
 /// Sides are -1 (left) and +1 (right), so that `side * x` is the travel towards that side.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -182,16 +242,13 @@ enum Phase {
     },
 }
 
-const ZC_RING_RIGHT: usize = 0;
-const ZC_RING_LEFT: usize = 1;
-const ZC_SYNCHRONISED: usize = 2;
-const ZC_AXIAL_FORCE: usize = 3;
-const ZC_DOG: usize = 4;
-const ZC_BACK: usize = 5;
-const ZC_RELEASE: usize = 6;
-const N_ZC: usize = 7;
-/// Names of the zero crossings above, by index, for the event log.
-const ZC_NAMES: [&str; N_ZC] = ["ring_right", "ring_left", "synchronised", "axial_force", "dog", "back", "release"];
+const ZC_RING_RIGHT: ZeroCrossing = ZeroCrossing::named(&SPEC, "ring_right");
+const ZC_RING_LEFT: ZeroCrossing = ZeroCrossing::named(&SPEC, "ring_left");
+const ZC_SYNCHRONISED: ZeroCrossing = ZeroCrossing::named(&SPEC, "synchronised");
+const ZC_AXIAL_FORCE: ZeroCrossing = ZeroCrossing::named(&SPEC, "axial_force");
+const ZC_DOG: ZeroCrossing = ZeroCrossing::named(&SPEC, "dog");
+const ZC_BACK: ZeroCrossing = ZeroCrossing::named(&SPEC, "back");
+const ZC_RELEASE: ZeroCrossing = ZeroCrossing::named(&SPEC, "release");
 
 /// Slip speeds this small, relative to the shaft speeds, count as zero when the sleeve
 /// reaches a ring of a gear already turning with the shaft.
@@ -200,7 +257,6 @@ const ZERO_SLIP_TOLERANCE: f64 = 1e-12;
 #[derive(Clone)]
 struct Synchroniser {
     mechanics: Mechanics,
-    io: MechanicalPorts,
     mass_kg: f64,
     damping_n_s_m: f64,
     ring_m: f64,
@@ -273,20 +329,18 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
         "right" => Phase::Engaged { side: 1.0 },
         _ => Phase::Neutral,
     };
-    let dog = |name: &str, gear: usize| CouplingDecl {
-        engaged_at_start: initial == name.trim_start_matches("dog_"),
+    let dog = |coupling: Coupling, gear: Flange| CouplingDecl {
+        engaged_at_start: initial == coupling.name().trim_start_matches("dog_"),
         switchable: true,
-        ..CouplingDecl::between(name, CouplingKind::Velocity, SHAFT, Some(gear), 1.0)
+        ..CouplingDecl::between(coupling, CouplingKind::Velocity, SHAFT, Some(gear), 1.0)
     };
     let mechanics = Mechanics {
-        flanges: vec![FlangeDecl::new("shaft"), FlangeDecl::new("gear_left"), FlangeDecl::new("gear_right")],
-        couplings: vec![dog("dog_left", GEAR_LEFT), dog("dog_right", GEAR_RIGHT)],
+        flanges: vec![FlangeDecl::new(SHAFT), FlangeDecl::new(GEAR_LEFT), FlangeDecl::new(GEAR_RIGHT)],
+        couplings: vec![dog(DOG_LEFT, GEAR_LEFT), dog(DOG_RIGHT, GEAR_RIGHT)],
         same_shaft: Vec::new(),
     };
-    let io = MechanicalPorts::new(&mechanics, 1, SPEC.outputs.len());
     Ok(Box::new(Synchroniser {
         mechanics,
-        io,
         mass_kg,
         damping_n_s_m,
         ring_m,
@@ -339,7 +393,7 @@ fn side_name(side: f64) -> &'static str {
 }
 
 impl Synchroniser {
-    fn gear_flange(side: f64) -> usize {
+    fn gear_flange(side: f64) -> Flange {
         if side < 0.0 {
             GEAR_LEFT
         } else {
@@ -347,7 +401,7 @@ impl Synchroniser {
         }
     }
 
-    fn dog_coupling(side: f64) -> usize {
+    fn dog_coupling(side: f64) -> Coupling {
         if side < 0.0 {
             DOG_LEFT
         } else {
@@ -356,11 +410,11 @@ impl Synchroniser {
     }
 
     fn slip(&self, u: &[f64], side: f64) -> f64 {
-        self.io.speed(u, SHAFT) - self.io.speed(u, Self::gear_flange(side))
+        u[SHAFT.speed()] - u[Self::gear_flange(side).speed()]
     }
 
     fn is_zero_slip(&self, u: &[f64], side: f64) -> bool {
-        let scale = 1.0 + self.io.speed(u, SHAFT).abs() + self.io.speed(u, Self::gear_flange(side)).abs();
+        let scale = 1.0 + u[SHAFT.speed()].abs() + u[Self::gear_flange(side).speed()].abs();
         self.slip(u, side).abs() <= ZERO_SLIP_TOLERANCE * scale
     }
 
@@ -381,7 +435,7 @@ impl Synchroniser {
 
     /// The phase on reaching the ring of `side` (the sleeve is stopped there).
     fn at_ring(&self, u: &[f64], side: f64) -> Phase {
-        if self.axial_force(u[0], side) <= 0.0 {
+        if self.axial_force(u[FORCE], side) <= 0.0 {
             Phase::Neutral
         } else if self.is_zero_slip(u, side) {
             Phase::Travelling { side }
@@ -393,7 +447,7 @@ impl Synchroniser {
     /// The phase the states and inputs call for from the current one, at an instant that
     /// is not a located crossing of its own (event iteration, the start).
     fn consistent_phase(&self, x: f64, u: &[f64]) -> Phase {
-        let force = u[0];
+        let force = u[FORCE];
         match self.phase {
             Phase::Neutral => {
                 for side in [1.0, -1.0] {
@@ -441,30 +495,6 @@ impl Block for Synchroniser {
         )
     }
 
-    fn zero_crossing_name(&self, index: usize) -> Option<&'static str> {
-        ZC_NAMES.get(index).copied()
-    }
-
-    fn ports(&self) -> Ports {
-        self.io.ports(
-            &self.mechanics,
-            vec![Port::input("force", true).with_dim(Some(Dim::FORCE))],
-            vec![
-                Port::output("position").with_dim(Some(Dim::LENGTH)),
-                Port::output("velocity").with_dim(Some(Dim::SPEED)),
-                Port::output("phase"),
-                Port::output("side"),
-                Port::output("axial_force").with_dim(Some(Dim::FORCE)),
-                Port::output("cone_torque").with_dim(Some(Dim::TORQUE)),
-                Port::output("slip_left").with_dim(Some(Dim::ANGULAR_SPEED)),
-                Port::output("slip_right").with_dim(Some(Dim::ANGULAR_SPEED)),
-                Port::output("dog_torque").with_dim(Some(Dim::TORQUE)).at_stage(1),
-                Port::output("power_loss").with_dim(Some(Dim::POWER)),
-                Port::output("detent_force").with_dim(Some(Dim::FORCE)),
-            ],
-        )
-    }
-
     fn mechanics(&self) -> Option<Mechanics> {
         Some(self.mechanics.clone())
     }
@@ -486,7 +516,7 @@ impl Block for Synchroniser {
     }
 
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
-        let force = ctx.u[0];
+        let force = ctx.u[FORCE];
         let (phase, side) = self.phase_code();
         let (axial, cone_torque, loss) = match self.phase {
             Phase::Synchronising { side, dir } => {
@@ -497,28 +527,28 @@ impl Block for Synchroniser {
             _ => (0.0, 0.0, 0.0),
         };
         let dog_torque = match self.phase {
-            Phase::Engaged { side } => self.io.coupling_torque(ctx.u, Self::dog_coupling(side)),
+            Phase::Engaged { side } => ctx.u[Self::dog_coupling(side).torque()],
             _ => 0.0,
         };
-        y[0] = ctx.x[0];
-        y[1] = ctx.x[1];
-        y[2] = phase;
-        y[3] = side;
-        y[4] = axial;
-        y[5] = cone_torque;
-        y[6] = self.slip(ctx.u, -1.0);
-        y[7] = self.slip(ctx.u, 1.0);
-        y[8] = dog_torque;
-        y[9] = loss;
-        y[10] = -self.detent_force(ctx.x[0]);
+        y[POSITION] = ctx.x[0];
+        y[VELOCITY] = ctx.x[1];
+        y[PHASE] = phase;
+        y[SIDE] = side;
+        y[AXIAL_FORCE] = axial;
+        y[CONE_TORQUE] = cone_torque;
+        y[SLIP_LEFT] = self.slip(ctx.u, -1.0);
+        y[SLIP_RIGHT] = self.slip(ctx.u, 1.0);
+        y[DOG_TORQUE] = dog_torque;
+        y[POWER_LOSS] = loss;
+        y[DETENT_FORCE] = -self.detent_force(ctx.x[0]);
         // The cone torque acts on the gear of the synchronising side only.
         let (left, right) = if side < 0.0 { (cone_torque, 0.0) } else { (0.0, cone_torque) };
-        self.io.apply_torque(y, SHAFT, -cone_torque);
-        self.io.apply_torque(y, GEAR_LEFT, left);
-        self.io.apply_torque(y, GEAR_RIGHT, right);
-        for (k, dog_side) in [(DOG_LEFT, -1.0), (DOG_RIGHT, 1.0)] {
+        y[SHAFT.torque()] = -cone_torque;
+        y[GEAR_LEFT.torque()] = left;
+        y[GEAR_RIGHT.torque()] = right;
+        for (dog, dog_side) in [(DOG_LEFT, -1.0), (DOG_RIGHT, 1.0)] {
             let engaged = self.phase == Phase::Engaged { side: dog_side };
-            self.io.set_coupling(y, k, if engaged { CouplingState::ENGAGED } else { CouplingState::RELEASED });
+            dog.set_state(y, if engaged { CouplingState::ENGAGED } else { CouplingState::RELEASED });
         }
     }
 
@@ -527,7 +557,7 @@ impl Block for Synchroniser {
             Phase::Neutral | Phase::Travelling { .. } => {
                 let (x, v) = (ctx.x[0], ctx.x[1]);
                 dx[0] = v;
-                dx[1] = (ctx.u[0] - self.detent_force(x) - self.damping_n_s_m * v) / self.mass_kg;
+                dx[1] = (ctx.u[FORCE] - self.detent_force(x) - self.damping_n_s_m * v) / self.mass_kg;
             }
             // Held by the blocker ring or the dogs.
             Phase::Synchronising { .. } | Phase::Engaged { .. } => {
@@ -537,19 +567,8 @@ impl Block for Synchroniser {
         }
     }
 
-    fn num_zero_crossings(&self) -> usize {
-        N_ZC
-    }
-
-    fn zero_crossing_direction(&self, index: usize) -> Direction {
-        match index {
-            ZC_RING_RIGHT | ZC_RING_LEFT | ZC_DOG => Direction::Rising,
-            _ => Direction::Falling,
-        }
-    }
-
     fn zero_crossings(&self, ctx: &Ctx, z: &mut [f64]) {
-        let (x, force) = (ctx.x[0], ctx.u[0]);
+        let (x, force) = (ctx.x[0], ctx.u[FORCE]);
         // Functions that do not apply in the current phase are held at a constant on their
         // quiet side, so that round-off around a held position raises no events.
         z.iter_mut().for_each(|v| *v = 1.0);
@@ -578,7 +597,7 @@ impl Block for Synchroniser {
     }
 
     fn on_event(&mut self, ev: &mut EventCtx) {
-        let force = ev.u[0];
+        let force = ev.u[FORCE];
         let next = match (ev.cause, self.phase) {
             (EventCause::ZeroCrossing { index: ZC_RING_RIGHT, .. }, Phase::Neutral) => self.reach_ring(ev, 1.0),
             (EventCause::ZeroCrossing { index: ZC_RING_LEFT, .. }, Phase::Neutral) => self.reach_ring(ev, -1.0),
@@ -638,7 +657,7 @@ impl Synchroniser {
         if next == self.phase {
             return;
         }
-        let force = ev.u[0];
+        let force = ev.u[FORCE];
         let message = match (self.phase, next) {
             (_, Phase::Synchronising { side, .. }) => format!(
                 "synchronising {}: sleeve at the ring, slip {:.6} rad/s, axial force {:.6} N, cone torque {:.6} N m",
@@ -812,17 +831,17 @@ mod tests {
         };
         // Cone torque per newton of axial force while synchronising, read from the outputs.
         let torque_per_force = |block: &mut Box<dyn Block>| {
-            let ports = block.ports();
-            let mut u = vec![0.0; ports.inputs.len()];
-            u[0] = 100.0;
-            u[2] = 10.0; // shaft speed (angle, speed per flange after the force input)
+            let slots = SPEC.slots();
+            let mut u = vec![0.0; slots.inputs];
+            u[FORCE] = 100.0;
+            u[SHAFT.speed()] = 10.0;
             let mut x = [2e-3, 0.0];
             let mut messages = Vec::new();
             let mut ev = EventCtx::new(0.0, EventCause::ModeCheck, &mut x, &u, &mut messages);
             block.on_event(&mut ev);
-            let mut y = vec![0.0; ports.outputs.len()];
+            let mut y = vec![0.0; slots.outputs];
             block.outputs(&Ctx { t: 0.0, x: &x, u: &u }, &mut y);
-            y[5].abs() / 100.0
+            y[CONE_TORQUE].abs() / 100.0
         };
         let sin = 7f64.to_radians().sin();
         let wear = torque_per_force(&mut b("uniform_wear"));

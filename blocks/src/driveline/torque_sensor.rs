@@ -1,7 +1,8 @@
 //! `torque_sensor`: the torque passed between two shafts held together.
 
-use blocksim_engine::mechanics::{CouplingDecl, CouplingKind, CouplingState, FlangeDecl, MechanicalPorts, Mechanics};
-use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, Port, PortDoc, Ports};
+use blocksim_engine::mechanics::{CouplingDecl, CouplingKind, CouplingState, FlangeDecl, Mechanics};
+use blocksim_engine::ports::{Coupling, CouplingSpec, Flange, FlangeSpec, Output, PortDecl};
+use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError};
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "torque_sensor",
@@ -9,43 +10,46 @@ pub const SPEC: BlockSpec = BlockSpec {
     summary: "Measure the torque between two flanges it holds rigidly together",
     description: "Rigid coupling w_a = w_b; output: the constraint torque passed from flange_a to \
         flange_b (positive when a drives b). Ideal: no inertia, no compliance.",
-    params: &[],
-    inputs: &[],
-    outputs: &[PortDoc { name: "torque", doc: "torque from flange_a to flange_b (N m)" }],
+    outputs: &[PortDecl::output("torque", "torque from flange_a to flange_b").dim(Dim::TORQUE).stage(1)],
+    flanges: &[
+        FlangeSpec { name: "flange_a", doc: "one side of the measured joint" },
+        FlangeSpec { name: "flange_b", doc: "the other side" },
+    ],
+    couplings: &[CouplingSpec { name: "measure", doc: "w_a = w_b, always" }],
+    ..BlockSpec::EMPTY
 };
+
+const TORQUE: Output = Output::named(&SPEC, "torque");
+const FLANGE_A: Flange = Flange::named(&SPEC, "flange_a");
+const FLANGE_B: Flange = Flange::named(&SPEC, "flange_b");
+const MEASURE: Coupling = Coupling::named(&SPEC, "measure");
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
 
 #[derive(Clone)]
 struct TorqueSensor {
     mechanics: Mechanics,
-    io: MechanicalPorts,
 }
 
 fn build(_ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     let mechanics = Mechanics {
-        flanges: vec![FlangeDecl::new("flange_a"), FlangeDecl::new("flange_b")],
-        couplings: vec![CouplingDecl::between("measure", CouplingKind::Velocity, 0, Some(1), 1.0)],
+        flanges: vec![FlangeDecl::new(FLANGE_A), FlangeDecl::new(FLANGE_B)],
+        couplings: vec![CouplingDecl::between(MEASURE, CouplingKind::Velocity, FLANGE_A, Some(FLANGE_B), 1.0)],
         same_shaft: Vec::new(),
     };
-    let io = MechanicalPorts::new(&mechanics, 0, 1);
-    Ok(Box::new(TorqueSensor { mechanics, io }))
+    Ok(Box::new(TorqueSensor { mechanics }))
 }
 
 impl Block for TorqueSensor {
-    fn ports(&self) -> Ports {
-        self.io.ports(&self.mechanics, Vec::new(), vec![Port::output("torque").with_dim(Some(Dim::TORQUE)).at_stage(1)])
-    }
-
     fn mechanics(&self) -> Option<Mechanics> {
         Some(self.mechanics.clone())
     }
 
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
-        y[0] = self.io.coupling_torque(ctx.u, 0);
-        self.io.apply_torque(y, 0, 0.0);
-        self.io.apply_torque(y, 1, 0.0);
-        self.io.set_coupling(y, 0, CouplingState::ENGAGED);
+        y[TORQUE] = ctx.u[MEASURE.torque()];
+        y[FLANGE_A.torque()] = 0.0;
+        y[FLANGE_B.torque()] = 0.0;
+        MEASURE.set_state(y, CouplingState::ENGAGED);
     }
 }
 

@@ -3,10 +3,13 @@
 
 use std::borrow::Cow;
 
-use blocksim_engine::mechanics::{CouplingDecl, CouplingKind, CouplingState, FlangeDecl, MechanicalPorts, Mechanics};
+use blocksim_engine::mechanics::{CouplingDecl, CouplingKind, CouplingState, FlangeDecl, Mechanics};
+use blocksim_engine::ports::{
+    Coupling, CouplingSpec, Flange, FlangeSpec, Input, Output, PortDecl, ZeroCrossing, ZeroCrossingDecl,
+};
 use blocksim_engine::{
     Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, Direction, EventCause, EventCtx, ModelError, ParamKind, ParamSpec,
-    Port, PortDoc, Ports,
+    Ports,
 };
 
 pub const SPEC: BlockSpec = BlockSpec {
@@ -65,16 +68,31 @@ pub const SPEC: BlockSpec = BlockSpec {
         ParamSpec::optional("v0", ParamKind::Scalar(Some(Dim::SPEED)), "0 m/s", "initial vehicle speed"),
     ],
     inputs: &[
-        PortDoc { name: "brake", doc: "brake torque on the wheel shaft T_b, >= 0 (N m)" },
-        PortDoc { name: "grade", doc: "road gradient angle theta (rad), only with grade_input = true" },
+        PortDecl::input("brake", "brake torque on the wheel shaft T_b, >= 0").dim(Dim::TORQUE).feedthrough(),
+        PortDecl::input("grade", "road gradient angle theta (rad), only with grade_input = true")
+            .dim(Dim::ANGLE)
+            .feedthrough()
+            .optional(),
     ],
     outputs: &[
-        PortDoc { name: "speed", doc: "vehicle speed v = r w (m/s)" },
-        PortDoc { name: "distance", doc: "distance travelled, the integral of v (m)" },
-        PortDoc { name: "road_load", doc: "road load force (N)" },
-        PortDoc { name: "mode", doc: "1 rolling forward, 0 stopped, -1 rolling backward" },
-        PortDoc { name: "hold_torque", doc: "torque lambda the standstill holds (N m); 0 while rolling" },
-        PortDoc { name: "power_loss", doc: "power dissipated by brake, rolling resistance and drag (W)" },
+        PortDecl::output("speed", "vehicle speed v = r w").dim(Dim::SPEED),
+        PortDecl::output("distance", "distance travelled, the integral of v").dim(Dim::LENGTH),
+        PortDecl::output("road_load", "road load force").dim(Dim::FORCE),
+        PortDecl::output("mode", "1 rolling forward, 0 stopped, -1 rolling backward"),
+        PortDecl::output("hold_torque", "torque lambda the standstill holds; 0 while rolling")
+            .dim(Dim::TORQUE)
+            .stage(1),
+        PortDecl::output("power_loss", "power dissipated by brake, rolling resistance and drag").dim(Dim::POWER),
+    ],
+    flanges: &[FlangeSpec { name: "wheel", doc: "the driven wheels' shaft" }],
+    couplings: &[CouplingSpec { name: "standstill", doc: "w = 0 while stopped" }],
+    zero_crossings: &[
+        ZeroCrossingDecl { name: "stop", direction: Direction::Falling, doc: "rolling: the wheel speed reaches zero" },
+        ZeroCrossingDecl {
+            name: "move_off",
+            direction: Direction::Falling,
+            doc: "stopped: the held torque exceeds what brake and rolling resistance can hold",
+        },
     ],
 };
 
@@ -87,15 +105,22 @@ enum Mode {
     Rolling(f64),
 }
 
-const ZC_STOP: usize = 0;
-const ZC_MOVE_OFF: usize = 1;
-/// Names of the zero crossings above, by index, for the event log.
-const ZC_NAMES: [&str; 2] = ["stop", "move_off"];
+const BRAKE: Input = Input::named(&SPEC, "brake");
+const GRADE: Input = Input::named(&SPEC, "grade");
+const SPEED: Output = Output::named(&SPEC, "speed");
+const DISTANCE: Output = Output::named(&SPEC, "distance");
+const ROAD_LOAD: Output = Output::named(&SPEC, "road_load");
+const MODE: Output = Output::named(&SPEC, "mode");
+const HOLD_TORQUE: Output = Output::named(&SPEC, "hold_torque");
+const POWER_LOSS: Output = Output::named(&SPEC, "power_loss");
+const WHEEL: Flange = Flange::named(&SPEC, "wheel");
+const STANDSTILL: Coupling = Coupling::named(&SPEC, "standstill");
+const ZC_STOP: ZeroCrossing = ZeroCrossing::named(&SPEC, "stop");
+const ZC_MOVE_OFF: ZeroCrossing = ZeroCrossing::named(&SPEC, "move_off");
 
 #[derive(Clone)]
 struct Vehicle {
     mechanics: Mechanics,
-    io: MechanicalPorts,
     radius_m: f64,
     mass_kg: f64,
     rolling_coefficient: f64,
@@ -151,7 +176,7 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     let wheel = FlangeDecl {
         inertia_kg_m2: mass_kg * radius_m * radius_m + wheel_inertia,
         initial_speed_rad_s: ctx.is_set("v0").then_some(v0 / radius_m),
-        ..FlangeDecl::new("wheel")
+        ..FlangeDecl::new(WHEEL)
     };
     let mode = if v0 > 0.0 {
         Mode::Rolling(1.0)
@@ -165,14 +190,12 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
         couplings: vec![CouplingDecl {
             engaged_at_start: mode == Mode::Stopped,
             switchable: true,
-            ..CouplingDecl::between("standstill", CouplingKind::Velocity, 0, None, 1.0)
+            ..CouplingDecl::between(STANDSTILL, CouplingKind::Velocity, WHEEL, None, 1.0)
         }],
         same_shaft: Vec::new(),
     };
-    let io = MechanicalPorts::new(&mechanics, 1 + usize::from(grade_input), SPEC.outputs.len());
     Ok(Box::new(Vehicle {
         mechanics,
-        io,
         radius_m,
         mass_kg,
         rolling_coefficient,
@@ -204,15 +227,15 @@ struct RoadLoad {
 
 impl Vehicle {
     fn brake(&self, u: &[f64]) -> f64 {
-        u[0].max(0.0)
+        u[BRAKE].max(0.0)
     }
 
     fn speed(&self, u: &[f64]) -> f64 {
-        self.io.speed(u, 0)
+        u[WHEEL.speed()]
     }
 
     fn road_load(&self, u: &[f64]) -> RoadLoad {
-        let grade = if self.grade_input { u[1] } else { self.grade_rad };
+        let grade = if self.grade_input { u[GRADE] } else { self.grade_rad };
         let weight = self.mass_kg * self.gravity;
         let v = self.speed(u) * self.radius_m;
         RoadLoad {
@@ -228,7 +251,7 @@ impl Vehicle {
     }
 
     fn hold_torque(&self, u: &[f64]) -> f64 {
-        self.io.coupling_torque(u, 0)
+        u[STANDSTILL.torque()]
     }
 
     fn consistent_mode(&self, t: f64, u: &[f64]) -> Mode {
@@ -253,27 +276,8 @@ impl Block for Vehicle {
         )
     }
 
-    fn zero_crossing_name(&self, index: usize) -> Option<&'static str> {
-        ZC_NAMES.get(index).copied()
-    }
-
-    fn ports(&self) -> Ports {
-        let mut inputs = vec![Port::input("brake", true).with_dim(Some(Dim::TORQUE))];
-        if self.grade_input {
-            inputs.push(Port::input("grade", true).with_dim(Some(Dim::ANGLE)));
-        }
-        self.io.ports(
-            &self.mechanics,
-            inputs,
-            vec![
-                Port::output("speed").with_dim(Some(Dim::SPEED)),
-                Port::output("distance").with_dim(Some(Dim::LENGTH)),
-                Port::output("road_load").with_dim(Some(Dim::FORCE)),
-                Port::output("mode"),
-                Port::output("hold_torque").with_dim(Some(Dim::TORQUE)).at_stage(1),
-                Port::output("power_loss").with_dim(Some(Dim::POWER)),
-            ],
-        )
+    fn ports(&self, spec: &BlockSpec) -> Ports {
+        Ports::declared(spec).without(GRADE, self.grade_input)
     }
 
     fn mechanics(&self) -> Option<Mechanics> {
@@ -305,27 +309,19 @@ impl Block for Vehicle {
             }
             Mode::Stopped => (-r * load.gradient_n, load.gradient_n, 0.0, self.hold_torque(ctx.u), 0.0),
         };
-        y[0] = w * r;
-        y[1] = ctx.x[0];
-        y[2] = road_load;
-        y[3] = mode;
-        y[4] = hold;
-        y[5] = loss;
-        self.io.apply_torque(y, 0, torque);
+        y[SPEED] = w * r;
+        y[DISTANCE] = ctx.x[0];
+        y[ROAD_LOAD] = road_load;
+        y[MODE] = mode;
+        y[HOLD_TORQUE] = hold;
+        y[POWER_LOSS] = loss;
+        y[WHEEL.torque()] = torque;
         let state = if self.mode == Mode::Stopped { CouplingState::ENGAGED } else { CouplingState::RELEASED };
-        self.io.set_coupling(y, 0, state);
+        STANDSTILL.set_state(y, state);
     }
 
     fn derivatives(&self, ctx: &Ctx, dx: &mut [f64]) {
         dx[0] = self.speed(ctx.u) * self.radius_m;
-    }
-
-    fn num_zero_crossings(&self) -> usize {
-        2
-    }
-
-    fn zero_crossing_direction(&self, _index: usize) -> Direction {
-        Direction::Falling
     }
 
     fn zero_crossings(&self, ctx: &Ctx, z: &mut [f64]) {
