@@ -430,7 +430,7 @@ fn an_invalid_value_derived_from_a_set_names_the_set_and_the_chain() {
     let out = blocksim(&["check", p, "--set", "m=3 kg"]);
     let err = stderr(&out);
     assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(err.contains("wheel.toml:") && err.contains("inertia must be positive"), "{err}");
+    assert!(err.contains("wheel.toml:") && err.contains("`J` of block `wheel/disc` must be > 0"), "{err}");
     assert!(
         err.contains("`wheel/J` = -0.25 kg*m^2 derives from `wheel/mass`, which derives from `m`, set by --set m=3 kg"),
         "{err}"

@@ -33,6 +33,69 @@ pub enum ParamKind {
     Structured,
 }
 
+/// The values a numeric parameter (`Scalar`, `Integer`, each element of a `List`) may
+/// take; every bounded value must also be finite. Checked where the value was written,
+/// before the block's constructor sees it, and shown in the reference.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Bound {
+    /// Any value, infinite ones included (a limit that may be `inf`).
+    Any,
+    /// Finite.
+    Finite,
+    /// Finite and > 0.
+    Positive,
+    /// Finite and >= 0.
+    NonNegative,
+    /// Finite and >= the value.
+    AtLeast(f64),
+    /// Finite and in the closed interval.
+    Between(f64, f64),
+    /// 0 < x <= 1 (an efficiency).
+    Fraction,
+}
+
+impl Bound {
+    /// Whether `x` satisfies the bound.
+    pub fn admits(self, x: f64) -> bool {
+        match self {
+            Bound::Any => !x.is_nan(),
+            _ if !x.is_finite() => false,
+            Bound::Finite => true,
+            Bound::Positive => x > 0.0,
+            Bound::NonNegative => x >= 0.0,
+            Bound::AtLeast(min) => x >= min,
+            Bound::Between(min, max) => (min..=max).contains(&x),
+            Bound::Fraction => x > 0.0 && x <= 1.0,
+        }
+    }
+
+    /// As the reference and the errors write it (`> 0`), `None` for [`Bound::Any`].
+    pub fn text(self) -> Option<String> {
+        Some(match self {
+            Bound::Any => return None,
+            Bound::Finite => "finite".into(),
+            Bound::Positive => "> 0".into(),
+            Bound::NonNegative => ">= 0".into(),
+            Bound::AtLeast(min) => format!(">= {min}"),
+            Bound::Between(min, max) => format!("in [{min}, {max}]"),
+            Bound::Fraction => "in (0, 1]".into(),
+        })
+    }
+}
+
+/// Whether a model file must set a parameter.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Presence {
+    /// It must.
+    Required,
+    /// It may leave it out for this default, written as in a model file (`"0 s"`).
+    Default(&'static str),
+    /// It may leave it out, and the block then does without it
+    /// ([`BuildCtx::optional_scalar`](crate::BuildCtx::optional_scalar) is `None`), rather
+    /// than a sentinel value standing for "not given".
+    Optional,
+}
+
 /// One parameter of a block type.
 #[derive(Debug, Clone, Copy)]
 pub struct ParamSpec {
@@ -41,8 +104,10 @@ pub struct ParamSpec {
     pub name: &'static str,
     /// How it is written and checked before the constructor sees it.
     pub kind: ParamKind,
-    /// Written as in a model file (`"0 s"`, `"1"`, `"linear"`); `None` means required.
-    pub default: Option<&'static str>,
+    /// Whether it must be given, and its default if it may be left out.
+    pub presence: Presence,
+    /// The values it may take (numeric kinds only).
+    pub bound: Bound,
     /// One line for `blocksim blocks` and the reference, with units where they help.
     pub doc: &'static str,
 }
@@ -50,11 +115,28 @@ pub struct ParamSpec {
 impl ParamSpec {
     /// A parameter the model file must set.
     pub const fn required(name: &'static str, kind: ParamKind, doc: &'static str) -> Self {
-        ParamSpec { name, kind, default: None, doc }
+        ParamSpec { name, kind, presence: Presence::Required, bound: Bound::Any, doc }
     }
     /// A parameter with a `default`, written as in a model file (`"0 s"`).
     pub const fn optional(name: &'static str, kind: ParamKind, default: &'static str, doc: &'static str) -> Self {
-        ParamSpec { name, kind, default: Some(default), doc }
+        ParamSpec { name, kind, presence: Presence::Default(default), bound: Bound::Any, doc }
+    }
+    /// A parameter the model file may leave out, without a default (see
+    /// [`Presence::Optional`]).
+    pub const fn omittable(name: &'static str, kind: ParamKind, doc: &'static str) -> Self {
+        ParamSpec { name, kind, presence: Presence::Optional, bound: Bound::Any, doc }
+    }
+    /// The same parameter with its values bounded by `bound`.
+    pub const fn bounded(mut self, bound: Bound) -> Self {
+        self.bound = bound;
+        self
+    }
+    /// Its default, if it has one.
+    pub const fn default(&self) -> Option<&'static str> {
+        match self.presence {
+            Presence::Default(d) => Some(d),
+            _ => None,
+        }
     }
 }
 

@@ -5,7 +5,7 @@
 use indexmap::IndexMap;
 use std::path::{Path, PathBuf};
 
-use crate::block::{Block, BlockSpec, ParamKind};
+use crate::block::{Block, BlockSpec, ParamKind, ParamSpec, Presence};
 use crate::dim::Dim;
 use crate::error::{suggestion, ModelError, ModelErrorKind};
 use crate::expr;
@@ -103,10 +103,25 @@ impl<'a> BuildCtx<'a> {
         let mut ctx = BuildCtx { block_name, spec, sources, scope, base_dir, block_span, params: IndexMap::new() };
         for p in spec.params {
             let written = given.iter().find(|(n, _, _)| n == p.name);
-            let param = match (written, p.default) {
-                (Some((_, _, v)), _) => Param { value: ctx.convert(p.name, p.kind, v)?, span: Some(v.span) },
-                (None, Some(default)) => Param { value: ctx.convert_default(p.name, p.kind, default)?, span: None },
-                (None, None) => {
+            let param = match (written, p.presence) {
+                (Some((_, _, v)), _) => {
+                    let value = ctx.convert(p.name, p.kind, v)?;
+                    ctx.check_bound(p, &value, v)?;
+                    Param { value, span: Some(v.span) }
+                }
+                (None, Presence::Default(default)) => {
+                    let value = ctx.convert_default(p.name, p.kind, default)?;
+                    if !ctx.within_bound(p, &value) {
+                        return Err(ctx.error_at(
+                            ModelErrorKind::BadValue,
+                            block_span,
+                            format!("internal: the default {default} of `{}` in block type `{}` is outside its bound (a sentinel? declare it omittable)", p.name, spec.type_name),
+                        ));
+                    }
+                    Param { value, span: None }
+                }
+                (None, Presence::Optional) => continue,
+                (None, Presence::Required) => {
                     return Err(ModelError::at(
                         ModelErrorKind::MissingParameter,
                         sources,
@@ -120,6 +135,39 @@ impl<'a> BuildCtx<'a> {
             ctx.params.insert(p.name, param);
         }
         Ok(ctx)
+    }
+
+    fn within_bound(&self, p: &ParamSpec, value: &ParamValue) -> bool {
+        match value {
+            ParamValue::Scalar(x) => p.bound.admits(*x),
+            ParamValue::Integer(i) => p.bound.admits(*i as f64),
+            ParamValue::List(xs) => xs.iter().all(|x| p.bound.admits(*x)),
+            _ => true,
+        }
+    }
+
+    /// `value`, written as `v`, within `p`'s bound; else an error there.
+    fn check_bound(&self, p: &ParamSpec, value: &ParamValue, v: &Spanned<Value>) -> Result<(), ModelError> {
+        let outside = match value {
+            ParamValue::Scalar(x) => (!p.bound.admits(*x)).then_some(*x),
+            ParamValue::Integer(i) => (!p.bound.admits(*i as f64)).then_some(*i as f64),
+            ParamValue::List(xs) => xs.iter().copied().find(|x| !p.bound.admits(*x)),
+            _ => None,
+        };
+        let (Some(x), Some(bound)) = (outside, p.bound.text()) else {
+            return Ok(());
+        };
+        let what = if matches!(value, ParamValue::List(_)) { "every element of" } else { "" };
+        Err(self
+            .error_at(
+                ModelErrorKind::BadValue,
+                v.span,
+                format!("{what} parameter `{}` of block `{}` must be {bound}, not {x}", p.name, self.block_name)
+                    .trim_start()
+                    .to_string(),
+            )
+            .with_label(format!("outside {bound}"))
+            .with_help(format!("`{}`: {}", p.name, p.doc)))
     }
 
     fn convert(&self, name: &str, kind: ParamKind, v: &Spanned<Value>) -> Result<ParamValue, ModelError> {
@@ -303,6 +351,14 @@ impl<'a> BuildCtx<'a> {
             self.span_of(name),
             format!("internal: parameter `{name}` of `{}` read as the wrong kind", self.spec.type_name),
         )
+    }
+
+    /// A `Scalar` parameter the model may leave out ([`Presence::Optional`]): `None` if it did.
+    pub fn optional_scalar(&self, name: &str) -> Result<Option<f64>, ModelError> {
+        if !self.params.contains_key(name) && self.spec.param(name).is_some_and(|p| p.presence == Presence::Optional) {
+            return Ok(None);
+        }
+        self.scalar(name).map(Some)
     }
 
     /// A `Scalar` parameter, in SI units. Reading a parameter as another kind than its

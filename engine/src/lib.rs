@@ -58,8 +58,8 @@ pub mod value;
 pub mod warning;
 
 pub use block::{
-    Block, BlockSpec, Ctx, Direction, EventCause, EventCtx, ParamKind, ParamSpec, Partials, Port, PortDecl, Ports,
-    SampleTime,
+    Block, BlockSpec, Bound, Ctx, Direction, EventCause, EventCtx, ParamKind, ParamSpec, Partials, Port, PortDecl,
+    Ports, Presence, SampleTime,
 };
 pub use build::{BlockType, BuildCtx, Scope};
 pub use dim::Dim;

@@ -3,7 +3,7 @@
 
 use std::fmt::Write;
 
-use crate::block::{BlockSpec, Direction, ParamKind, PortDecl};
+use crate::block::{BlockSpec, Direction, ParamKind, PortDecl, Presence};
 use crate::library::Library;
 
 fn kind_text(kind: ParamKind) -> String {
@@ -85,10 +85,14 @@ pub fn render_block(spec: &BlockSpec) -> String {
     if !spec.params.is_empty() {
         let _ = writeln!(s, "\n  parameters:");
         for p in spec.params {
-            let default = match p.default {
-                Some(d) => format!("default {d}"),
-                None => "required".into(),
+            let mut default = match p.presence {
+                Presence::Default(d) => format!("default {d}"),
+                Presence::Required => "required".into(),
+                Presence::Optional => "optional".into(),
             };
+            if let Some(bound) = p.bound.text() {
+                default = format!("{bound}; {default}");
+            }
             let _ = writeln!(s, "    {:<14} {}; {default}", p.name, kind_text(p.kind));
             let _ = writeln!(s, "    {:<14} {}", "", p.doc);
         }

@@ -7,7 +7,8 @@ use blocksim_engine::ports::{
     Coupling, CouplingSpec, Flange, FlangeSpec, Input, Output, PortDecl, ZeroCrossing, ZeroCrossingDecl,
 };
 use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, Direction, EventCause, EventCtx, ModelError, ParamKind, ParamSpec,
+    Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, Direction, EventCause, EventCtx, ModelError, ParamKind,
+    ParamSpec,
 };
 
 pub const SPEC: BlockSpec = BlockSpec {
@@ -30,27 +31,21 @@ pub const SPEC: BlockSpec = BlockSpec {
         clutch slips on in the direction of lambda); breakaway when T_s - |lambda| falls through \
         zero (it slips in the direction of lambda); opening and closing at the zero crossings of F.",
     params: &[
-        ParamSpec::optional(
-            "mu_k",
-            ParamKind::Scalar(Some(Dim::DIMENSIONLESS)),
-            "0.3",
-            "kinetic friction coefficient, > 0",
-        ),
-        ParamSpec::optional(
+        ParamSpec::optional("mu_k", ParamKind::Scalar(Some(Dim::DIMENSIONLESS)), "0.3", "kinetic friction coefficient")
+            .bounded(Bound::NonNegative),
+        ParamSpec::omittable(
             "mu_s",
             ParamKind::Scalar(Some(Dim::DIMENSIONLESS)),
-            "0",
-            "static friction coefficient for breakaway, > 0; left out: equal to mu_k",
-        ),
-        ParamSpec::optional("n", ParamKind::Integer, "2", "number of friction surfaces, >= 1"),
-        ParamSpec::optional(
-            "R",
-            ParamKind::Scalar(Some(Dim::LENGTH)),
-            "0 m",
-            "effective (mean) radius; or give D and d",
-        ),
-        ParamSpec::optional("D", ParamKind::Scalar(Some(Dim::LENGTH)), "0 m", "outer lining diameter (with d)"),
-        ParamSpec::optional("d", ParamKind::Scalar(Some(Dim::LENGTH)), "0 m", "inner lining diameter (with D)"),
+            "static friction coefficient for breakaway; left out: equal to mu_k",
+        )
+        .bounded(Bound::NonNegative),
+        ParamSpec::optional("n", ParamKind::Integer, "2", "number of friction surfaces").bounded(Bound::AtLeast(1.0)),
+        ParamSpec::omittable("R", ParamKind::Scalar(Some(Dim::LENGTH)), "effective (mean) radius; or give D and d")
+            .bounded(Bound::Positive),
+        ParamSpec::omittable("D", ParamKind::Scalar(Some(Dim::LENGTH)), "outer lining diameter (with d)")
+            .bounded(Bound::Positive),
+        ParamSpec::omittable("d", ParamKind::Scalar(Some(Dim::LENGTH)), "inner lining diameter (with D)")
+            .bounded(Bound::NonNegative),
         ParamSpec::optional(
             "pressure",
             ParamKind::Text { choices: &["uniform_wear", "uniform_pressure"] },
@@ -62,13 +57,15 @@ pub const SPEC: BlockSpec = BlockSpec {
             ParamKind::List(Some(Dim::ANGULAR_SPEED)),
             "[]",
             "slip speeds of the mu_table entries (rad/s), increasing",
-        ),
+        )
+        .bounded(Bound::NonNegative),
         ParamSpec::optional(
             "mu_table",
             ParamKind::List(Some(Dim::DIMENSIONLESS)),
             "[]",
             "kinetic friction coefficient at each mu_slip; empty: constant mu_k",
-        ),
+        )
+        .bounded(Bound::NonNegative),
         ParamSpec::optional("locked", ParamKind::Bool, "false", "locked at the start (if F > 0)"),
     ],
     inputs: &[PortDecl::input("normal_force", "clamping force F").dim(Dim::FORCE).feedthrough()],
@@ -138,12 +135,6 @@ struct DryClutch {
 
 fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     let mu_kinetic = ctx.scalar("mu_k")?;
-    let mut mu_static = ctx.scalar("mu_s")?;
-    for (name, v) in [("mu_k", mu_kinetic), ("mu_s", mu_static)] {
-        if !(v >= 0.0 && v.is_finite()) {
-            return Err(ctx.error(name, format!("a friction coefficient must be finite and >= 0, not {v}")));
-        }
-    }
     let uses_mu_k = ctx.list("mu_table")?.is_empty();
     if mu_kinetic == 0.0 && (uses_mu_k || !ctx.is_set("mu_s")) {
         let what = if uses_mu_k { "no torque while it slips" } else { "no torque when locked (mu_s defaults to mu_k)" };
@@ -154,32 +145,26 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
                  0.12); a clutch that should pass no torque is an open one: drive its normal_force with 0",
             ));
     }
-    if mu_static == 0.0 {
-        if ctx.is_set("mu_s") {
-            return Err(ctx
-                .error(
-                    "mu_s",
-                    format!("mu_s = 0: block `{}` is a clutch that breaks away under any torque", ctx.block_name),
-                )
-                .with_help(
-                    "give the static friction coefficient (>= mu_k as a rule), or leave mu_s out to take mu_k",
-                ));
-        }
-        mu_static = mu_kinetic;
+    let mu_static = ctx.optional_scalar("mu_s")?.unwrap_or(mu_kinetic);
+    if mu_static == 0.0 && ctx.is_set("mu_s") {
+        return Err(ctx
+            .error(
+                "mu_s",
+                format!("mu_s = 0: block `{}` is a clutch that breaks away under any torque", ctx.block_name),
+            )
+            .with_help("give the static friction coefficient (>= mu_k as a rule), or leave mu_s out to take mu_k"));
     }
     let surfaces = ctx.integer("n")?;
-    if surfaces < 1 {
-        return Err(ctx.error("n", format!("a clutch has at least one friction surface, not {surfaces}")));
-    }
-    let radius = ctx.scalar("R")?;
-    let (outer, inner) = (ctx.scalar("D")?, ctx.scalar("d")?);
-    let radius_m = match (ctx.is_set("R"), ctx.is_set("D") || ctx.is_set("d")) {
-        (true, true) => return Err(ctx.error("R", "give either the radius R or the diameters D and d, not both")),
-        (false, false) => return Err(ctx.error("R", "the clutch needs its radius: give R, or D and d")),
-        (true, false) => radius,
-        (false, true) => {
-            if !(outer > inner && inner >= 0.0 && outer.is_finite()) {
-                return Err(ctx.error("D", format!("the lining needs D > d >= 0, not D = {outer} m, d = {inner} m")));
+    let radius = ctx.optional_scalar("R")?;
+    let (outer, inner) = (ctx.optional_scalar("D")?, ctx.optional_scalar("d")?);
+    let radius_m = match (radius, outer.is_some() || inner.is_some()) {
+        (Some(_), true) => return Err(ctx.error("R", "give either the radius R or the diameters D and d, not both")),
+        (None, false) => return Err(ctx.error("R", "the clutch needs its radius: give R, or D and d")),
+        (Some(radius), false) => radius,
+        (None, true) => {
+            let (outer, inner) = (outer.unwrap_or(0.0), inner.unwrap_or(0.0));
+            if outer <= inner {
+                return Err(ctx.error("D", format!("the lining needs D > d, not D = {outer} m, d = {inner} m")));
             }
             match ctx.text("pressure")? {
                 "uniform_pressure" => (outer.powi(3) - inner.powi(3)) / (3.0 * (outer * outer - inner * inner)),
@@ -187,9 +172,6 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
             }
         }
     };
-    if !(radius_m > 0.0 && radius_m.is_finite()) {
-        return Err(ctx.error("R", format!("the radius must be positive, not {radius_m} m")));
-    }
     let mu_slip = ctx.list("mu_slip")?.to_vec();
     let mu_table = ctx.list("mu_table")?.to_vec();
     if mu_slip.len() != mu_table.len() {
@@ -199,9 +181,6 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     }
     if mu_slip.windows(2).any(|w| w[1] <= w[0]) {
         return Err(ctx.error("mu_slip", "the slip speeds must increase"));
-    }
-    if mu_table.iter().any(|m| !(*m >= 0.0 && m.is_finite())) {
-        return Err(ctx.error("mu_table", "friction coefficients must be finite and >= 0"));
     }
     if !mu_table.is_empty() && mu_table.iter().all(|m| *m == 0.0) {
         return Err(ctx

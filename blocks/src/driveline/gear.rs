@@ -5,7 +5,8 @@ use std::borrow::Cow;
 use blocksim_engine::mechanics::{CouplingDecl, CouplingKind, CouplingState, FlangeDecl, Mechanics};
 use blocksim_engine::ports::{Coupling, CouplingSpec, Flange, FlangeSpec, Output, PortDecl, ZeroCrossing};
 use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, Direction, EventCause, EventCtx, ModelError, ParamKind, ParamSpec,
+    Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, Direction, EventCause, EventCtx, ModelError, ParamKind,
+    ParamSpec,
 };
 
 const DESCRIPTION: &str = "Rigid coupling w_a = i w_b (i = ratio, input speed over output speed): a \
@@ -20,13 +21,10 @@ const DESCRIPTION: &str = "Rigid coupling w_a = i w_b (i = ratio, input speed ov
     its k) on flange_a, which is the same dead band referred to the input side.";
 
 const PARAMS: &[ParamSpec] = &[
-    ParamSpec::required("ratio", ParamKind::Scalar(Some(Dim::DIMENSIONLESS)), "i = w_a / w_b; nonzero"),
-    ParamSpec::optional(
-        "efficiency",
-        ParamKind::Scalar(Some(Dim::DIMENSIONLESS)),
-        "1",
-        "mesh efficiency eta, 0 < eta <= 1",
-    ),
+    ParamSpec::required("ratio", ParamKind::Scalar(Some(Dim::DIMENSIONLESS)), "i = w_a / w_b; nonzero")
+        .bounded(Bound::Finite),
+    ParamSpec::optional("efficiency", ParamKind::Scalar(Some(Dim::DIMENSIONLESS)), "1", "mesh efficiency eta")
+        .bounded(Bound::Fraction),
 ];
 
 pub const SPEC: BlockSpec = BlockSpec {
@@ -79,13 +77,10 @@ struct Gear {
 
 fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     let ratio = ctx.scalar("ratio")?;
-    if ratio == 0.0 || !ratio.is_finite() {
-        return Err(ctx.error("ratio", format!("the ratio must be finite and nonzero, not {ratio}")));
+    if ratio == 0.0 {
+        return Err(ctx.error("ratio", "the ratio must be nonzero"));
     }
     let efficiency = ctx.scalar("efficiency")?;
-    if !(efficiency > 0.0 && efficiency <= 1.0) {
-        return Err(ctx.error("efficiency", format!("the efficiency must be in (0, 1], not {efficiency}")));
-    }
     let mechanics = Mechanics {
         flanges: vec![FlangeDecl::new(FLANGE_A), FlangeDecl::new(FLANGE_B)],
         couplings: vec![CouplingDecl::between(MESH, CouplingKind::Velocity, FLANGE_A, Some(FLANGE_B), ratio)],

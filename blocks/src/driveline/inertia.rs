@@ -2,7 +2,7 @@
 
 use blocksim_engine::mechanics::{FlangeDecl, Mechanics};
 use blocksim_engine::ports::{Flange, FlangeSpec, Output, PortDecl};
-use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec};
+use blocksim_engine::{Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec};
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "inertia",
@@ -16,9 +16,12 @@ pub const SPEC: BlockSpec = BlockSpec {
         The start projects the speeds onto the engaged couplings with angular momentum conserved, \
         and warns when that changes a given `w0`.",
     params: &[
-        ParamSpec::required("J", ParamKind::Scalar(Some(Dim::INERTIA)), "moment of inertia (kg m^2), > 0"),
-        ParamSpec::optional("w0", ParamKind::Scalar(Some(Dim::ANGULAR_SPEED)), "0 rad/s", "initial speed"),
-        ParamSpec::optional("phi0", ParamKind::Scalar(Some(Dim::ANGLE)), "0 rad", "initial angle"),
+        ParamSpec::required("J", ParamKind::Scalar(Some(Dim::INERTIA)), "moment of inertia (kg m^2)")
+            .bounded(Bound::Positive),
+        ParamSpec::optional("w0", ParamKind::Scalar(Some(Dim::ANGULAR_SPEED)), "0 rad/s", "initial speed")
+            .bounded(Bound::Finite),
+        ParamSpec::optional("phi0", ParamKind::Scalar(Some(Dim::ANGLE)), "0 rad", "initial angle")
+            .bounded(Bound::Finite),
     ],
     outputs: &[
         PortDecl::output("w", "speed").dim(Dim::ANGULAR_SPEED),
@@ -47,9 +50,6 @@ struct Inertia {
 
 fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     let inertia = ctx.scalar("J")?;
-    if !(inertia > 0.0 && inertia.is_finite()) {
-        return Err(ctx.error("J", format!("the inertia must be positive, not {inertia}")));
-    }
     let w0 = ctx.scalar("w0")?;
     let phi0 = ctx.scalar("phi0")?;
     let body = FlangeDecl {

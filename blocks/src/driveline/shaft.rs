@@ -3,7 +3,7 @@
 use blocksim_engine::mechanics::{FlangeDecl, Mechanics};
 use blocksim_engine::ports::{Flange, FlangeSpec, Output, PortDecl, ZeroCrossing};
 use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, Direction, EventCtx, ModelError, ParamKind, ParamSpec,
+    Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, Direction, EventCtx, ModelError, ParamKind, ParamSpec,
 };
 
 pub const SPEC: BlockSpec = BlockSpec {
@@ -19,9 +19,12 @@ pub const SPEC: BlockSpec = BlockSpec {
         Energy: the spring stores k (delta -+ b/2)^2 / 2 in contact; the damper dissipates \
         d (w_a - w_b)^2 (output `power_loss`).",
     params: &[
-        ParamSpec::required("k", ParamKind::Scalar(Some(Dim::TORSIONAL_STIFFNESS)), "stiffness (N m/rad), >= 0"),
-        ParamSpec::optional("d", ParamKind::Scalar(Some(Dim::TORSIONAL_DAMPING)), "0 N*m*s/rad", "damping, >= 0"),
-        ParamSpec::optional("backlash", ParamKind::Scalar(Some(Dim::ANGLE)), "0 rad", "total play (rad), >= 0"),
+        ParamSpec::required("k", ParamKind::Scalar(Some(Dim::TORSIONAL_STIFFNESS)), "stiffness (N m/rad)")
+            .bounded(Bound::NonNegative),
+        ParamSpec::optional("d", ParamKind::Scalar(Some(Dim::TORSIONAL_DAMPING)), "0 N*m*s/rad", "damping")
+            .bounded(Bound::NonNegative),
+        ParamSpec::optional("backlash", ParamKind::Scalar(Some(Dim::ANGLE)), "0 rad", "total play (rad)")
+            .bounded(Bound::NonNegative),
     ],
     outputs: &[
         PortDecl::output("torque", "torque passed from flange_a to flange_b").dim(Dim::TORQUE),
@@ -68,11 +71,6 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     let stiffness = ctx.scalar("k")?;
     let damping = ctx.scalar("d")?;
     let play = ctx.scalar("backlash")?;
-    for (name, v) in [("k", stiffness), ("d", damping), ("backlash", play)] {
-        if !(v >= 0.0 && v.is_finite()) {
-            return Err(ctx.error(name, format!("`{name}` must be finite and >= 0, not {v}")));
-        }
-    }
     let mechanics =
         Mechanics { flanges: vec![FlangeDecl::new(FLANGE_A), FlangeDecl::new(FLANGE_B)], ..Default::default() };
     Ok(Box::new(Shaft { mechanics, stiffness, damping, half_play: play / 2.0, contact: Contact::Forward }))

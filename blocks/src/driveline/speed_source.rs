@@ -2,7 +2,7 @@
 
 use blocksim_engine::mechanics::{CouplingDecl, CouplingKind, CouplingState, FlangeDecl, Mechanics};
 use blocksim_engine::ports::{Coupling, CouplingSpec, Flange, FlangeSpec, Input, Output, PortDecl};
-use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec};
+use blocksim_engine::{Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec};
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "speed_source",
@@ -16,8 +16,9 @@ pub const SPEC: BlockSpec = BlockSpec {
         "f_c",
         ParamKind::Scalar(Some(Dim::FREQUENCY)),
         "50 Hz",
-        "corner frequency of the speed filter; > 0",
-    )],
+        "corner frequency of the speed filter",
+    )
+    .bounded(Bound::Positive)],
     inputs: &[PortDecl::input("w_ref", "speed set-point").dim(Dim::ANGULAR_SPEED).feedthrough()],
     outputs: &[PortDecl::output("torque", "torque the source applies to the shaft").dim(Dim::TORQUE).stage(1)],
     flanges: &[FlangeSpec { name: "flange", doc: "the driven shaft" }],
@@ -40,9 +41,6 @@ struct SpeedSource {
 
 fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     let f_c = ctx.scalar("f_c")?;
-    if !(f_c > 0.0 && f_c.is_finite()) {
-        return Err(ctx.error("f_c", format!("the corner frequency must be positive, not {f_c} Hz")));
-    }
     let mechanics = Mechanics {
         flanges: vec![FlangeDecl::new(FLANGE)],
         couplings: vec![CouplingDecl::between(DRIVE, CouplingKind::Acceleration, FLANGE, None, 1.0)],
