@@ -84,6 +84,40 @@ pub struct LoopFailure {
     pub residual: f64,
 }
 
+/// Why the right-hand side could not be evaluated, as the system found it: kept for the
+/// run's error while the solver reports only that the evaluation failed.
+#[derive(Debug, Clone, PartialEq)]
+pub enum RhsFailure {
+    /// An output came out NaN or infinite.
+    NonFiniteOutput {
+        /// Time of the evaluation (s).
+        t: f64,
+        /// The block's name.
+        block: String,
+        /// The output's name.
+        port: String,
+        /// What it came out as.
+        value: f64,
+        /// `: ` and the block's own explanation, or empty.
+        why: String,
+    },
+    /// A state's derivative came out NaN or infinite.
+    NonFiniteDerivative {
+        /// Time of the evaluation (s).
+        t: f64,
+        /// The block's name.
+        block: String,
+        /// The state's name.
+        state: String,
+        /// What it came out as.
+        value: f64,
+        /// `: ` and the block's own explanation, or empty.
+        why: String,
+    },
+    /// An algebraic loop did not converge.
+    Loop(LoopFailure),
+}
+
 /// Newton's tolerance on a torn connection: |source - guess| <= tol * (1 + |guess|).
 /// Tight, since the loop's values feed the solvers' own error control and Jacobians.
 const LOOP_TOLERANCE: f64 = 1e-12;
@@ -122,6 +156,8 @@ pub struct System {
     newton: NewtonBuffers,
     /// The first loop failure since it was last taken.
     pub loop_failure: Option<LoopFailure>,
+    /// What made the last right-hand-side evaluation fail, if it did.
+    rhs_failure: Option<RhsFailure>,
     /// Shafts, couplings and degrees of freedom of the rotational network, if any.
     pub mechanics_summary: Option<String>,
     /// The first event a block could not handle: (block, time, why).
@@ -260,6 +296,7 @@ impl System {
             loop_at,
             newton,
             loop_failure: None,
+            rhs_failure: None,
             event_failure: None,
             mechanics_summary: None,
             warnings: Vec::new(),
@@ -603,6 +640,28 @@ impl System {
         self.blocks[b].explain_non_finite(&ctx).map(|why| format!(": {why}")).unwrap_or_default()
     }
 
+    /// Keep `failure` for the run's error; the solver gets its text.
+    fn failed(&mut self, failure: RhsFailure) -> RhsError {
+        let message = match &failure {
+            RhsFailure::NonFiniteOutput { t, block, port, value, why } => {
+                format!("output `{block}.{port}` is {value} at t = {t} s{why}")
+            }
+            RhsFailure::NonFiniteDerivative { t, block, state, value, why } => {
+                format!("derivative of state `{state}` of block `{block}` is {value} at t = {t} s{why}")
+            }
+            RhsFailure::Loop(f) => {
+                format!("{} did not converge at t = {} s (residual {:e})", f.description, f.t, f.residual)
+            }
+        };
+        self.rhs_failure = Some(failure);
+        RhsError { message }
+    }
+
+    /// What made the last right-hand-side evaluation fail, if it did, leaving none.
+    pub fn take_rhs_failure(&mut self) -> Option<RhsFailure> {
+        self.rhs_failure.take()
+    }
+
     /// The block and port of the first non-finite output, if any.
     pub fn first_non_finite_output(&self) -> Option<(usize, usize)> {
         let slot = self.signals.iter().position(|v| !v.is_finite())?;
@@ -868,35 +927,35 @@ impl OdeSystem for System {
     }
 
     fn rhs(&mut self, t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), RhsError> {
+        if self.rhs_failure.is_some() {
+            self.rhs_failure = None;
+        }
         self.eval_outputs(t, x);
         if let Some(f) = self.loop_failure.take() {
-            return Err(RhsError {
-                message: format!("{} did not converge at t = {} s (residual {:e})", f.description, f.t, f.residual),
-            });
+            return Err(self.failed(RhsFailure::Loop(f)));
         }
         if let Some((b, p)) = self.first_non_finite_output() {
             let info = &self.info[b];
-            return Err(RhsError {
-                message: format!(
-                    "output `{}.{}` is {} at t = {t} s{}",
-                    info.name,
-                    info.ports.outputs[p].name,
-                    self.signals[info.outputs.start + p],
-                    self.explain_non_finite(b, t, x)
-                ),
-            });
+            return Err(self.failed(RhsFailure::NonFiniteOutput {
+                t,
+                block: info.name.clone(),
+                port: info.ports.outputs[p].name.clone(),
+                value: self.signals[info.outputs.start + p],
+                why: self.explain_non_finite(b, t, x),
+            }));
         }
         self.eval_derivatives(t, x, dx);
         if let Some(i) = dx.iter().position(|v| !v.is_finite()) {
             let (block, state) = self.state_owner(i).unwrap_or(("?", "?"));
             let b = self.info.iter().position(|info| info.states.contains(&i)).unwrap_or(0);
-            return Err(RhsError {
-                message: format!(
-                    "derivative of state `{state}` of block `{block}` is {} at t = {t} s{}",
-                    dx[i],
-                    self.explain_non_finite(b, t, x)
-                ),
-            });
+            let failure = RhsFailure::NonFiniteDerivative {
+                t,
+                block: block.to_string(),
+                state: state.to_string(),
+                value: dx[i],
+                why: self.explain_non_finite(b, t, x),
+            };
+            return Err(self.failed(failure));
         }
         Ok(())
     }

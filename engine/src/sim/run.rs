@@ -9,7 +9,7 @@ use super::events::{ChatterMonitor, Crossings};
 use super::schedule::{same_instant, seconds_text, Schedule};
 use super::stability::StabilityWatch;
 use crate::block::{Direction, EventCause};
-use crate::compile::{ModeChange, System};
+use crate::compile::{ModeChange, RhsFailure, System};
 use crate::defaults;
 use crate::model::SimulationSpec;
 use crate::ports::ZeroCrossing;
@@ -72,6 +72,48 @@ pub enum SimError {
     /// outside its table), in `message`.
     #[error("block `{block}` at t = {t} s: {message}")]
     Block { t: f64, block: String, message: String },
+    /// Output `port` of `block` came out NaN or infinite (`value`) when evaluated at `t`;
+    /// `why` is the block's own explanation (`: division by zero in ...`) or empty.
+    #[error("output `{block}.{port}` is {value} at t = {t} s{why}")]
+    NonFiniteOutput { t: f64, block: String, port: String, value: f64, why: String },
+    /// The derivative of `state` of `block` came out NaN or infinite (`value`) at `t`.
+    #[error("derivative of state `{state}` of block `{block}` is {value} at t = {t} s{why}")]
+    NonFiniteDerivative { t: f64, block: String, state: String, value: f64, why: String },
+    /// The integrator `method` asked for a step below its minimum, `step_s`, in the step
+    /// from `t`; `state` of `block` had the largest error.
+    #[error(
+        "solver {method} failed: step size underflow at t = {t} s: step {step_s:e} s is below the minimum step; \
+         state `{state}` of block `{block}` ({block}.{state}) has the largest error (singularity, unhandled \
+         discontinuity, or a stiff system that needs an implicit solver?)"
+    )]
+    StepSizeUnderflow { method: &'static str, t: f64, step_s: f64, block: String, state: String },
+    /// A state of the integrator `method` became NaN or infinite in the step from `t`.
+    #[error(
+        "solver {method} failed: non-finite value (NaN or infinity) in state `{state}` of block `{block}` \
+         ({block}.{state}) in the step from t = {t} s"
+    )]
+    NonFiniteState { method: &'static str, t: f64, block: String, state: String },
+    /// Newton's iteration of the implicit `method` did not converge, even at step
+    /// `step_s`; `state` of `block` had the largest scaled residual, `residual`.
+    #[error(
+        "solver {method} failed: Newton iteration does not converge at t = {t} s (step {step_s:e} s): state \
+         `{state}` of block `{block}` ({block}.{state}) has residual {residual:e}"
+    )]
+    NewtonFailure { method: &'static str, t: f64, step_s: f64, block: String, state: String, residual: f64 },
+}
+
+impl From<RhsFailure> for SimError {
+    fn from(failure: RhsFailure) -> SimError {
+        match failure {
+            RhsFailure::NonFiniteOutput { t, block, port, value, why } => {
+                SimError::NonFiniteOutput { t, block, port, value, why }
+            }
+            RhsFailure::NonFiniteDerivative { t, block, state, value, why } => {
+                SimError::NonFiniteDerivative { t, block, state, value, why }
+            }
+            RhsFailure::Loop(f) => SimError::AlgebraicLoop { t: f.t, description: f.description, residual: f.residual },
+        }
+    }
 }
 
 impl SimError {
@@ -87,7 +129,12 @@ impl SimError {
             | SimError::NoProgress { t, .. }
             | SimError::Interrupted { t }
             | SimError::AlgebraicLoop { t, .. }
-            | SimError::Block { t, .. } => *t,
+            | SimError::Block { t, .. }
+            | SimError::NonFiniteOutput { t, .. }
+            | SimError::NonFiniteDerivative { t, .. }
+            | SimError::StepSizeUnderflow { t, .. }
+            | SimError::NonFiniteState { t, .. }
+            | SimError::NewtonFailure { t, .. } => *t,
         }
     }
 }
@@ -399,18 +446,35 @@ struct Progress {
 }
 
 impl Loop {
-    /// The solver's error, with the states it names by index named by block and state.
-    fn solver_error(&self, sys: &System, e: SolverError) -> SimError {
-        let mut message = e.to_string();
-        let component = match e {
-            SolverError::StepSizeUnderflow { worst_component, .. } => Some(worst_component),
-            SolverError::NonFinite { component, .. } => Some(component),
-            _ => None,
-        };
-        if let Some((block, state)) = component.and_then(|i| sys.state_owner(i)) {
-            message.push_str(&format!(" (state `{state}` of block `{block}`: {block}.{state})"));
+    /// The solver's error as a structured one, the states it names by index named by
+    /// block and state; a failed right-hand side as what the system found.
+    fn solver_error(&self, sys: &mut System, e: SolverError) -> SimError {
+        let method = self.method.name();
+        if let SolverError::Rhs { .. } = e {
+            if let Some(failure) = sys.take_rhs_failure() {
+                return failure.into();
+            }
         }
-        SimError::Solver { method: self.method.name(), t: self.integrator.t().max(self.t), message }
+        let owner = |i: usize| sys.state_owner(i).map(|(block, state)| (block.to_string(), state.to_string()));
+        match e {
+            SolverError::StepSizeUnderflow { t, h, worst_component } => {
+                if let Some((block, state)) = owner(worst_component) {
+                    return SimError::StepSizeUnderflow { method, t, step_s: h, block, state };
+                }
+            }
+            SolverError::NonFinite { t, component } => {
+                if let Some((block, state)) = owner(component) {
+                    return SimError::NonFiniteState { method, t, block, state };
+                }
+            }
+            SolverError::NewtonFailure { t, h, component, residual } => {
+                if let Some((block, state)) = owner(component) {
+                    return SimError::NewtonFailure { method, t, step_s: h, block, state, residual };
+                }
+            }
+            _ => {}
+        }
+        SimError::Solver { method, t: self.integrator.t().max(self.t), message: e.to_string() }
     }
 
     /// The start time: consistent algebraic variables and modes, the hits and crossings
