@@ -1,8 +1,9 @@
 //! `integrator`: the integral of the input, with optional limits and an external reset.
 
+use blocksim_engine::ports::{Input, Output, PortDecl, ZeroCrossing};
 use blocksim_engine::{
     Block, BlockSpec, BlockType, BuildCtx, Ctx, Direction, EventCause, EventCtx, ModelError, ParamKind, ParamSpec,
-    Port, PortDoc, Ports,
+    Ports,
 };
 
 pub const SPEC: BlockSpec = BlockSpec {
@@ -53,13 +54,12 @@ pub const SPEC: BlockSpec = BlockSpec {
         ),
     ],
     inputs: &[
-        PortDoc { name: "in", doc: "u = dx/dt (unit of the output per second)" },
-        PortDoc {
-            name: "reset",
-            doc: "reset trigger (any unit), only when reset != none: an edge in the chosen direction sets x = x0",
-        },
+        PortDecl::input("in", "u = dx/dt (unit of the output per second)"),
+        PortDecl::input("reset", "reset trigger, only when reset != none: an edge in the chosen direction sets x = x0")
+            .optional(),
     ],
-    outputs: &[PortDoc { name: "out", doc: "y = x" }],
+    outputs: &[PortDecl::output("out", "y = x")],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
@@ -71,13 +71,20 @@ enum Mode {
     AtLower,
 }
 
+const IN: Input = Input::named(&SPEC, "in");
+const RESET: Input = Input::named(&SPEC, "reset");
+const OUT: Output = Output::named(&SPEC, "out");
+
 /// Zero-crossing functions when the state is limited, in this order; the reset trigger
-/// follows them (or is the only one when there are no limits).
-const ZC_REACH_UPPER: usize = 0;
-const ZC_REACH_LOWER: usize = 1;
-const ZC_LEAVE_UPPER: usize = 2;
-const ZC_LEAVE_LOWER: usize = 3;
+/// follows them (or is the only one when there are no limits). Their number depends on
+/// the parameters, so the spec declares none.
+const ZC_REACH_UPPER: ZeroCrossing = ZeroCrossing::nth(0);
+const ZC_REACH_LOWER: ZeroCrossing = ZeroCrossing::nth(1);
+const ZC_LEAVE_UPPER: ZeroCrossing = ZeroCrossing::nth(2);
+const ZC_LEAVE_LOWER: ZeroCrossing = ZeroCrossing::nth(3);
 const LIMIT_ZCS: usize = 4;
+/// Names of the limit functions above, by index, for the event log.
+const LIMIT_ZC_NAMES: [&str; LIMIT_ZCS] = ["reach_upper", "reach_lower", "leave_upper", "leave_lower"];
 
 #[derive(Clone)]
 struct Integrator {
@@ -137,18 +144,14 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
 }
 
 impl Integrator {
-    fn reset_index(&self) -> usize {
-        if self.limited {
-            LIMIT_ZCS
-        } else {
-            0
-        }
+    fn zc_reset(&self) -> ZeroCrossing {
+        ZeroCrossing::nth(if self.limited { LIMIT_ZCS } else { 0 })
     }
 
     /// Enter the limit mode a state at or past a limit belongs to, clamping it; leave a
     /// limit the input no longer pushes against.
     fn check_mode(&mut self, ev: &mut EventCtx) {
-        let (x, u) = (ev.x[0], ev.u[0]);
+        let (x, u) = (ev.x[0], ev.u[IN]);
         match self.mode {
             Mode::Free if x >= self.upper && u > 0.0 => self.enter(ev, Mode::AtUpper),
             Mode::Free if x <= self.lower && u < 0.0 => self.enter(ev, Mode::AtLower),
@@ -172,13 +175,13 @@ impl Integrator {
     fn reset_due(&mut self, ev: &EventCtx) -> bool {
         let Some(trigger) = self.reset else { return false };
         if let EventCause::ZeroCrossing { index, direction } = ev.cause {
-            if index == self.reset_index() {
+            if index == self.zc_reset() {
                 self.reset_level = Some(if direction == Direction::Rising { 1 } else { -1 });
                 self.reset_crossed_at = ev.t;
                 return true;
             }
         }
-        let level = sign(ev.u[1]);
+        let level = sign(ev.u[RESET]);
         let Some(previous) = self.reset_level else {
             self.reset_level = Some(level);
             return false;
@@ -213,12 +216,8 @@ impl Integrator {
 }
 
 impl Block for Integrator {
-    fn ports(&self) -> Ports {
-        let mut inputs = vec![Port::input("in", false)];
-        if self.reset.is_some() {
-            inputs.push(Port::input("reset", false));
-        }
-        Ports { inputs, outputs: vec![Port::output("out")] }
+    fn ports(&self, spec: &BlockSpec) -> Ports {
+        Ports::declared(spec).without(RESET, self.reset.is_some())
     }
 
     fn num_states(&self) -> usize {
@@ -234,12 +233,12 @@ impl Block for Integrator {
     }
 
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
-        y[0] = ctx.x[0];
+        y[OUT] = ctx.x[0];
     }
 
     fn derivatives(&self, ctx: &Ctx, dx: &mut [f64]) {
         dx[0] = match self.mode {
-            Mode::Free => ctx.u[0],
+            Mode::Free => ctx.u[IN],
             Mode::AtUpper | Mode::AtLower => 0.0,
         };
     }
@@ -253,16 +252,21 @@ impl Block for Integrator {
         if !self.limited || index >= LIMIT_ZCS {
             return self.reset.unwrap_or(Direction::Both);
         }
-        match index {
+        match ZeroCrossing::nth(index) {
             ZC_REACH_UPPER | ZC_LEAVE_LOWER => Direction::Rising,
             _ => Direction::Falling,
         }
     }
 
+    fn zero_crossing_name(&self, index: usize) -> Option<String> {
+        let name = if !self.limited || index >= LIMIT_ZCS { "reset" } else { LIMIT_ZC_NAMES[index] };
+        Some(name.to_string())
+    }
+
     /// Functions of modes other than the current one are held at a constant of the sign
     /// that does not trigger, so only the current mode's boundaries produce events.
     fn zero_crossings(&self, ctx: &Ctx, z: &mut [f64]) {
-        let (x, u) = (ctx.x[0], ctx.u[0]);
+        let (x, u) = (ctx.x[0], ctx.u[IN]);
         if self.limited {
             let free = self.mode == Mode::Free;
             z[ZC_REACH_UPPER] = if free { x - self.upper } else { -1.0 };
@@ -271,7 +275,7 @@ impl Block for Integrator {
             z[ZC_LEAVE_LOWER] = if self.mode == Mode::AtLower { u } else { -1.0 };
         }
         if self.reset.is_some() {
-            z[self.reset_index()] = ctx.u[1];
+            z[self.zc_reset()] = ctx.u[RESET];
         }
     }
 
@@ -308,6 +312,7 @@ impl Block for Integrator {
 mod tests {
     use super::*;
     use blocksim_engine::library::build_block;
+    use blocksim_engine::ports::PortRole;
     use blocksim_engine::ModelErrorKind;
 
     fn build(params: &str) -> Box<dyn Block> {
@@ -337,7 +342,7 @@ mod tests {
         (changed, xs[0], msgs)
     }
 
-    fn zc(index: usize, direction: Direction) -> EventCause {
+    fn zc(index: ZeroCrossing, direction: Direction) -> EventCause {
         EventCause::ZeroCrossing { index, direction }
     }
 
@@ -353,9 +358,11 @@ mod tests {
         assert_eq!(y[0], 7.0);
         assert!(!b.has_modes());
         assert_eq!(b.num_zero_crossings(), 0);
-        let ports = b.ports();
-        assert_eq!(ports.inputs.len(), 1);
-        assert!(!ports.inputs[0].feedthrough);
+        let ports = b.ports(&SPEC);
+        assert_eq!(ports.inputs.len(), 2, "the reset input keeps its slot");
+        assert!(!ports.inputs[IN.index()].feedthrough);
+        assert_eq!(ports.inputs[RESET.index()].role, PortRole::Absent);
+        assert!(!ports.inputs[RESET.index()].is_connectable());
         assert_eq!(b.state_names(), vec!["x".to_string()]);
     }
 
@@ -364,11 +371,12 @@ mod tests {
         let mut b = build("upper = 1\nlower = -1");
         assert!(b.has_modes());
         assert_eq!(b.num_zero_crossings(), 4);
-        assert_eq!(b.zero_crossing_direction(ZC_REACH_UPPER), Direction::Rising);
-        assert_eq!(b.zero_crossing_direction(ZC_REACH_LOWER), Direction::Falling);
+        assert_eq!(b.zero_crossing_direction(ZC_REACH_UPPER.index()), Direction::Rising);
+        assert_eq!(b.zero_crossing_direction(ZC_REACH_LOWER.index()), Direction::Falling);
+        assert_eq!(b.zero_crossing_name(ZC_LEAVE_UPPER.index()).as_deref(), Some("leave_upper"));
         let z = zcs(b.as_ref(), 0.5, &[2.0]);
-        assert_eq!(z[ZC_REACH_UPPER], -0.5);
-        assert_eq!(z[ZC_REACH_LOWER], 1.5);
+        assert_eq!(z[ZC_REACH_UPPER.index()], -0.5);
+        assert_eq!(z[ZC_REACH_LOWER.index()], 1.5);
         assert_eq!(deriv(b.as_ref(), 0.5, &[2.0]), 2.0);
 
         let (changed, x, msgs) = event(b.as_mut(), zc(ZC_REACH_UPPER, Direction::Rising), 1.0 + 1e-12, &[2.0]);
@@ -381,8 +389,11 @@ mod tests {
         assert!(!changed, "ModeCheck agrees with the event");
 
         let z = zcs(b.as_ref(), 1.0, &[0.5]);
-        assert_eq!(z[ZC_LEAVE_UPPER], 0.5);
-        assert!(z[ZC_REACH_UPPER] < 0.0 && z[ZC_REACH_LOWER] > 0.0 && z[ZC_LEAVE_LOWER] < 0.0, "{z:?}");
+        assert_eq!(z[ZC_LEAVE_UPPER.index()], 0.5);
+        assert!(
+            z[ZC_REACH_UPPER.index()] < 0.0 && z[ZC_REACH_LOWER.index()] > 0.0 && z[ZC_LEAVE_LOWER.index()] < 0.0,
+            "{z:?}"
+        );
         let (changed, x, _) = event(b.as_mut(), zc(ZC_LEAVE_UPPER, Direction::Falling), 1.0, &[-1e-9]);
         assert!(changed);
         assert_eq!(x, 1.0);
@@ -397,8 +408,8 @@ mod tests {
         assert_eq!(x, -1.0);
         assert_eq!(msgs, vec!["at lower limit".to_string()]);
         assert_eq!(deriv(b.as_ref(), -1.0, &[-3.0]), 0.0);
-        assert_eq!(zcs(b.as_ref(), -1.0, &[-3.0])[ZC_LEAVE_LOWER], -3.0);
-        assert_eq!(b.zero_crossing_direction(ZC_LEAVE_LOWER), Direction::Rising);
+        assert_eq!(zcs(b.as_ref(), -1.0, &[-3.0])[ZC_LEAVE_LOWER.index()], -3.0);
+        assert_eq!(b.zero_crossing_direction(ZC_LEAVE_LOWER.index()), Direction::Rising);
         let (changed, _, _) = event(b.as_mut(), EventCause::ModeCheck, -1.0, &[0.0]);
         assert!(!changed, "zero input does not release");
         let (changed, _, _) = event(b.as_mut(), EventCause::ModeCheck, -1.0, &[0.2]);
@@ -421,16 +432,17 @@ mod tests {
     #[test]
     fn reset_on_rising_edge() {
         let mut b = build("x0 = 0.25\nreset = \"rising\"\nupper = 1");
-        let ports = b.ports();
+        let ports = b.ports(&SPEC);
         assert_eq!(ports.inputs.iter().map(|p| p.name.as_str()).collect::<Vec<_>>(), ["in", "reset"]);
-        assert!(ports.inputs.iter().all(|p| !p.feedthrough));
+        assert!(ports.inputs.iter().all(|p| !p.feedthrough && p.is_connectable()));
         assert_eq!(b.num_zero_crossings(), 5);
         assert_eq!(b.zero_crossing_direction(4), Direction::Rising);
+        assert_eq!(b.zero_crossing_name(4).as_deref(), Some("reset"));
         assert_eq!(zcs(b.as_ref(), 0.5, &[1.0, -0.3])[4], -0.3);
 
         event(b.as_mut(), zc(ZC_REACH_UPPER, Direction::Rising), 1.0, &[1.0, -1.0]);
         assert_eq!(deriv(b.as_ref(), 1.0, &[1.0, -1.0]), 0.0);
-        let (changed, x, msgs) = event(b.as_mut(), zc(4, Direction::Rising), 1.0, &[1.0, 1e-9]);
+        let (changed, x, msgs) = event(b.as_mut(), zc(ZeroCrossing::nth(4), Direction::Rising), 1.0, &[1.0, 1e-9]);
         assert!(changed);
         assert_eq!(x, 0.25);
         assert_eq!(msgs, vec!["reset".to_string()]);
@@ -443,7 +455,7 @@ mod tests {
         assert_eq!(b.num_zero_crossings(), 1);
         assert_eq!(b.zero_crossing_direction(0), Direction::Both);
         assert_eq!(zcs(b.as_ref(), 5.0, &[0.0, 0.7]), vec![0.7]);
-        let (changed, x, _) = event(b.as_mut(), zc(0, Direction::Falling), 5.0, &[0.0, -0.1]);
+        let (changed, x, _) = event(b.as_mut(), zc(ZeroCrossing::nth(0), Direction::Falling), 5.0, &[0.0, -0.1]);
         assert!(changed);
         assert_eq!(x, -2.0);
         let b = build("reset = \"falling\"");
@@ -474,7 +486,7 @@ mod tests {
     fn located_reset_crossing_stopping_at_zero_resets_once() {
         let mut b = build("x0 = 2\nreset = \"falling\"");
         event(b.as_mut(), EventCause::ModeCheck, 3.0, &[0.0, 1.0]);
-        let (changed, x, _) = event(b.as_mut(), zc(0, Direction::Falling), 3.0, &[0.0, 0.0]);
+        let (changed, x, _) = event(b.as_mut(), zc(ZeroCrossing::nth(0), Direction::Falling), 3.0, &[0.0, 0.0]);
         assert!(changed);
         assert_eq!(x, 2.0);
         let (changed, _, _) = event(b.as_mut(), EventCause::ModeCheck, 3.0, &[0.0, 0.0]);

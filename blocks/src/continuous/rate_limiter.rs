@@ -1,8 +1,7 @@
 //! `rate_limiter`: follow the input with a bounded rate of change.
 
-use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, EventCtx, ModelError, ParamKind, ParamSpec, Port, PortDoc, Ports,
-};
+use blocksim_engine::ports::{Input, Output, PortDecl};
+use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, EventCtx, ModelError, ParamKind, ParamSpec};
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "rate_limiter",
@@ -31,11 +30,15 @@ pub const SPEC: BlockSpec = BlockSpec {
         ),
         ParamSpec::optional("initial", ParamKind::Scalar(None), "0", "output before the first step (output unit)"),
     ],
-    inputs: &[PortDoc { name: "in", doc: "u" }],
-    outputs: &[PortDoc { name: "out", doc: "y: u with its rate of change limited to [falling, rising]" }],
+    inputs: &[PortDecl::input("in", "u").feedthrough()],
+    outputs: &[PortDecl::output("out", "y: u with its rate of change limited to [falling, rising]")],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
+
+const IN: Input = Input::named(&SPEC, "in");
+const OUT: Output = Output::named(&SPEC, "out");
 
 #[derive(Clone)]
 struct RateLimiter {
@@ -82,12 +85,8 @@ impl RateLimiter {
 }
 
 impl Block for RateLimiter {
-    fn ports(&self) -> Ports {
-        Ports { inputs: vec![Port::input("in", true)], outputs: vec![Port::output("out")] }
-    }
-
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
-        y[0] = self.limited(ctx.t, ctx.u[0]);
+        y[OUT] = self.limited(ctx.t, ctx.u[IN]);
     }
 
     /// Only to learn the start time: the loop runs event iteration there before the first step.
@@ -108,7 +107,7 @@ impl Block for RateLimiter {
     /// Re-anchors the bounds at this step. The output at this instant is unchanged (it is
     /// the anchor itself), so the solver need not re-evaluate.
     fn major_step(&mut self, ctx: &Ctx) -> bool {
-        self.y_prev = self.limited(ctx.t, ctx.u[0]);
+        self.y_prev = self.limited(ctx.t, ctx.u[IN]);
         self.t_prev = Some(ctx.t);
         false
     }
@@ -143,7 +142,7 @@ mod tests {
     #[test]
     fn slews_from_initial_between_major_steps() {
         let mut b = build("rising = 2\nfalling = -1\ninitial = 1");
-        assert!(b.ports().inputs[0].feedthrough);
+        assert!(b.ports(&SPEC).inputs[IN.index()].feedthrough);
         assert_eq!(out(b.as_ref(), 10.0, 5.0), 1.0, "before the start time is known: y = initial");
         assert!(!start(b.as_mut(), 10.0), "learning the start time is not a change");
         assert_eq!(out(b.as_ref(), 10.0, 5.0), 1.0);

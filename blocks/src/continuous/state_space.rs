@@ -1,9 +1,8 @@
 //! `state_space`: a linear time-invariant system dx/dt = A x + B u, y = C x + D u.
 
+use blocksim_engine::ports::{Input, PortDecl};
 use blocksim_engine::value::Value;
-use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, ModelError, ParamKind, ParamSpec, Port, PortDoc, Ports,
-};
+use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, ModelError, ParamKind, ParamSpec, Port, Ports};
 use nalgebra::{DMatrix, DVector};
 
 pub const SPEC: BlockSpec = BlockSpec {
@@ -32,8 +31,9 @@ pub const SPEC: BlockSpec = BlockSpec {
         ),
         ParamSpec::optional("x0", ParamKind::List(None), "[]", "initial state, N entries (state units); [] = zeros"),
     ],
-    inputs: &[PortDoc { name: "in1..inM", doc: "u_j (`in` when M = 1)" }],
-    outputs: &[PortDoc { name: "out1..outP", doc: "y_i = sum_k C_ik x_k + sum_j D_ij u_j (`out` when P = 1)" }],
+    inputs: &[PortDecl::input("in1..inM", "u_j (`in` when M = 1); direct feedthrough iff column j of D is non-zero")],
+    outputs: &[PortDecl::output("out1..outP", "y_i = sum_k C_ik x_k + sum_j D_ij u_j (`out` when P = 1)")],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
@@ -59,24 +59,25 @@ impl LinearSystem {
     }
 }
 
-fn port_names(prefix: &str, n: usize) -> Vec<String> {
+/// The `n` ports of the pattern `decl` declares: `prefix` for one, `prefix1..prefixN`
+/// otherwise.
+fn numbered(decl: &PortDecl, prefix: &str, n: usize) -> Vec<Port> {
     if n == 1 {
-        vec![prefix.to_string()]
+        vec![Port::like(decl, prefix)]
     } else {
-        (1..=n).map(|i| format!("{prefix}{i}")).collect()
+        (1..=n).map(|i| Port::like(decl, format!("{prefix}{i}"))).collect()
     }
 }
 
 impl Block for LinearSystem {
-    fn ports(&self) -> Ports {
-        Ports {
-            inputs: port_names("in", self.b.ncols())
-                .into_iter()
-                .zip(&self.feedthrough)
-                .map(|(name, &ft)| Port::input(name, ft))
-                .collect(),
-            outputs: port_names("out", self.c.nrows()).into_iter().map(Port::output).collect(),
+    /// From the first input and output `spec` declares: the pattern `in1..inM` /
+    /// `out1..outP` of `state_space`, or `transfer_fcn`'s single `in` and `out`.
+    fn ports(&self, spec: &BlockSpec) -> Ports {
+        let mut inputs = numbered(&spec.inputs[0], "in", self.b.ncols());
+        for (port, &ft) in inputs.iter_mut().zip(&self.feedthrough) {
+            port.feedthrough = ft;
         }
+        Ports { inputs, outputs: numbered(&spec.outputs[0], "out", self.c.nrows()) }
     }
 
     fn num_states(&self) -> usize {
@@ -95,7 +96,7 @@ impl Block for LinearSystem {
             }
             for (j, &ft) in self.feedthrough.iter().enumerate() {
                 if ft {
-                    acc += self.d[(i, j)] * ctx.u[j];
+                    acc += self.d[(i, j)] * ctx.u[Input::nth(j)];
                 }
             }
             *yi = acc;
@@ -247,7 +248,7 @@ mod tests {
         let mut x0 = [f64::NAN; 2];
         b.initial_states(&mut x0);
         assert_eq!(x0, [0.1, 0.0]);
-        let ports = b.ports();
+        let ports = b.ports(&SPEC);
         assert_eq!(ports.inputs, vec![Port::input("in", false)]);
         assert_eq!(ports.outputs.iter().map(|p| p.name.as_str()).collect::<Vec<_>>(), ["out1", "out2"]);
         let ctx = Ctx { t: 0.0, x: &[0.1, -0.5], u: &[3.0] };
@@ -262,7 +263,7 @@ mod tests {
     #[test]
     fn feedthrough_per_column_of_d() {
         let b = build("A = [[-1]]\nB = [[1, 2, 3]]\nC = [[1], [2]]\nD = [[0, 5, 0], [0, 1, 0]]");
-        let ports = b.ports();
+        let ports = b.ports(&SPEC);
         let names: Vec<_> = ports.inputs.iter().map(|p| (p.name.as_str(), p.feedthrough)).collect();
         assert_eq!(names, [("in1", false), ("in2", true), ("in3", false)]);
         let mut y = [f64::NAN; 2];
@@ -278,13 +279,13 @@ mod tests {
     fn flat_vectors_and_scalars() {
         // N = 1: B flat is a row (M = 2), C flat is a column (P = 3).
         let b = build("A = -2\nB = [1, 1]\nC = [1, 2, 3]\nD = [[0, 0], [0, 0], [1, 0]]");
-        let ports = b.ports();
+        let ports = b.ports(&SPEC);
         assert_eq!(ports.inputs.len(), 2);
         assert_eq!(ports.outputs.len(), 3);
         // N = 2: C flat is a row (P = 1), D a lone number.
         let b = build("A = [[0, 1], [0, 0]]\nB = [0, 1]\nC = [1, 0]\nD = 2");
-        assert_eq!(b.ports().outputs, vec![Port::output("out")]);
-        assert_eq!(b.ports().inputs, vec![Port::input("in", true)]);
+        assert_eq!(b.ports(&SPEC).outputs, vec![Port::output("out")]);
+        assert_eq!(b.ports(&SPEC).inputs, vec![Port::input("in", true)]);
         let mut y = [f64::NAN];
         b.outputs(&Ctx { t: 0.0, x: &[3.0, 4.0], u: &[0.5] }, &mut y);
         assert_eq!(y, [4.0]);

@@ -1,6 +1,7 @@
 //! `transfer_fcn`: a SISO linear system given as a ratio of polynomials in s.
 
-use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, ModelError, ParamKind, ParamSpec, PortDoc};
+use blocksim_engine::ports::PortDecl;
+use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, ModelError, ParamKind, ParamSpec};
 use nalgebra::{DMatrix, DVector};
 
 use super::state_space::LinearSystem;
@@ -32,8 +33,11 @@ pub const SPEC: BlockSpec = BlockSpec {
             "denominator coefficients, descending powers of s; den[0] != 0",
         ),
     ],
-    inputs: &[PortDoc { name: "in", doc: "u" }],
-    outputs: &[PortDoc { name: "out", doc: "y, with Y(s) = num(s)/den(s) U(s)" }],
+    // The runtime (`state_space`'s) lists the ports from these, one of each, with the input
+    // direct feedthrough iff the transfer function is proper.
+    inputs: &[PortDecl::input("in", "u (direct feedthrough iff proper: numerator degree = denominator degree)")],
+    outputs: &[PortDecl::output("out", "y, with Y(s) = num(s)/den(s) U(s)")],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
@@ -124,7 +128,8 @@ mod tests {
 
         let blk = build("num = [4, 6]\nden = [2, 6, 4]");
         assert_eq!(blk.num_states(), 2);
-        assert_eq!(blk.ports().inputs, vec![Port::input("in", false)]);
+        assert_eq!(blk.ports(&SPEC).inputs, vec![Port::input("in", false)]);
+        assert_eq!(blk.ports(&SPEC).outputs, vec![Port::output("out")]);
         let mut x0 = [f64::NAN; 2];
         blk.initial_states(&mut x0);
         assert_eq!(x0, [0.0, 0.0]);
@@ -151,7 +156,7 @@ mod tests {
         assert_eq!(c, DMatrix::from_row_slice(1, 2, &[-3.0, -1.0]));
         assert_eq!(d[(0, 0)], 1.0);
         let blk = build("num = [1, 0, 1]\nden = [1, 3, 2]");
-        assert_eq!(blk.ports().inputs, vec![Port::input("in", true)]);
+        assert_eq!(blk.ports(&SPEC).inputs, vec![Port::input("in", true)]);
         let mut y = [f64::NAN];
         blk.outputs(&Ctx { t: 0.0, x: &[1.0, 1.0], u: &[5.0] }, &mut y);
         assert_eq!(y, [-4.0 + 5.0]);

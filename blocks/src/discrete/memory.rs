@@ -1,8 +1,7 @@
 //! `memory`: output the input of the previous major step.
 
-use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, ModelError, ParamKind, ParamSpec, Port, PortDoc, Ports,
-};
+use blocksim_engine::ports::{Input, Output, PortDecl};
+use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, ModelError, ParamKind, ParamSpec};
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "memory",
@@ -18,11 +17,15 @@ pub const SPEC: BlockSpec = BlockSpec {
         "0",
         "output before the first major step (unit of the input)",
     )],
-    inputs: &[PortDoc { name: "in", doc: "u, stored after every accepted step" }],
-    outputs: &[PortDoc { name: "out", doc: "y = u at the previous major step" }],
+    inputs: &[PortDecl::input("in", "u, stored after every accepted step")],
+    outputs: &[PortDecl::output("out", "y = u at the previous major step")],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
+
+const IN: Input = Input::named(&SPEC, "in");
+const OUT: Output = Output::named(&SPEC, "out");
 
 #[derive(Clone)]
 struct Memory {
@@ -34,12 +37,8 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
 }
 
 impl Block for Memory {
-    fn ports(&self) -> Ports {
-        Ports { inputs: vec![Port::input("in", false)], outputs: vec![Port::output("out")] }
-    }
-
     fn outputs(&self, _ctx: &Ctx, y: &mut [f64]) {
-        y[0] = self.stored;
+        y[OUT] = self.stored;
     }
 
     fn wants_major_steps(&self) -> bool {
@@ -48,8 +47,8 @@ impl Block for Memory {
 
     /// Stores the input; reports a change unless the stored value is bit-for-bit the same.
     fn major_step(&mut self, ctx: &Ctx) -> bool {
-        let changed = ctx.u[0].to_bits() != self.stored.to_bits();
-        self.stored = ctx.u[0];
+        let changed = ctx.u[IN].to_bits() != self.stored.to_bits();
+        self.stored = ctx.u[IN];
         changed
     }
 }
@@ -63,7 +62,7 @@ mod tests {
     fn outputs_previous_major_step_input() {
         let mut b = build(&TYPE, "initial = 4");
         assert!(b.wants_major_steps());
-        assert!(!b.ports().inputs[0].feedthrough);
+        assert!(!b.ports(&SPEC).inputs[IN.index()].feedthrough);
         assert_eq!(out(b.as_ref(), 0.0, f64::NAN), 4.0);
         assert!(b.major_step(&Ctx { t: 0.1, x: &[], u: &[1.5] }), "new value: output changed");
         assert_eq!(out(b.as_ref(), 0.15, f64::NAN), 1.5);

@@ -1,8 +1,7 @@
 //! `unit_delay`: delay the input by one sample period.
 
-use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Port, PortDoc, Ports, SampleTime,
-};
+use blocksim_engine::ports::{Input, Output, PortDecl};
+use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, SampleTime};
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "unit_delay",
@@ -29,11 +28,15 @@ pub const SPEC: BlockSpec = BlockSpec {
             "x[0]: output up to the second hit (unit of the input)",
         ),
     ],
-    inputs: &[PortDoc { name: "in", doc: "u[k], stored at each hit" }],
-    outputs: &[PortDoc { name: "out", doc: "y[k] = u[k-1]" }],
+    inputs: &[PortDecl::input("in", "u[k], stored at each hit")],
+    outputs: &[PortDecl::output("out", "y[k] = u[k-1]")],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
+
+const IN: Input = Input::named(&SPEC, "in");
+const OUT: Output = Output::named(&SPEC, "out");
 
 #[derive(Clone)]
 struct UnitDelay {
@@ -51,12 +54,8 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
 }
 
 impl Block for UnitDelay {
-    fn ports(&self) -> Ports {
-        Ports { inputs: vec![Port::input("in", false)], outputs: vec![Port::output("out")] }
-    }
-
     fn outputs(&self, _ctx: &Ctx, y: &mut [f64]) {
-        y[0] = self.held;
+        y[OUT] = self.held;
     }
 
     fn sample_time(&self) -> Option<SampleTime> {
@@ -65,11 +64,11 @@ impl Block for UnitDelay {
 
     fn sample_outputs(&mut self, _ctx: &Ctx, y: &mut [f64]) {
         self.held = self.state;
-        y[0] = self.held;
+        y[OUT] = self.held;
     }
 
     fn sample_update(&mut self, ctx: &Ctx) {
-        self.state = ctx.u[0];
+        self.state = ctx.u[IN];
     }
 }
 
@@ -91,7 +90,7 @@ mod tests {
     #[test]
     fn delays_by_one_sample() {
         let mut b = build(&TYPE, "sample_time = 0.5\noffset = 0\ninitial = 7");
-        assert!(!b.ports().inputs[0].feedthrough);
+        assert!(!b.ports(&SPEC).inputs[IN.index()].feedthrough);
         assert_eq!(b.sample_time(), Some(SampleTime { period_s: 0.5, offset_s: 0.0 }));
         assert_eq!(out(b.as_ref(), 0.0, f64::NAN), 7.0, "before the first hit: initial");
         assert_eq!(hit(b.as_mut(), 0.0, 1.0), 7.0, "y[0] = initial");

@@ -1,8 +1,7 @@
 //! `zero_order_hold`: sample the input periodically and hold it between samples.
 
-use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Port, PortDoc, Ports, SampleTime,
-};
+use blocksim_engine::ports::{Input, Output, PortDecl};
+use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, SampleTime};
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "zero_order_hold",
@@ -21,11 +20,15 @@ pub const SPEC: BlockSpec = BlockSpec {
         ),
         ParamSpec::optional("initial", ParamKind::Scalar(None), "0", "output before the first hit (unit of the input)"),
     ],
-    inputs: &[PortDoc { name: "in", doc: "u, sampled at the hits" }],
-    outputs: &[PortDoc { name: "out", doc: "y = u at the last hit" }],
+    inputs: &[PortDecl::input("in", "u, sampled at the hits").feedthrough()],
+    outputs: &[PortDecl::output("out", "y = u at the last hit")],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
+
+const IN: Input = Input::named(&SPEC, "in");
+const OUT: Output = Output::named(&SPEC, "out");
 
 #[derive(Clone)]
 struct ZeroOrderHold {
@@ -39,12 +42,8 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
 }
 
 impl Block for ZeroOrderHold {
-    fn ports(&self) -> Ports {
-        Ports { inputs: vec![Port::input("in", true)], outputs: vec![Port::output("out")] }
-    }
-
     fn outputs(&self, _ctx: &Ctx, y: &mut [f64]) {
-        y[0] = self.held;
+        y[OUT] = self.held;
     }
 
     fn sample_time(&self) -> Option<SampleTime> {
@@ -52,8 +51,8 @@ impl Block for ZeroOrderHold {
     }
 
     fn sample_outputs(&mut self, ctx: &Ctx, y: &mut [f64]) {
-        self.held = ctx.u[0];
-        y[0] = self.held;
+        self.held = ctx.u[IN];
+        y[OUT] = self.held;
     }
 }
 
@@ -68,7 +67,7 @@ mod tests {
     fn latches_at_hits_and_holds_between() {
         let mut b = build(&TYPE, "sample_time = 0.01\noffset = 0.002\ninitial = -1");
         assert_eq!(b.sample_time(), Some(SampleTime { period_s: 0.01, offset_s: 0.002 }));
-        assert!(b.ports().inputs[0].feedthrough);
+        assert!(b.ports(&SPEC).inputs[IN.index()].feedthrough);
         assert_eq!(out(b.as_ref(), 0.0, 5.0), -1.0, "initial before the first hit");
         let mut y = [f64::NAN];
         b.sample_outputs(&Ctx { t: 0.002, x: &[], u: &[5.0] }, &mut y);

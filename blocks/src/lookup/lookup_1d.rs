@@ -1,8 +1,8 @@
 //! `lookup_1d`: a one-dimensional table y = f(u) interpolated between breakpoints.
 
+use blocksim_engine::ports::{Input, Output, PortDecl, ZeroCrossing};
 use blocksim_engine::{
     Block, BlockSpec, BlockType, BuildCtx, Ctx, Direction, EventCause, EventCtx, ModelError, ParamKind, ParamSpec,
-    Port, PortDoc, Ports,
 };
 
 use super::{breakpoints, fraction, segment};
@@ -46,11 +46,19 @@ pub const SPEC: BlockSpec = BlockSpec {
             "beyond the ends: hold the end value, or extend the end segment (linear interpolation only)",
         ),
     ],
-    inputs: &[PortDoc { name: "in", doc: "u" }],
-    outputs: &[PortDoc { name: "out", doc: "y = f(u)" }],
+    inputs: &[PortDecl::input("in", "u").feedthrough()],
+    outputs: &[PortDecl::output("out", "y = f(u)")],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
+
+const IN: Input = Input::named(&SPEC, "in");
+const OUT: Output = Output::named(&SPEC, "out");
+/// Flat interpolation only (linear has no zero crossings, so the spec declares none):
+/// u - (upper edge of the cell), then u - (lower edge).
+const ZC_UPPER_EDGE: ZeroCrossing = ZeroCrossing::nth(0);
+const ZC_LOWER_EDGE: ZeroCrossing = ZeroCrossing::nth(1);
 
 #[derive(Clone)]
 enum Method {
@@ -116,14 +124,10 @@ fn cell_of(edges: &[f64], u: f64) -> usize {
 }
 
 impl Block for Lookup1d {
-    fn ports(&self) -> Ports {
-        Ports { inputs: vec![Port::input("in", true)], outputs: vec![Port::output("out")] }
-    }
-
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
-        y[0] = match &self.method {
+        y[OUT] = match &self.method {
             Method::Linear { extrapolate } => {
-                let (bp, u) = (&self.breakpoints, ctx.u[0]);
+                let (bp, u) = (&self.breakpoints, ctx.u[IN]);
                 let i = segment(bp, u);
                 let f = fraction(bp, i, u, *extrapolate);
                 self.table[i] + f * (self.table[i + 1] - self.table[i])
@@ -140,19 +144,24 @@ impl Block for Lookup1d {
     }
 
     fn zero_crossing_direction(&self, index: usize) -> Direction {
-        if index == 0 {
+        if index == ZC_UPPER_EDGE.index() {
             Direction::Rising
         } else {
             Direction::Falling
         }
     }
 
+    fn zero_crossing_name(&self, index: usize) -> Option<String> {
+        let name = if index == ZC_UPPER_EDGE.index() { "upper_edge" } else { "lower_edge" };
+        Some(name.to_string())
+    }
+
     fn zero_crossings(&self, ctx: &Ctx, z: &mut [f64]) {
         if let Method::Flat { edges, cell, .. } = &self.method {
             let upper = edges.get(*cell).copied().unwrap_or(f64::INFINITY);
             let lower = if *cell == 0 { f64::NEG_INFINITY } else { edges[*cell - 1] };
-            z[0] = ctx.u[0] - upper;
-            z[1] = ctx.u[0] - lower;
+            z[ZC_UPPER_EDGE] = ctx.u[IN] - upper;
+            z[ZC_LOWER_EDGE] = ctx.u[IN] - lower;
         }
     }
 
@@ -162,10 +171,10 @@ impl Block for Lookup1d {
 
     fn on_event(&mut self, ev: &mut EventCtx) {
         if let Method::Flat { edges, cell, fell_at } = &mut self.method {
-            if let EventCause::ZeroCrossing { index: 1, .. } = ev.cause {
+            if let EventCause::ZeroCrossing { index: ZC_LOWER_EDGE, .. } = ev.cause {
                 *fell_at = ev.t;
             }
-            let u = ev.u[0];
+            let u = ev.u[IN];
             let mut new = cell_of(edges, u);
             if new > 0 && u == edges[new - 1] && ev.t == *fell_at {
                 new -= 1;
@@ -216,6 +225,7 @@ mod tests {
     #[test]
     fn linear_at_between_and_beyond_breakpoints() {
         let b = build(TABLE);
+        assert!(b.ports(&SPEC).inputs[IN.index()].feedthrough);
         assert!(!b.has_modes());
         assert_eq!(b.num_zero_crossings(), 0);
         assert_eq!(out(b.as_ref(), 0.0), 10.0);
@@ -241,8 +251,9 @@ mod tests {
         let mut b = build(&format!("{TABLE}\ninterpolation = \"previous\""));
         assert!(b.has_modes());
         assert_eq!(b.num_zero_crossings(), 2);
-        assert_eq!(b.zero_crossing_direction(0), Direction::Rising);
-        assert_eq!(b.zero_crossing_direction(1), Direction::Falling);
+        assert_eq!(b.zero_crossing_direction(ZC_UPPER_EDGE.index()), Direction::Rising);
+        assert_eq!(b.zero_crossing_direction(ZC_LOWER_EDGE.index()), Direction::Falling);
+        assert_eq!(b.zero_crossing_name(ZC_LOWER_EDGE.index()).as_deref(), Some("lower_edge"));
         assert!(!mode_check(b.as_mut(), 0.5));
         assert_eq!(out(b.as_ref(), 0.5), 10.0);
         assert_eq!(out(b.as_ref(), 1.2), 10.0, "mode is fixed during a step");
@@ -264,7 +275,7 @@ mod tests {
         assert_eq!(out(b.as_ref(), 2.0), 20.0);
         let mut msgs = Vec::new();
         let u = [1.0];
-        let falling = EventCause::ZeroCrossing { index: 1, direction: Direction::Falling };
+        let falling = EventCause::ZeroCrossing { index: ZC_LOWER_EDGE, direction: Direction::Falling };
         let mut ev = EventCtx::new(0.0, falling, &mut [], &u, &mut msgs);
         b.on_event(&mut ev);
         assert!(ev.has_changed(), "on its way below breakpoint 1");

@@ -1,9 +1,8 @@
 //! `lookup_2d`: a two-dimensional table y = f(u1, u2) with bilinear interpolation.
 
+use blocksim_engine::ports::{Input, Output, PortDecl};
 use blocksim_engine::value::Value;
-use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Port, PortDoc, Ports,
-};
+use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Ports};
 
 use super::{breakpoints, fraction, segment};
 
@@ -45,13 +44,18 @@ pub const SPEC: BlockSpec = BlockSpec {
         ),
     ],
     inputs: &[
-        PortDoc { name: "in1", doc: "u1, looked up along the rows" },
-        PortDoc { name: "in2", doc: "u2, looked up along the columns" },
+        PortDecl::input("in1", "u1, looked up along the rows").feedthrough(),
+        PortDecl::input("in2", "u2, looked up along the columns").feedthrough(),
     ],
-    outputs: &[PortDoc { name: "out", doc: "y = f(u1, u2)" }],
+    outputs: &[PortDecl::output("out", "y = f(u1, u2), of the dimension of the table's quantities")],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
+
+const IN1: Input = Input::named(&SPEC, "in1");
+const IN2: Input = Input::named(&SPEC, "in2");
+const OUT: Output = Output::named(&SPEC, "out");
 
 #[derive(Clone)]
 struct Lookup2d {
@@ -106,21 +110,20 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
 }
 
 impl Block for Lookup2d {
-    fn ports(&self) -> Ports {
-        Ports {
-            inputs: vec![Port::input("in1", true), Port::input("in2", true)],
-            outputs: vec![Port::output("out").with_dim(self.dim)],
-        }
+    fn ports(&self, spec: &BlockSpec) -> Ports {
+        let mut ports = Ports::declared(spec);
+        ports.outputs[OUT.index()].dim = self.dim;
+        ports
     }
 
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
-        let (u1, u2) = (ctx.u[0], ctx.u[1]);
+        let (u1, u2) = (ctx.u[IN1], ctx.u[IN2]);
         let (i, j) = (segment(&self.rows, u1), segment(&self.cols, u2));
         let f = fraction(&self.rows, i, u1, self.extrapolate);
         let g = fraction(&self.cols, j, u2, self.extrapolate);
         let nc = self.cols.len();
         let at = |r: usize, c: usize| self.table[r * nc + c];
-        y[0] = (1.0 - f) * ((1.0 - g) * at(i, j) + g * at(i, j + 1))
+        y[OUT] = (1.0 - f) * ((1.0 - g) * at(i, j) + g * at(i, j + 1))
             + f * ((1.0 - g) * at(i + 1, j) + g * at(i + 1, j + 1));
     }
 }
@@ -155,7 +158,8 @@ mod tests {
     #[test]
     fn bilinear_at_and_between_breakpoints() {
         let b = build(MAP);
-        let ports = b.ports();
+        let ports = b.ports(&SPEC);
+        assert_eq!(ports.inputs.iter().map(|p| p.name.as_str()).collect::<Vec<_>>(), ["in1", "in2"]);
         assert!(ports.inputs.iter().all(|p| p.feedthrough));
         for (u1, u2) in [(0.0, 0.0), (1.0, 2.0), (3.0, 0.0), (0.5, 1.0), (2.0, 0.5), (2.9, 1.9)] {
             let y = out(b.as_ref(), u1, u2);
@@ -204,7 +208,7 @@ mod tests {
     fn quantities_in_the_table() {
         let map = "row_breakpoints = [0, 1]\ncolumn_breakpoints = [0, 1]\n";
         let b = build(&format!("{map}table = [[\"100 N*m\", 200], [\"0.3 kN*m\", \"400 N*m\"]]"));
-        assert_eq!(b.ports().outputs[0].dim, Some(Dim::TORQUE));
+        assert_eq!(b.ports(&SPEC).outputs[OUT.index()].dim, Some(Dim::TORQUE));
         assert!((out(b.as_ref(), 1.0, 0.0) - 300.0).abs() < 1e-9);
         assert!((out(b.as_ref(), 0.5, 0.5) - 250.0).abs() < 1e-9);
         let Err(e) = build_block(&TYPE, &format!("{map}table = [[\"100 N*m\", 200], [\"3 kg\", 4]]")) else {
@@ -212,7 +216,7 @@ mod tests {
         };
         assert_eq!(e.kind, ModelErrorKind::Dimension);
         let Ok(b) = build_block(&TYPE, &format!("{map}table = [[1, 2], [3, 4]]")) else { panic!("build failed") };
-        assert_eq!(b.ports().outputs[0].dim, None, "plain numbers: dimension unknown");
+        assert_eq!(b.ports(&SPEC).outputs[OUT.index()].dim, None, "plain numbers: dimension unknown");
     }
 
     #[test]

@@ -1,8 +1,7 @@
 //! `abs`: absolute value, with the sign held as a mode.
 
-use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Direction, EventCause, EventCtx, ModelError, Port, PortDoc, Ports,
-};
+use blocksim_engine::ports::{Input, Output, PortDecl, ZeroCrossing, ZeroCrossingDecl};
+use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, Direction, EventCause, EventCtx, ModelError};
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "abs",
@@ -13,11 +12,17 @@ pub const SPEC: BlockSpec = BlockSpec {
         (both directions) marks the switch: rising -> positive, falling -> negative. ModeCheck \
         sets the mode from the sign of u (u = 0 keeps the current mode).",
     params: &[],
-    inputs: &[PortDoc { name: "in", doc: "u" }],
-    outputs: &[PortDoc { name: "out", doc: "y = |u| (from the mode)" }],
+    inputs: &[PortDecl::input("in", "u").feedthrough()],
+    outputs: &[PortDecl::output("out", "y = |u| (from the mode)")],
+    zero_crossings: &[ZeroCrossingDecl { name: "input", direction: Direction::Both, doc: "the input changes sign" }],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
+
+const IN: Input = Input::named(&SPEC, "in");
+const OUT: Output = Output::named(&SPEC, "out");
+const ZC_INPUT: ZeroCrossing = ZeroCrossing::named(&SPEC, "input");
 
 #[derive(Clone)]
 struct Abs {
@@ -29,20 +34,12 @@ fn build(_ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
 }
 
 impl Block for Abs {
-    fn ports(&self) -> Ports {
-        Ports { inputs: vec![Port::input("in", true)], outputs: vec![Port::output("out")] }
-    }
-
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
-        y[0] = if self.negative { -ctx.u[0] } else { ctx.u[0] };
-    }
-
-    fn num_zero_crossings(&self) -> usize {
-        1
+        y[OUT] = if self.negative { -ctx.u[IN] } else { ctx.u[IN] };
     }
 
     fn zero_crossings(&self, ctx: &Ctx, z: &mut [f64]) {
-        z[0] = ctx.u[0];
+        z[ZC_INPUT] = ctx.u[IN];
     }
 
     fn has_modes(&self) -> bool {
@@ -50,7 +47,7 @@ impl Block for Abs {
     }
 
     fn on_event(&mut self, ev: &mut EventCtx) {
-        let u = ev.u[0];
+        let u = ev.u[IN];
         let negative = match ev.cause {
             EventCause::ZeroCrossing { direction, .. } if u == 0.0 => direction == Direction::Falling,
             _ if u == 0.0 => self.negative,
@@ -106,23 +103,24 @@ mod tests {
     #[test]
     fn zero_crossing_is_the_input() {
         let b = built();
-        assert_eq!(b.num_zero_crossings(), 1);
-        assert_eq!(b.zero_crossing_direction(0), Direction::Both);
+        assert_eq!(SPEC.zero_crossings.len(), 1);
+        assert_eq!(SPEC.zero_crossings[ZC_INPUT.index()].direction, Direction::Both);
+        assert!(b.ports(&SPEC).inputs[IN.index()].feedthrough);
         let mut z = [0.0];
         for u in [-2.0, 0.5] {
             b.zero_crossings(&Ctx { t: 0.0, x: &[], u: &[u] }, &mut z);
-            assert_eq!(z[0], u);
+            assert_eq!(z[ZC_INPUT], u);
         }
     }
 
     #[test]
     fn crossing_exactly_at_zero_uses_direction() {
         let mut b = built();
-        let falling = EventCause::ZeroCrossing { index: 0, direction: Direction::Falling };
+        let falling = EventCause::ZeroCrossing { index: ZC_INPUT, direction: Direction::Falling };
         assert!(event(b.as_mut(), 0.0, falling));
         assert!(!event(b.as_mut(), 0.0, EventCause::ModeCheck), "u = 0 keeps the mode");
         assert_eq!(out(b.as_ref(), -0.25), 0.25);
-        let rising = EventCause::ZeroCrossing { index: 0, direction: Direction::Rising };
+        let rising = EventCause::ZeroCrossing { index: ZC_INPUT, direction: Direction::Rising };
         assert!(event(b.as_mut(), 0.0, rising));
         assert_eq!(out(b.as_ref(), 0.25), 0.25);
     }

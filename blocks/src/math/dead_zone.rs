@@ -1,10 +1,11 @@
 //! `dead_zone`: zero output inside [start, end], offset input outside, with the region held as a mode.
 
+use blocksim_engine::ports::{Input, Output, PortDecl, ZeroCrossing, ZeroCrossingDecl};
 use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, EventCtx, ModelError, ParamKind, ParamSpec, Port, PortDoc, Ports,
+    Block, BlockSpec, BlockType, BuildCtx, Ctx, Direction, EventCtx, ModelError, ParamKind, ParamSpec,
 };
 
-use super::saturation::{next_region, Region};
+use super::saturation::{next_region, Edges, Region};
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "dead_zone",
@@ -23,11 +24,21 @@ pub const SPEC: BlockSpec = BlockSpec {
             "upper edge of the dead band (unit of the input, SI); >= start",
         ),
     ],
-    inputs: &[PortDoc { name: "in", doc: "u" }],
-    outputs: &[PortDoc { name: "out", doc: "y = u - start below, 0 inside, u - end above (from the mode)" }],
+    inputs: &[PortDecl::input("in", "u").feedthrough()],
+    outputs: &[PortDecl::output("out", "y = u - start below, 0 inside, u - end above (from the mode)")],
+    zero_crossings: &[
+        ZeroCrossingDecl { name: "band_end", direction: Direction::Both, doc: "z1 = u - end" },
+        ZeroCrossingDecl { name: "band_start", direction: Direction::Both, doc: "z2 = u - start" },
+    ],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
+
+const IN: Input = Input::named(&SPEC, "in");
+const OUT: Output = Output::named(&SPEC, "out");
+const ZC_END: ZeroCrossing = ZeroCrossing::named(&SPEC, "band_end");
+const ZC_START: ZeroCrossing = ZeroCrossing::named(&SPEC, "band_start");
 
 #[derive(Clone)]
 struct DeadZone {
@@ -48,25 +59,17 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
 }
 
 impl Block for DeadZone {
-    fn ports(&self) -> Ports {
-        Ports { inputs: vec![Port::input("in", true)], outputs: vec![Port::output("out")] }
-    }
-
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
-        y[0] = match self.mode {
-            Region::Below => ctx.u[0] - self.start,
+        y[OUT] = match self.mode {
+            Region::Below => ctx.u[IN] - self.start,
             Region::Inside => 0.0,
-            Region::Above => ctx.u[0] - self.end,
+            Region::Above => ctx.u[IN] - self.end,
         };
     }
 
-    fn num_zero_crossings(&self) -> usize {
-        2
-    }
-
     fn zero_crossings(&self, ctx: &Ctx, z: &mut [f64]) {
-        z[0] = ctx.u[0] - self.end;
-        z[1] = ctx.u[0] - self.start;
+        z[ZC_END] = ctx.u[IN] - self.end;
+        z[ZC_START] = ctx.u[IN] - self.start;
     }
 
     fn has_modes(&self) -> bool {
@@ -74,7 +77,8 @@ impl Block for DeadZone {
     }
 
     fn on_event(&mut self, ev: &mut EventCtx) {
-        let mode = next_region(self.mode, ev.u[0], self.start, self.end, ev.cause);
+        let edges = Edges { hi: ZC_END, lo: ZC_START };
+        let mode = next_region(self.mode, ev.u[IN], self.start, self.end, ev.cause, edges);
         if mode != self.mode {
             self.mode = mode;
             ev.changed(match mode {
@@ -90,7 +94,7 @@ impl Block for DeadZone {
 mod tests {
     use super::*;
     use blocksim_engine::library::build_block;
-    use blocksim_engine::{Direction, EventCause, ModelErrorKind};
+    use blocksim_engine::{EventCause, ModelErrorKind};
 
     fn built(body: &str) -> Box<dyn Block> {
         build_block(&TYPE, body).unwrap_or_else(|e| panic!("{e}"))
@@ -127,16 +131,19 @@ mod tests {
     #[test]
     fn zero_crossings_and_directions() {
         let mut b = built("start = -0.5\nend = 1");
+        assert_eq!(SPEC.zero_crossings.len(), 2);
+        assert!(SPEC.zero_crossings.iter().all(|z| z.direction == Direction::Both));
+        assert!(b.ports(&SPEC).inputs[IN.index()].feedthrough);
         let mut z = [f64::NAN; 2];
         b.zero_crossings(&Ctx { t: 0.0, x: &[], u: &[0.25] }, &mut z);
-        assert_eq!(z, [0.25 - 1.0, 0.25 + 0.5]);
-        let up = EventCause::ZeroCrossing { index: 0, direction: Direction::Rising };
+        assert_eq!((z[ZC_END], z[ZC_START]), (0.25 - 1.0, 0.25 + 0.5));
+        let up = EventCause::ZeroCrossing { index: ZC_END, direction: Direction::Rising };
         assert!(event(b.as_mut(), 1.0, up));
         assert!((out(b.as_ref(), 1.5) - 0.5).abs() < 1e-15);
-        let back = EventCause::ZeroCrossing { index: 0, direction: Direction::Falling };
+        let back = EventCause::ZeroCrossing { index: ZC_END, direction: Direction::Falling };
         assert!(event(b.as_mut(), 1.0, back));
         assert_eq!(out(b.as_ref(), 0.9), 0.0);
-        let down = EventCause::ZeroCrossing { index: 1, direction: Direction::Falling };
+        let down = EventCause::ZeroCrossing { index: ZC_START, direction: Direction::Falling };
         assert!(event(b.as_mut(), -0.5, down));
         assert_eq!(out(b.as_ref(), -0.75), -0.25);
     }

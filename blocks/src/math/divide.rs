@@ -1,6 +1,7 @@
 //! `divide`: the quotient of two inputs.
 
-use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, ModelError, Port, PortDoc, Ports};
+use blocksim_engine::ports::{Input, Output, PortDecl};
+use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, ModelError};
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "divide",
@@ -9,11 +10,16 @@ pub const SPEC: BlockSpec = BlockSpec {
     description: "y = in1 / in2. Division by zero follows IEEE arithmetic (inf or NaN). No \
         parameters, states or modes.",
     params: &[],
-    inputs: &[PortDoc { name: "in1", doc: "dividend" }, PortDoc { name: "in2", doc: "divisor" }],
-    outputs: &[PortDoc { name: "out", doc: "y = in1 / in2" }],
+    inputs: &[PortDecl::input("in1", "dividend").feedthrough(), PortDecl::input("in2", "divisor").feedthrough()],
+    outputs: &[PortDecl::output("out", "y = in1 / in2")],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
+
+const DIVIDEND: Input = Input::named(&SPEC, "in1");
+const DIVISOR: Input = Input::named(&SPEC, "in2");
+const OUT: Output = Output::named(&SPEC, "out");
 
 #[derive(Clone)]
 struct Divide;
@@ -23,12 +29,8 @@ fn build(_ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
 }
 
 impl Block for Divide {
-    fn ports(&self) -> Ports {
-        Ports { inputs: vec![Port::input("in1", true), Port::input("in2", true)], outputs: vec![Port::output("out")] }
-    }
-
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
-        y[0] = ctx.u[0] / ctx.u[1];
+        y[OUT] = ctx.u[DIVIDEND] / ctx.u[DIVISOR];
     }
 }
 
@@ -40,7 +42,7 @@ mod tests {
     #[test]
     fn divides() {
         let b = build_block(&TYPE, "").unwrap_or_else(|e| panic!("{e}"));
-        let names: Vec<_> = b.ports().inputs.into_iter().map(|p| (p.name, p.feedthrough)).collect();
+        let names: Vec<_> = b.ports(&SPEC).inputs.into_iter().map(|p| (p.name, p.feedthrough)).collect();
         assert_eq!(names, [("in1".to_string(), true), ("in2".to_string(), true)]);
         let mut y = [0.0];
         b.outputs(&Ctx { t: 0.0, x: &[], u: &[7.0, -2.0] }, &mut y);

@@ -1,8 +1,7 @@
 //! `gain`: multiply the input by a constant.
 
-use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, ModelError, ParamKind, ParamSpec, Port, PortDoc, Ports,
-};
+use blocksim_engine::ports::{Input, Output, PortDecl};
+use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, ModelError, ParamKind, ParamSpec};
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "gain",
@@ -10,11 +9,15 @@ pub const SPEC: BlockSpec = BlockSpec {
     summary: "Multiply the input by a constant factor",
     description: "y = k * u",
     params: &[ParamSpec::required("k", ParamKind::Scalar(None), "factor (any unit; out = k * in)")],
-    inputs: &[PortDoc { name: "in", doc: "u" }],
-    outputs: &[PortDoc { name: "out", doc: "y = k u" }],
+    inputs: &[PortDecl::input("in", "u").feedthrough()],
+    outputs: &[PortDecl::output("out", "y = k u")],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
+
+const IN: Input = Input::named(&SPEC, "in");
+const OUT: Output = Output::named(&SPEC, "out");
 
 #[derive(Clone)]
 struct Gain {
@@ -26,12 +29,8 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
 }
 
 impl Block for Gain {
-    fn ports(&self) -> Ports {
-        Ports { inputs: vec![Port::input("in", true)], outputs: vec![Port::output("out")] }
-    }
-
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
-        y[0] = self.k * ctx.u[0];
+        y[OUT] = self.k * ctx.u[IN];
     }
 }
 
@@ -43,6 +42,7 @@ mod tests {
     #[test]
     fn multiplies() {
         let b = build_block(&TYPE, "k = 2.5").unwrap();
+        assert!(b.ports(&SPEC).inputs[IN.index()].feedthrough);
         let mut y = [0.0];
         b.outputs(&Ctx { t: 0.0, x: &[], u: &[4.0] }, &mut y);
         assert_eq!(y[0], 10.0);

@@ -1,8 +1,9 @@
 //! `max`: the largest of N inputs, with the selected input held as a mode.
 
+use blocksim_engine::ports::{Input, Output, PortDecl};
 use blocksim_engine::{
     Block, BlockSpec, BlockType, BuildCtx, Ctx, Direction, EventCause, EventCtx, ModelError, ModelErrorKind, ParamKind,
-    ParamSpec, Port, PortDoc, Ports,
+    ParamSpec, Ports,
 };
 
 use super::numbered_inputs;
@@ -18,11 +19,15 @@ pub const SPEC: BlockSpec = BlockSpec {
         input is strictly larger than u_s (ties keep the current selection, then the lowest \
         index).",
     params: &[ParamSpec::optional("inputs", ParamKind::Integer, "2", "number of inputs N, 2..=1024")],
-    inputs: &[PortDoc { name: "in1..inN", doc: "u_i, all of one unit" }],
-    outputs: &[PortDoc { name: "out", doc: "y = max of u_i (the selected input)" }],
+    inputs: &[PortDecl::input("in1..inN", "u_i, all of one unit").feedthrough()],
+    outputs: &[PortDecl::output("out", "y = max of u_i (the selected input)")],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
+
+/// The output of `max`, and of `min`, whose spec declares the same one.
+pub(super) const OUT: Output = Output::named(&SPEC, "out");
 
 /// Most inputs a `min`/`max` block may have (each adds a port and a zero crossing).
 const MAX_INPUTS: i64 = 1024;
@@ -64,14 +69,16 @@ impl Select {
 }
 
 impl Block for Select {
-    fn ports(&self) -> Ports {
-        Ports { inputs: numbered_inputs(self.n), outputs: vec![Port::output("out")] }
+    fn ports(&self, spec: &BlockSpec) -> Ports {
+        Ports { inputs: numbered_inputs(&spec.inputs[0], self.n), ..Ports::declared(spec) }
     }
 
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
-        y[0] = ctx.u[self.selected];
+        y[OUT] = ctx.u[Input::nth(self.selected)];
     }
 
+    /// One per input (z_i = u_i - u_s), that of the selected input included: their number
+    /// depends on `inputs`, so the spec declares none.
     fn num_zero_crossings(&self) -> usize {
         self.n
     }
@@ -84,8 +91,13 @@ impl Block for Select {
         }
     }
 
+    /// Named after the input that crosses the selected one.
+    fn zero_crossing_name(&self, index: usize) -> Option<String> {
+        Some(format!("in{}", index + 1))
+    }
+
     fn zero_crossings(&self, ctx: &Ctx, z: &mut [f64]) {
-        let us = ctx.u[self.selected];
+        let us = ctx.u[Input::nth(self.selected)];
         for (zi, ui) in z.iter_mut().zip(ctx.u) {
             *zi = ui - us;
         }
@@ -99,12 +111,13 @@ impl Block for Select {
         let u = ev.u;
         let mut s = self.selected;
         if let EventCause::ZeroCrossing { index, .. } = ev.cause {
-            if index < self.n && !self.beats(u[s], u[index]) {
-                s = index;
+            let i = index.index();
+            if i < self.n && !self.beats(u[Input::nth(s)], u[Input::nth(i)]) {
+                s = i;
             }
         }
         for j in 0..self.n {
-            if self.beats(u[j], u[s]) {
+            if self.beats(u[Input::nth(j)], u[Input::nth(s)]) {
                 s = j;
             }
         }
@@ -119,6 +132,7 @@ impl Block for Select {
 mod tests {
     use super::*;
     use blocksim_engine::library::build_block;
+    use blocksim_engine::ports::ZeroCrossing;
 
     fn built(body: &str) -> Box<dyn Block> {
         build_block(&TYPE, body).unwrap_or_else(|e| panic!("{e}"))
@@ -141,8 +155,10 @@ mod tests {
     #[test]
     fn selects_largest_through_mode_check() {
         let mut b = built("inputs = 3");
-        assert_eq!(b.ports().inputs.len(), 3);
-        assert_eq!(b.ports().inputs[2].name, "in3");
+        let ports = b.ports(&SPEC);
+        assert_eq!(ports.inputs.len(), 3);
+        assert_eq!(ports.inputs[2].name, "in3");
+        assert!(ports.inputs.iter().all(|p| p.feedthrough));
         let u = [1.0, 5.0, 2.0];
         assert!(event(b.as_mut(), &u, EventCause::ModeCheck));
         assert_eq!(out(b.as_ref(), &u), 5.0);
@@ -160,6 +176,7 @@ mod tests {
         event(b.as_mut(), &u, EventCause::ModeCheck);
         assert_eq!(b.num_zero_crossings(), 2);
         assert_eq!(b.zero_crossing_direction(1), Direction::Rising);
+        assert_eq!(b.zero_crossing_name(1).as_deref(), Some("in2"));
         let mut z = [f64::NAN; 2];
         b.zero_crossings(&Ctx { t: 0.0, x: &[], u: &u }, &mut z);
         assert_eq!(z, [0.0, -2.0]);
@@ -172,7 +189,7 @@ mod tests {
     fn crossing_at_a_tie_selects_the_crossing_input() {
         let mut b = built("");
         event(b.as_mut(), &[3.0, 1.0], EventCause::ModeCheck);
-        let cause = EventCause::ZeroCrossing { index: 1, direction: Direction::Rising };
+        let cause = EventCause::ZeroCrossing { index: ZeroCrossing::nth(1), direction: Direction::Rising };
         assert!(event(b.as_mut(), &[3.0, 3.0], cause));
         assert_eq!(out(b.as_ref(), &[3.0, 3.2]), 3.2);
         assert!(!event(b.as_mut(), &[3.0, 3.0], EventCause::ModeCheck), "a tie keeps the selection");

@@ -1,8 +1,9 @@
 //! `min`: the smallest of N inputs, with the selected input held as a mode.
 
-use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, ModelError, ParamKind, ParamSpec, PortDoc};
+use blocksim_engine::ports::{Output, PortDecl};
+use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, ModelError, ParamKind, ParamSpec};
 
-use super::max::build_select;
+use super::max::{build_select, OUT};
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "min",
@@ -15,11 +16,15 @@ pub const SPEC: BlockSpec = BlockSpec {
         input is strictly smaller than u_s (ties keep the current selection, then the lowest \
         index). Shares its implementation with `max`.",
     params: &[ParamSpec::optional("inputs", ParamKind::Integer, "2", "number of inputs N, 2..=1024")],
-    inputs: &[PortDoc { name: "in1..inN", doc: "u_i, all of one unit" }],
-    outputs: &[PortDoc { name: "out", doc: "y = min of u_i (the selected input)" }],
+    inputs: &[PortDecl::input("in1..inN", "u_i, all of one unit").feedthrough()],
+    outputs: &[PortDecl::output("out", "y = min of u_i (the selected input)")],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
+
+// The runtime it shares with `max` writes `max`'s output handle.
+const _: () = assert!(Output::named(&SPEC, "out").index() == OUT.index());
 
 fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     build_select(ctx, false)
@@ -29,6 +34,7 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
 mod tests {
     use super::*;
     use blocksim_engine::library::build_block;
+    use blocksim_engine::ports::ZeroCrossing;
     use blocksim_engine::{Ctx, Direction, EventCause, EventCtx, ModelErrorKind};
 
     fn built(body: &str) -> Box<dyn Block> {
@@ -58,7 +64,7 @@ mod tests {
         assert!(!event(b.as_mut(), &u, EventCause::ModeCheck));
         let u = [4.0, -1.0, 2.0, -1.5];
         assert_eq!(out(b.as_ref(), &u), -1.0, "mode holds until the event");
-        let cause = EventCause::ZeroCrossing { index: 3, direction: Direction::Falling };
+        let cause = EventCause::ZeroCrossing { index: ZeroCrossing::nth(3), direction: Direction::Falling };
         assert!(event(b.as_mut(), &u, cause));
         assert_eq!(out(b.as_ref(), &u), -1.5);
     }
@@ -66,7 +72,9 @@ mod tests {
     #[test]
     fn zero_crossings_fall_when_an_input_drops_below() {
         let mut b = built("");
+        assert_eq!(b.ports(&SPEC).inputs.iter().map(|p| p.name.as_str()).collect::<Vec<_>>(), ["in1", "in2"]);
         event(b.as_mut(), &[1.0, 2.0], EventCause::ModeCheck);
+        assert_eq!(b.num_zero_crossings(), 2);
         assert_eq!(b.zero_crossing_direction(1), Direction::Falling);
         let mut z = [f64::NAN; 2];
         b.zero_crossings(&Ctx { t: 0.0, x: &[], u: &[1.0, 2.0] }, &mut z);

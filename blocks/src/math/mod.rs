@@ -1,6 +1,6 @@
 //! Math blocks: static functions of their inputs.
 
-use blocksim_engine::{BlockType, Port};
+use blocksim_engine::{BlockType, Port, PortDecl};
 
 pub mod abs;
 pub mod dead_zone;
@@ -25,11 +25,12 @@ pub const TYPES: &[BlockType] = &[
     dead_zone::TYPE,
 ];
 
-/// Feedthrough input ports for a block with `n` like inputs: `in` for one, `in1..inN` otherwise.
-fn numbered_inputs(n: usize) -> Vec<Port> {
+/// The `n` inputs of a block whose spec declares them as the pattern `decl` (`in1..inN`):
+/// `in` for one, `in1..inN` otherwise, each as `decl` declares it.
+fn numbered_inputs(decl: &PortDecl, n: usize) -> Vec<Port> {
     if n == 1 {
-        vec![Port::input("in", true)]
+        vec![Port::like(decl, "in")]
     } else {
-        (1..=n).map(|i| Port::input(format!("in{i}"), true)).collect()
+        (1..=n).map(|i| Port::like(decl, format!("in{i}"))).collect()
     }
 }

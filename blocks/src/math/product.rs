@@ -1,8 +1,7 @@
 //! `product`: multiply and divide inputs, with operations given as a string.
 
-use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, ModelError, ParamKind, ParamSpec, Port, PortDoc, Ports,
-};
+use blocksim_engine::ports::{Output, PortDecl};
+use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, ModelError, ParamKind, ParamSpec, Ports};
 
 use super::numbered_inputs;
 
@@ -20,11 +19,14 @@ pub const SPEC: BlockSpec = BlockSpec {
         "**",
         "one '*' (multiply) or '/' (divide) per input, e.g. \"**/\" for in1*in2/in3; at least one",
     )],
-    inputs: &[PortDoc { name: "in1..inN", doc: "u_i, one per operation (`in` if there is only one)" }],
-    outputs: &[PortDoc { name: "out", doc: "y = product of u_i^(+-1)" }],
+    inputs: &[PortDecl::input("in1..inN", "u_i, one per operation (`in` if there is only one)").feedthrough()],
+    outputs: &[PortDecl::output("out", "y = product of u_i^(+-1)")],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
+
+const OUT: Output = Output::named(&SPEC, "out");
 
 #[derive(Clone)]
 struct Product {
@@ -54,8 +56,8 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
 }
 
 impl Block for Product {
-    fn ports(&self) -> Ports {
-        Ports { inputs: numbered_inputs(self.divide.len()), outputs: vec![Port::output("out")] }
+    fn ports(&self, spec: &BlockSpec) -> Ports {
+        Ports { inputs: numbered_inputs(&spec.inputs[0], self.divide.len()), ..Ports::declared(spec) }
     }
 
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
@@ -67,7 +69,7 @@ impl Block for Product {
                 p *= u;
             }
         }
-        y[0] = p;
+        y[OUT] = p;
     }
 }
 
@@ -89,7 +91,7 @@ mod tests {
     #[test]
     fn default_multiplies_two() {
         let b = built("");
-        let names: Vec<_> = b.ports().inputs.into_iter().map(|p| p.name).collect();
+        let names: Vec<_> = b.ports(&SPEC).inputs.into_iter().map(|p| p.name).collect();
         assert_eq!(names, ["in1", "in2"]);
         assert_eq!(out(b.as_ref(), &[3.0, -2.5]), -7.5);
     }
@@ -97,14 +99,14 @@ mod tests {
     #[test]
     fn mixed_ops() {
         let b = built("ops = \"*/ *\"");
-        assert_eq!(b.ports().inputs.len(), 3);
+        assert_eq!(b.ports(&SPEC).inputs.len(), 3);
         assert_eq!(out(b.as_ref(), &[6.0, 4.0, 3.0]), 6.0 / 4.0 * 3.0);
     }
 
     #[test]
     fn single_divide_is_reciprocal() {
         let b = built("ops = \"/\"");
-        assert_eq!(b.ports().inputs[0].name, "in");
+        assert_eq!(b.ports(&SPEC).inputs[0].name, "in");
         assert_eq!(out(b.as_ref(), &[4.0]), 0.25);
     }
 

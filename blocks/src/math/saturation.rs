@@ -1,8 +1,8 @@
 //! `saturation`: limit a signal to [lower, upper], with the active limit held as a mode.
 
+use blocksim_engine::ports::{Input, Output, PortDecl, ZeroCrossing, ZeroCrossingDecl};
 use blocksim_engine::{
     Block, BlockSpec, BlockType, BuildCtx, Ctx, Direction, EventCause, EventCtx, ModelError, ParamKind, ParamSpec,
-    Port, PortDoc, Ports,
 };
 
 pub const SPEC: BlockSpec = BlockSpec {
@@ -19,11 +19,21 @@ pub const SPEC: BlockSpec = BlockSpec {
         ParamSpec::optional("upper", ParamKind::Scalar(None), "inf", "upper limit (unit of the input, SI); >= lower"),
         ParamSpec::optional("lower", ParamKind::Scalar(None), "-inf", "lower limit (unit of the input, SI)"),
     ],
-    inputs: &[PortDoc { name: "in", doc: "u" }],
-    outputs: &[PortDoc { name: "out", doc: "y = u limited to [lower, upper] (from the mode)" }],
+    inputs: &[PortDecl::input("in", "u").feedthrough()],
+    outputs: &[PortDecl::output("out", "y = u limited to [lower, upper] (from the mode)")],
+    zero_crossings: &[
+        ZeroCrossingDecl { name: "upper_limit", direction: Direction::Both, doc: "z1 = u - upper" },
+        ZeroCrossingDecl { name: "lower_limit", direction: Direction::Both, doc: "z2 = u - lower" },
+    ],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
+
+const IN: Input = Input::named(&SPEC, "in");
+const OUT: Output = Output::named(&SPEC, "out");
+const ZC_UPPER: ZeroCrossing = ZeroCrossing::named(&SPEC, "upper_limit");
+const ZC_LOWER: ZeroCrossing = ZeroCrossing::named(&SPEC, "lower_limit");
 
 /// Where the input is relative to a range [lo, hi]: the mode of `saturation` and `dead_zone`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -33,16 +43,27 @@ pub(super) enum Region {
     Above,
 }
 
-/// The region after an event: the one a zero crossing (z1 = u - hi, z2 = u - lo) points
-/// into, or the current one, kept if `u` is consistent with it and otherwise chosen from u.
-/// Preferring the current/crossed region makes a crossing that lands exactly on a limit
-/// switch, and keeps a mode at a limit from flipping back and forth.
-pub(super) fn next_region(current: Region, u: f64, lo: f64, hi: f64, cause: EventCause) -> Region {
+/// The block's zero crossings of u - hi and u - lo, each watched both ways.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Edges {
+    pub(super) hi: ZeroCrossing,
+    pub(super) lo: ZeroCrossing,
+}
+
+/// The region after an event: the one a zero crossing (`edges.hi`: u - hi, `edges.lo`:
+/// u - lo) points into, or the current one, kept if `u` is consistent with it and otherwise
+/// chosen from u. Preferring the current/crossed region makes a crossing that lands exactly
+/// on a limit switch, and keeps a mode at a limit from flipping back and forth.
+pub(super) fn next_region(current: Region, u: f64, lo: f64, hi: f64, cause: EventCause, edges: Edges) -> Region {
     let preferred = match cause {
-        EventCause::ZeroCrossing { index: 0, direction: Direction::Rising } => Region::Above,
-        EventCause::ZeroCrossing { index: 0, direction: Direction::Falling } => Region::Inside,
-        EventCause::ZeroCrossing { index: 1, direction: Direction::Falling } => Region::Below,
-        EventCause::ZeroCrossing { index: 1, direction: Direction::Rising } => Region::Inside,
+        EventCause::ZeroCrossing { index, direction } if index == edges.hi => match direction {
+            Direction::Rising => Region::Above,
+            _ => Region::Inside,
+        },
+        EventCause::ZeroCrossing { index, direction } if index == edges.lo => match direction {
+            Direction::Falling => Region::Below,
+            _ => Region::Inside,
+        },
         _ => current,
     };
     let consistent = match preferred {
@@ -77,25 +98,17 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
 }
 
 impl Block for Saturation {
-    fn ports(&self) -> Ports {
-        Ports { inputs: vec![Port::input("in", true)], outputs: vec![Port::output("out")] }
-    }
-
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
-        y[0] = match self.mode {
+        y[OUT] = match self.mode {
             Region::Below => self.lower,
-            Region::Inside => ctx.u[0],
+            Region::Inside => ctx.u[IN],
             Region::Above => self.upper,
         };
     }
 
-    fn num_zero_crossings(&self) -> usize {
-        2
-    }
-
     fn zero_crossings(&self, ctx: &Ctx, z: &mut [f64]) {
-        z[0] = ctx.u[0] - self.upper;
-        z[1] = ctx.u[0] - self.lower;
+        z[ZC_UPPER] = ctx.u[IN] - self.upper;
+        z[ZC_LOWER] = ctx.u[IN] - self.lower;
     }
 
     fn has_modes(&self) -> bool {
@@ -103,7 +116,8 @@ impl Block for Saturation {
     }
 
     fn on_event(&mut self, ev: &mut EventCtx) {
-        let mode = next_region(self.mode, ev.u[0], self.lower, self.upper, ev.cause);
+        let edges = Edges { hi: ZC_UPPER, lo: ZC_LOWER };
+        let mode = next_region(self.mode, ev.u[IN], self.lower, self.upper, ev.cause, edges);
         if mode != self.mode {
             self.mode = mode;
             ev.changed(match mode {
@@ -164,11 +178,13 @@ mod tests {
     #[test]
     fn zero_crossing_functions() {
         let b = built("upper = 2\nlower = -1");
-        assert_eq!(b.num_zero_crossings(), 2);
+        assert_eq!(SPEC.zero_crossings.len(), 2);
+        assert!(SPEC.zero_crossings.iter().all(|z| z.direction == Direction::Both));
+        assert!(b.ports(&SPEC).inputs[IN.index()].feedthrough);
         let mut z = [f64::NAN; 2];
         let mut signs = |u: f64| {
             b.zero_crossings(&Ctx { t: 0.0, x: &[], u: &[u] }, &mut z);
-            (z[0].signum(), z[1].signum())
+            (z[ZC_UPPER].signum(), z[ZC_LOWER].signum())
         };
         assert_eq!(signs(-2.0), (-1.0, -1.0));
         assert_eq!(signs(0.0), (-1.0, 1.0));
@@ -180,14 +196,14 @@ mod tests {
     #[test]
     fn crossing_exactly_at_limit_switches() {
         let mut b = built("upper = 2\nlower = -1");
-        let up = EventCause::ZeroCrossing { index: 0, direction: Direction::Rising };
+        let up = EventCause::ZeroCrossing { index: ZC_UPPER, direction: Direction::Rising };
         assert!(event(b.as_mut(), 2.0, up));
         assert!(!event(b.as_mut(), 2.0, EventCause::ModeCheck), "at the limit the upper mode is consistent");
         assert_eq!(out(b.as_ref(), 2.0001), 2.0);
-        let back = EventCause::ZeroCrossing { index: 0, direction: Direction::Falling };
+        let back = EventCause::ZeroCrossing { index: ZC_UPPER, direction: Direction::Falling };
         assert!(event(b.as_mut(), 2.0, back));
         assert_eq!(out(b.as_ref(), 1.9), 1.9);
-        let down = EventCause::ZeroCrossing { index: 1, direction: Direction::Falling };
+        let down = EventCause::ZeroCrossing { index: ZC_LOWER, direction: Direction::Falling };
         assert!(event(b.as_mut(), -1.0, down));
         assert_eq!(out(b.as_ref(), -1.1), -1.0);
     }
@@ -199,7 +215,7 @@ mod tests {
         assert_eq!(out(b.as_ref(), -1e300), -1e300);
         let mut z = [0.0; 2];
         b.zero_crossings(&Ctx { t: 0.0, x: &[], u: &[1.0] }, &mut z);
-        assert!(z[0] < 0.0 && z[1] > 0.0);
+        assert!(z[ZC_UPPER] < 0.0 && z[ZC_LOWER] > 0.0);
     }
 
     #[test]

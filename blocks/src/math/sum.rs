@@ -1,8 +1,7 @@
 //! `sum`: add and subtract inputs, with signs given as a string.
 
-use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, ModelError, ParamKind, ParamSpec, Port, PortDoc, Ports,
-};
+use blocksim_engine::ports::{Output, PortDecl};
+use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, ModelError, ParamKind, ParamSpec, Ports};
 
 use super::numbered_inputs;
 
@@ -19,11 +18,16 @@ pub const SPEC: BlockSpec = BlockSpec {
         "++",
         "one '+' or '-' per input, e.g. \"+-\" for in1 - in2; at least one",
     )],
-    inputs: &[PortDoc { name: "in1..inN", doc: "u_i, one per sign (`in` if there is only one); all of one unit" }],
-    outputs: &[PortDoc { name: "out", doc: "y = sum of s_i u_i" }],
+    inputs: &[
+        PortDecl::input("in1..inN", "u_i, one per sign (`in` if there is only one); all of one unit").feedthrough()
+    ],
+    outputs: &[PortDecl::output("out", "y = sum of s_i u_i")],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
+
+const OUT: Output = Output::named(&SPEC, "out");
 
 #[derive(Clone)]
 struct Sum {
@@ -52,12 +56,12 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
 }
 
 impl Block for Sum {
-    fn ports(&self) -> Ports {
-        Ports { inputs: numbered_inputs(self.signs.len()), outputs: vec![Port::output("out")] }
+    fn ports(&self, spec: &BlockSpec) -> Ports {
+        Ports { inputs: numbered_inputs(&spec.inputs[0], self.signs.len()), ..Ports::declared(spec) }
     }
 
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
-        y[0] = self.signs.iter().zip(ctx.u).map(|(s, u)| s * u).sum();
+        y[OUT] = self.signs.iter().zip(ctx.u).map(|(s, u)| s * u).sum();
     }
 }
 
@@ -77,14 +81,14 @@ mod tests {
     }
 
     fn input_names(b: &dyn Block) -> Vec<String> {
-        b.ports().inputs.into_iter().map(|p| p.name).collect()
+        b.ports(&SPEC).inputs.into_iter().map(|p| p.name).collect()
     }
 
     #[test]
     fn default_adds_two() {
         let b = built("");
         assert_eq!(input_names(b.as_ref()), ["in1", "in2"]);
-        assert!(b.ports().inputs.iter().all(|p| p.feedthrough));
+        assert!(b.ports(&SPEC).inputs.iter().all(|p| p.feedthrough));
         assert_eq!(out(b.as_ref(), &[1.5, 2.25]), 3.75);
     }
 

@@ -1,6 +1,7 @@
 //! `clock`: simulation time as a signal.
 
-use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, Port, PortDoc, Ports};
+use blocksim_engine::ports::{Output, PortDecl};
+use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError};
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "clock",
@@ -8,11 +9,13 @@ pub const SPEC: BlockSpec = BlockSpec {
     summary: "The simulation time as a signal",
     description: "y(t) = t, in seconds. No parameters, states, modes or events.",
     params: &[],
-    inputs: &[],
-    outputs: &[PortDoc { name: "out", doc: "y = t (s)" }],
+    outputs: &[PortDecl::output("out", "y = t").dim(Dim::TIME)],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
+
+const OUT: Output = Output::named(&SPEC, "out");
 
 #[derive(Clone)]
 struct Clock;
@@ -22,12 +25,8 @@ fn build(_ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
 }
 
 impl Block for Clock {
-    fn ports(&self) -> Ports {
-        Ports { inputs: vec![], outputs: vec![Port::output("out").with_dim(Some(Dim::TIME))] }
-    }
-
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
-        y[0] = ctx.t;
+        y[OUT] = ctx.t;
     }
 }
 
@@ -43,7 +42,7 @@ mod tests {
     #[test]
     fn outputs_time() {
         let b = built("");
-        assert_eq!(b.ports().outputs[0].dim, Some(Dim::TIME));
+        assert_eq!(b.ports(&SPEC).outputs[OUT.index()].dim, Some(Dim::TIME));
         let mut y = [0.0];
         for t in [0.0, 0.125, 42.5] {
             b.outputs(&Ctx { t, x: &[], u: &[] }, &mut y);

@@ -1,8 +1,7 @@
 //! `constant`: a constant signal.
 
-use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, ModelError, ParamKind, ParamSpec, Port, PortDoc, Ports,
-};
+use blocksim_engine::ports::{Output, PortDecl};
+use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, ModelError, ParamKind, ParamSpec};
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "constant",
@@ -10,11 +9,13 @@ pub const SPEC: BlockSpec = BlockSpec {
     summary: "A constant signal",
     description: "y(t) = value for all t. No states, modes or events.",
     params: &[ParamSpec::required("value", ParamKind::Scalar(None), "the output value (any unit, stored in SI)")],
-    inputs: &[],
-    outputs: &[PortDoc { name: "out", doc: "y = value (SI)" }],
+    outputs: &[PortDecl::output("out", "y = value (SI)")],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
+
+const OUT: Output = Output::named(&SPEC, "out");
 
 #[derive(Clone)]
 struct Constant {
@@ -26,12 +27,8 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
 }
 
 impl Block for Constant {
-    fn ports(&self) -> Ports {
-        Ports { inputs: vec![], outputs: vec![Port::output("out")] }
-    }
-
     fn outputs(&self, _ctx: &Ctx, y: &mut [f64]) {
-        y[0] = self.value;
+        y[OUT] = self.value;
     }
 }
 
@@ -48,8 +45,9 @@ mod tests {
     #[test]
     fn outputs_value_at_any_time() {
         let b = built("value = -3.25");
-        assert_eq!(b.ports().outputs.len(), 1);
-        assert!(b.ports().inputs.is_empty());
+        let ports = b.ports(&SPEC);
+        assert_eq!(ports.outputs.len(), 1);
+        assert!(ports.inputs.is_empty());
         let mut y = [0.0];
         for t in [0.0, 1.0, 1e6] {
             b.outputs(&Ctx { t, x: &[], u: &[] }, &mut y);

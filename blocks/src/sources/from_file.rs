@@ -3,11 +3,12 @@
 use std::path::Path;
 
 use blocksim_engine::error::nearest;
+use blocksim_engine::ports::PortDecl;
 use blocksim_engine::units::parse_unit;
 use blocksim_engine::value::Value;
 use blocksim_engine::{
     Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, EventCtx, ModelError, ModelErrorKind, ParamKind, ParamSpec, Port,
-    PortDoc, Ports,
+    Ports,
 };
 
 pub const SPEC: BlockSpec = BlockSpec {
@@ -61,8 +62,8 @@ pub const SPEC: BlockSpec = BlockSpec {
             "outside the table: \"clamp\" (hold the end values) or \"linear\" (extend the end segments)",
         ),
     ],
-    inputs: &[],
-    outputs: &[PortDoc { name: "<column name>", doc: "one output per selected column, named after it (SI)" }],
+    outputs: &[PortDecl::output("<column name>", "one output per selected column, named after it (SI)")],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
@@ -309,8 +310,10 @@ impl FromFile {
 }
 
 impl Block for FromFile {
-    fn ports(&self) -> Ports {
-        let outputs = self.names.iter().zip(&self.dims).map(|(n, d)| Port::output(n.clone()).with_dim(*d)).collect();
+    fn ports(&self, spec: &BlockSpec) -> Ports {
+        let column = &spec.outputs[0];
+        let outputs =
+            self.names.iter().zip(&self.dims).map(|(n, d)| Port::like(column, n.clone()).with_dim(*d)).collect();
         Ports { inputs: vec![], outputs }
     }
 
@@ -396,7 +399,7 @@ mod tests {
     }
 
     fn out(b: &dyn Block, t: f64) -> Vec<f64> {
-        let mut y = vec![f64::NAN; b.ports().outputs.len()];
+        let mut y = vec![f64::NAN; b.ports(&SPEC).outputs.len()];
         b.outputs(&Ctx { t, x: &[], u: &[] }, &mut y);
         y
     }
@@ -416,7 +419,7 @@ mod tests {
     #[test]
     fn reads_us06_in_si() {
         let b = built(&format!("file = \"{US06}\"\nunits = {{ time_s = \"s\", speed_mph = \"mph\" }}"));
-        let ports = b.ports();
+        let ports = b.ports(&SPEC);
         assert_eq!(ports.outputs.len(), 1);
         assert_eq!(ports.outputs[0].name, "speed_mph");
         assert_eq!(ports.outputs[0].dim, Some(Dim::SPEED));
@@ -463,7 +466,7 @@ mod tests {
     fn linear_and_clamp_on_a_small_table() {
         let path = temp_csv("linear", "t,a,b\n0,0,10\n1,2,10\n3,0,4\n");
         let b = built(&body(&path, ""));
-        let names: Vec<_> = b.ports().outputs.into_iter().map(|p| p.name).collect();
+        let names: Vec<_> = b.ports(&SPEC).outputs.into_iter().map(|p| p.name).collect();
         assert_eq!(names, ["a", "b"]);
         assert!(!b.has_modes());
         assert_eq!(out(b.as_ref(), 0.5), [1.0, 10.0]);
@@ -480,7 +483,7 @@ mod tests {
     fn linear_extrapolation_and_selected_columns() {
         let path = temp_csv("extrap", "# comment\nx,time,y\n1,0,5\n3,2,5\n# inner comment\n7,4,5\n");
         let b = built(&body(&path, "time_column = \"time\"\ncolumns = [\"x\"]\nextrapolation = \"linear\""));
-        assert_eq!(b.ports().outputs.len(), 1);
+        assert_eq!(b.ports(&SPEC).outputs.len(), 1);
         assert_eq!(out(b.as_ref(), -2.0), [-1.0]);
         assert_eq!(out(b.as_ref(), 3.0), [5.0]);
         assert_eq!(out(b.as_ref(), 6.0), [11.0]);

@@ -1,8 +1,7 @@
 //! `pulse`: a periodic rectangular pulse train with exact edges.
 
-use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, EventCtx, ModelError, ParamKind, ParamSpec, Port, PortDoc, Ports,
-};
+use blocksim_engine::ports::{Output, PortDecl};
+use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, EventCtx, ModelError, ParamKind, ParamSpec};
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "pulse",
@@ -31,11 +30,13 @@ pub const SPEC: BlockSpec = BlockSpec {
         ParamSpec::optional("delay", ParamKind::Scalar(Some(Dim::TIME)), "0 s", "time of the first rising edge (s)"),
         ParamSpec::optional("base", ParamKind::Scalar(None), "0", "output while low (output unit, SI)"),
     ],
-    inputs: &[],
-    outputs: &[PortDoc { name: "out", doc: "y = base + amplitude while high, base while low" }],
+    outputs: &[PortDecl::output("out", "y = base + amplitude while high, base while low")],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
+
+const OUT: Output = Output::named(&SPEC, "out");
 
 #[derive(Clone)]
 struct Pulse {
@@ -101,12 +102,8 @@ impl Pulse {
 }
 
 impl Block for Pulse {
-    fn ports(&self) -> Ports {
-        Ports { inputs: vec![], outputs: vec![Port::output("out")] }
-    }
-
     fn outputs(&self, _ctx: &Ctx, y: &mut [f64]) {
-        y[0] = if self.high { self.base + self.amplitude } else { self.base };
+        y[OUT] = if self.high { self.base + self.amplitude } else { self.base };
     }
 
     fn has_modes(&self) -> bool {

@@ -1,8 +1,7 @@
 //! `ramp`: a signal that rises linearly from a start time on.
 
-use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, EventCtx, ModelError, ParamKind, ParamSpec, Port, PortDoc, Ports,
-};
+use blocksim_engine::ports::{Output, PortDecl};
+use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, EventCtx, ModelError, ParamKind, ParamSpec};
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "ramp",
@@ -27,11 +26,13 @@ pub const SPEC: BlockSpec = BlockSpec {
         ),
         ParamSpec::optional("initial", ParamKind::Scalar(None), "0", "output before start_time (output unit, SI)"),
     ],
-    inputs: &[],
-    outputs: &[PortDoc { name: "out", doc: "y = initial + slope*max(0, t - start_time)" }],
+    outputs: &[PortDecl::output("out", "y = initial + slope*max(0, t - start_time)")],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
+
+const OUT: Output = Output::named(&SPEC, "out");
 
 #[derive(Clone)]
 struct Ramp {
@@ -54,12 +55,8 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
 }
 
 impl Block for Ramp {
-    fn ports(&self) -> Ports {
-        Ports { inputs: vec![], outputs: vec![Port::output("out")] }
-    }
-
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
-        y[0] = if self.rising { self.initial + self.slope * (ctx.t - self.start_time) } else { self.initial };
+        y[OUT] = if self.rising { self.initial + self.slope * (ctx.t - self.start_time) } else { self.initial };
     }
 
     fn has_modes(&self) -> bool {

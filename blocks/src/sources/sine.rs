@@ -2,9 +2,8 @@
 
 use std::f64::consts::TAU;
 
-use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Port, PortDoc, Ports,
-};
+use blocksim_engine::ports::{Output, PortDecl};
+use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec};
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "sine",
@@ -25,11 +24,13 @@ pub const SPEC: BlockSpec = BlockSpec {
         ParamSpec::optional("phase", ParamKind::Scalar(Some(Dim::ANGLE)), "0", "phase at t = 0 (rad, or \"90 deg\")"),
         ParamSpec::optional("offset", ParamKind::Scalar(None), "0", "value added to the wave (output unit, SI)"),
     ],
-    inputs: &[],
-    outputs: &[PortDoc { name: "out", doc: "y = offset + amplitude*sin(2*pi*frequency*t + phase)" }],
+    outputs: &[PortDecl::output("out", "y = offset + amplitude*sin(2*pi*frequency*t + phase)")],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
+
+const OUT: Output = Output::named(&SPEC, "out");
 
 #[derive(Clone)]
 struct Sine {
@@ -58,12 +59,8 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
 }
 
 impl Block for Sine {
-    fn ports(&self) -> Ports {
-        Ports { inputs: vec![], outputs: vec![Port::output("out")] }
-    }
-
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
-        y[0] = self.offset + self.amplitude * (self.omega * ctx.t + self.phase).sin();
+        y[OUT] = self.offset + self.amplitude * (self.omega * ctx.t + self.phase).sin();
     }
 }
 

@@ -1,8 +1,7 @@
 //! `step`: a signal that jumps from one value to another at a given time.
 
-use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, EventCtx, ModelError, ParamKind, ParamSpec, Port, PortDoc, Ports,
-};
+use blocksim_engine::ports::{Output, PortDecl};
+use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, EventCtx, ModelError, ParamKind, ParamSpec};
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "step",
@@ -24,11 +23,13 @@ pub const SPEC: BlockSpec = BlockSpec {
             "value from the step time on (same unit as initial)",
         ),
     ],
-    inputs: &[],
-    outputs: &[PortDoc { name: "out", doc: "y = initial before `time`, final from `time` on" }],
+    outputs: &[PortDecl::output("out", "y = initial before `time`, final from `time` on")],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
+
+const OUT: Output = Output::named(&SPEC, "out");
 
 #[derive(Clone)]
 struct Step {
@@ -47,12 +48,8 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
 }
 
 impl Block for Step {
-    fn ports(&self) -> Ports {
-        Ports { inputs: vec![], outputs: vec![Port::output("out")] }
-    }
-
     fn outputs(&self, _ctx: &Ctx, y: &mut [f64]) {
-        y[0] = if self.after { self.final_value } else { self.initial };
+        y[OUT] = if self.after { self.final_value } else { self.initial };
     }
 
     fn has_modes(&self) -> bool {
