@@ -2,10 +2,11 @@
 //! written in the model file as expressions, compiled once at load time.
 
 use blocksim_engine::expr::{self, CompiledExpr, Slot};
+use blocksim_engine::ports::PortDecl;
 use blocksim_engine::value::{Spanned, Table, Value};
 use blocksim_engine::{
     Block, BlockSpec, BlockType, BuildCtx, Ctx, Direction, EventCause, EventCtx, ModelError, ModelErrorKind, ParamKind,
-    ParamSpec, Partials, Port, PortDoc, Ports, Quantity,
+    ParamSpec, Partials, Port, Ports, Quantity,
 };
 
 pub const SPEC: BlockSpec = BlockSpec {
@@ -69,11 +70,19 @@ Example (bouncing ball):
             "array of { when = expr, direction = \"rising\"|\"falling\"|\"both\", set = { name = expr } }",
         ),
     ],
-    inputs: &[PortDoc { name: "<inputs>", doc: "one port per name in `inputs`" }],
-    outputs: &[PortDoc { name: "<outputs>", doc: "one port per entry of `outputs` (or per state)" }],
+    inputs: &[PortDecl::input(
+        "<inputs>",
+        "one port per name in `inputs`; feedthrough only if an output expression reads it",
+    )],
+    outputs: &[PortDecl::output("<outputs>", "one port per entry of `outputs` (or per state)")],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
+
+/// The declared patterns of the ports, one per name in `inputs` and per output.
+const INPUT_PATTERN: usize = 0;
+const OUTPUT_PATTERN: usize = 0;
 
 const STATES: u8 = 0;
 const INPUTS: u8 = 1;
@@ -484,10 +493,13 @@ fn event(
 }
 
 impl Block for Equations {
-    fn ports(&self) -> Ports {
+    fn ports(&self, spec: &BlockSpec) -> Ports {
+        let inputs = self.inputs.iter().zip(&self.feedthrough);
         Ports {
-            inputs: self.inputs.iter().zip(&self.feedthrough).map(|(n, &f)| Port::input(n.clone(), f)).collect(),
-            outputs: self.outputs.iter().map(|(n, _)| Port::output(n.clone())).collect(),
+            inputs: inputs
+                .map(|(n, &feedthrough)| Port { feedthrough, ..Port::like(&spec.inputs[INPUT_PATTERN], n.clone()) })
+                .collect(),
+            outputs: self.outputs.iter().map(|(n, _)| Port::like(&spec.outputs[OUTPUT_PATTERN], n.clone())).collect(),
         }
     }
 
@@ -574,6 +586,7 @@ impl Block for Equations {
 
     fn on_event(&mut self, ev: &mut EventCtx) {
         let EventCause::ZeroCrossing { index, direction } = ev.cause else { return };
+        let index = index.index();
         let event = &self.events[index];
         {
             let banks = [&ev.x[..], ev.u, &self.discrete[..]];
@@ -622,7 +635,7 @@ derivatives = { y1 = "-k1*y1 + k3*y2*y3", y2 = "k1*y1 - k3*y2*y3 - k2*y2^2", y3 
         assert!((dx[0] - (-0.04 * 0.5 + 1e4 * 1e-5 * 0.2)).abs() < 1e-15);
         assert!((dx[2] - 3e7 * 1e-10).abs() < 1e-15);
         assert!((dx.iter().sum::<f64>()).abs() < 1e-15, "mass is conserved");
-        assert_eq!(b.ports().outputs.len(), 3, "states are outputs by default");
+        assert_eq!(b.ports(&SPEC).outputs.len(), 3, "states are outputs by default");
     }
 
     #[test]
@@ -635,7 +648,7 @@ derivatives = { x = "-x + u*w" }
 outputs = { y = "x + u + time" }
 "#,
         );
-        let ports = b.ports();
+        let ports = b.ports(&SPEC);
         assert!(ports.inputs[0].feedthrough);
         assert!(!ports.inputs[1].feedthrough);
         let mut y = [0.0];
@@ -661,7 +674,10 @@ events = [{ when = "x", direction = "falling", set = { v = "-e*v", n = "n + 1" }
         let mut msgs = Vec::new();
         let mut ev = EventCtx::new(
             0.3,
-            EventCause::ZeroCrossing { index: 0, direction: Direction::Falling },
+            EventCause::ZeroCrossing {
+                index: blocksim_engine::ports::ZeroCrossing::nth(0),
+                direction: Direction::Falling,
+            },
             &mut x,
             &[],
             &mut msgs,

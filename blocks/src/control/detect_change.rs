@@ -2,9 +2,9 @@
 //! Simulink's "detect change" capturing the gearshift request).
 
 use super::{reached, EdgeDetector, TRIGGER_CHOICES};
+use blocksim_engine::ports::{Input, Output, PortDecl, ZeroCrossing};
 use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, Direction, EventCtx, ModelError, ParamKind, ParamSpec, Port,
-    PortDoc, Ports,
+    Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, Direction, EventCtx, ModelError, ParamKind, ParamSpec,
 };
 
 pub const SPEC: BlockSpec = BlockSpec {
@@ -48,14 +48,22 @@ An edge during a pulse restarts it.
             "pulse duration (s), >= 0; 0: only within the event iteration at the edge",
         ),
     ],
-    inputs: &[PortDoc { name: "in", doc: "the watched signal (a gear command, a request, ...)" }],
+    inputs: &[PortDecl::input("in", "the watched signal (a gear command, a request, ...)")],
     outputs: &[
-        PortDoc { name: "out", doc: "1 during the pulse, else 0" },
-        PortDoc { name: "count", doc: "number of edges detected so far" },
+        PortDecl::output("out", "1 during the pulse, else 0").dim(Dim::DIMENSIONLESS),
+        PortDecl::output("count", "number of edges detected so far").dim(Dim::DIMENSIONLESS),
     ],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
+
+const IN: Input = Input::named(&SPEC, "in");
+const OUT: Output = Output::named(&SPEC, "out");
+const COUNT: Output = Output::named(&SPEC, "count");
+/// The edge's zero crossing, when the trigger has one (`change` has none, so the spec
+/// declares none).
+const ZC_EDGE: ZeroCrossing = ZeroCrossing::nth(0);
 
 #[derive(Clone)]
 struct DetectChange {
@@ -76,19 +84,9 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
 }
 
 impl Block for DetectChange {
-    fn ports(&self) -> Ports {
-        Ports {
-            inputs: vec![Port::input("in", false)],
-            outputs: vec![
-                Port::output("out").with_dim(Some(Dim::DIMENSIONLESS)),
-                Port::output("count").with_dim(Some(Dim::DIMENSIONLESS)),
-            ],
-        }
-    }
-
     fn outputs(&self, _ctx: &Ctx, y: &mut [f64]) {
-        y[0] = if self.pulse_at.is_nan() { 0.0 } else { 1.0 };
-        y[1] = self.count as f64;
+        y[OUT] = if self.pulse_at.is_nan() { 0.0 } else { 1.0 };
+        y[COUNT] = self.count as f64;
     }
 
     fn num_zero_crossings(&self) -> usize {
@@ -100,8 +98,8 @@ impl Block for DetectChange {
     }
 
     fn zero_crossings(&self, ctx: &Ctx, z: &mut [f64]) {
-        if let Some(z) = z.first_mut() {
-            *z = self.edge.zero_crossing(ctx.u[0]);
+        if self.edge.has_zero_crossing() {
+            z[ZC_EDGE] = self.edge.zero_crossing(ctx.u[IN]);
         }
     }
 
@@ -110,10 +108,10 @@ impl Block for DetectChange {
     }
 
     fn on_event(&mut self, ev: &mut EventCtx) {
-        if self.edge.edge(ev, 0, ev.u[0]) {
+        if self.edge.edge(ev, ZC_EDGE, ev.u[IN]) {
             self.count += 1;
             self.pulse_at = ev.t;
-            ev.changed(format!("edge {} at in = {}", self.count, ev.u[0]));
+            ev.changed(format!("edge {} at in = {}", self.count, ev.u[IN]));
             return;
         }
         if self.pulse_at.is_nan() {
@@ -143,12 +141,12 @@ mod tests {
         let mut b = build(&TYPE, "");
         assert_eq!(b.num_zero_crossings(), 0, "change: no zero crossing");
         assert!(settle(b.as_mut(), 0.0, &mut [], &[1.0]).is_empty(), "start recorded");
-        assert_eq!(outputs(b.as_ref(), 0.0, &[], &[1.0]), [0.0, 0.0]);
+        assert_eq!(outputs(&SPEC, b.as_ref(), 0.0, &[], &[1.0]), [0.0, 0.0]);
         // Gear 1 -> 2 at t = 3: round 1 starts the pulse, round 2 ends it.
         assert_eq!(event(b.as_mut(), 3.0, EventCause::ModeCheck, &mut [], &[2.0]), ["edge 1 at in = 2"]);
-        assert_eq!(outputs(b.as_ref(), 3.0, &[], &[2.0]), [1.0, 1.0], "seen by the next round");
+        assert_eq!(outputs(&SPEC, b.as_ref(), 3.0, &[], &[2.0]), [1.0, 1.0], "seen by the next round");
         assert_eq!(event(b.as_mut(), 3.0, EventCause::ModeCheck, &mut [], &[2.0]), ["pulse end"]);
-        assert_eq!(outputs(b.as_ref(), 3.0, &[], &[2.0]), [0.0, 1.0], "count keeps the record");
+        assert_eq!(outputs(&SPEC, b.as_ref(), 3.0, &[], &[2.0]), [0.0, 1.0], "count keeps the record");
         assert!(event(b.as_mut(), 3.0, EventCause::ModeCheck, &mut [], &[2.0]).is_empty());
         assert_eq!(b.next_time_event(3.0), None);
     }
@@ -159,16 +157,16 @@ mod tests {
         assert_eq!(b.num_zero_crossings(), 1);
         assert_eq!(b.zero_crossing_direction(0), Direction::Rising);
         settle(b.as_mut(), 0.0, &mut [], &[0.0]);
-        let rising = EventCause::ZeroCrossing { index: 0, direction: Direction::Rising };
+        let rising = EventCause::ZeroCrossing { index: ZC_EDGE, direction: Direction::Rising };
         assert_eq!(event(b.as_mut(), 0.5, rising, &mut [], &[0.5]).len(), 1);
         assert!(settle(b.as_mut(), 0.5, &mut [], &[0.5]).is_empty(), "the pulse lasts");
-        assert_eq!(outputs(b.as_ref(), 0.5004, &[], &[0.9])[0], 1.0);
+        assert_eq!(outputs(&SPEC, b.as_ref(), 0.5004, &[], &[0.9])[0], 1.0);
         assert_eq!(b.next_time_event(0.5), Some(0.501));
         assert_eq!(event(b.as_mut(), 0.501, EventCause::TimeEvent, &mut [], &[0.9]), ["pulse end"]);
-        assert_eq!(outputs(b.as_ref(), 0.501, &[], &[0.9]), [0.0, 1.0]);
+        assert_eq!(outputs(&SPEC, b.as_ref(), 0.501, &[], &[0.9]), [0.0, 1.0]);
         assert!(settle(b.as_mut(), 0.7, &mut [], &[0.0]).is_empty(), "falling edge: not counted");
         assert_eq!(settle(b.as_mut(), 0.8, &mut [], &[1.0]).len(), 1, "a jump is a rising edge too");
-        assert_eq!(outputs(b.as_ref(), 0.8, &[], &[1.0]), [1.0, 2.0]);
+        assert_eq!(outputs(&SPEC, b.as_ref(), 0.8, &[], &[1.0]), [1.0, 2.0]);
     }
 
     #[test]

@@ -1,7 +1,8 @@
 //! `driver`: a PI driver that follows a speed trace with throttle and brake pedals.
 
+use blocksim_engine::ports::{Input, Output, PortDecl};
 use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Partials, Port, PortDoc, Ports,
+    Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Partials, Ports,
 };
 
 pub const SPEC: BlockSpec = BlockSpec {
@@ -46,22 +47,24 @@ are not.",
             "initial integrator value I(0) (pedal demand)",
         ),
     ],
+    // Feedthrough as with the default Kp; none with Kp = 0 (see `ports`).
     inputs: &[
-        PortDoc { name: "target_speed", doc: "the speed to follow (m/s)" },
-        PortDoc { name: "speed", doc: "the vehicle speed (m/s)" },
+        PortDecl::input("target_speed", "the speed to follow").dim(Dim::SPEED).feedthrough(),
+        PortDecl::input("speed", "the vehicle speed").dim(Dim::SPEED).feedthrough(),
     ],
     outputs: &[
-        PortDoc { name: "throttle", doc: "throttle pedal 0..1" },
-        PortDoc { name: "brake", doc: "brake pedal 0..1" },
+        PortDecl::output("throttle", "throttle pedal 0..1").dim(Dim::DIMENSIONLESS),
+        PortDecl::output("brake", "brake pedal 0..1").dim(Dim::DIMENSIONLESS),
     ],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
 
-const TARGET: usize = 0;
-const SPEED: usize = 1;
-const THROTTLE: usize = 0;
-const BRAKE: usize = 1;
+const TARGET: Input = Input::named(&SPEC, "target_speed");
+const SPEED: Input = Input::named(&SPEC, "speed");
+const THROTTLE: Output = Output::named(&SPEC, "throttle");
+const BRAKE: Output = Output::named(&SPEC, "brake");
 
 #[derive(Clone)]
 struct Driver {
@@ -110,18 +113,10 @@ fn inside(v: f64, lo: f64, hi: f64) -> bool {
 }
 
 impl Block for Driver {
-    fn ports(&self) -> Ports {
+    /// The inputs reach the pedals only through Kp.
+    fn ports(&self, spec: &BlockSpec) -> Ports {
         let feedthrough = self.kp != 0.0;
-        Ports {
-            inputs: vec![
-                Port::input("target_speed", feedthrough).with_dim(Some(Dim::SPEED)),
-                Port::input("speed", feedthrough).with_dim(Some(Dim::SPEED)),
-            ],
-            outputs: vec![
-                Port::output("throttle").with_dim(Some(Dim::DIMENSIONLESS)),
-                Port::output("brake").with_dim(Some(Dim::DIMENSIONLESS)),
-            ],
-        }
+        Ports::declared(spec).with_feedthrough(TARGET, feedthrough).with_feedthrough(SPEED, feedthrough)
     }
 
     fn num_states(&self) -> usize {
@@ -151,21 +146,23 @@ impl Block for Driver {
     fn partials(&self, ctx: &Ctx, p: &mut Partials) -> bool {
         let d = self.demand(ctx);
         let h = self.half_band;
+        let (ni, nx) = (p.n_inputs, p.n_states);
         // d(demand)/d(target, speed, integral) = (Kp, -Kp, 1).
         let slopes = [(THROTTLE, inside(d - h, 0.0, 1.0)), (BRAKE, inside(-d - h, 0.0, 1.0))];
-        for (row, active) in slopes {
+        for (out, active) in slopes {
             if active {
-                let sign = if row == THROTTLE { 1.0 } else { -1.0 };
-                p.dy_du[row * 2 + TARGET] = sign * self.kp;
-                p.dy_du[row * 2 + SPEED] = -sign * self.kp;
-                p.dy_dx[row] = sign;
+                let sign = if out == THROTTLE { 1.0 } else { -1.0 };
+                let row = out.index();
+                p.dy_du[row * ni + TARGET.index()] = sign * self.kp;
+                p.dy_du[row * ni + SPEED.index()] = -sign * self.kp;
+                p.dy_dx[row * nx] = sign;
             }
         }
         let saturated = !inside(d, -self.limit(), self.limit());
         // dI/dt = Ki e + (sat(d) - d)/Tt: beyond the limit the second term has slope -1/Tt in d.
         let back = if saturated { -1.0 / self.tt } else { 0.0 };
-        p.df_du[TARGET] = self.ki + back * self.kp;
-        p.df_du[SPEED] = -self.ki - back * self.kp;
+        p.df_du[TARGET.index()] = self.ki + back * self.kp;
+        p.df_du[SPEED.index()] = -self.ki - back * self.kp;
         p.df_dx[0] = back;
         true
     }
@@ -187,14 +184,14 @@ mod tests {
         let b = build(&TYPE, "Kp = 0.5\nKi = 0.1\ndead_band = 0.1");
         assert_eq!(b.state_names(), ["integral"]);
         // e = 1 m/s, I = 0.2: d = 0.7, throttle = 0.65.
-        let y = outputs(b.as_ref(), 0.0, &[0.2], &[11.0, 10.0]);
+        let y = outputs(&SPEC, b.as_ref(), 0.0, &[0.2], &[11.0, 10.0]);
         assert!((y[0] - 0.65).abs() < 1e-12 && y[1] == 0.0, "{y:?}");
         // |d| = 0.04 <= 0.05: neither pedal.
-        assert_eq!(outputs(b.as_ref(), 0.0, &[0.04], &[10.0, 10.0]), [0.0, 0.0]);
+        assert_eq!(outputs(&SPEC, b.as_ref(), 0.0, &[0.04], &[10.0, 10.0]), [0.0, 0.0]);
         // d = -0.5 - 0.2 = -0.7: brake 0.65.
-        let y = outputs(b.as_ref(), 0.0, &[-0.2], &[10.0, 11.0]);
+        let y = outputs(&SPEC, b.as_ref(), 0.0, &[-0.2], &[10.0, 11.0]);
         assert!(y[0] == 0.0 && (y[1] - 0.65).abs() < 1e-12, "{y:?}");
-        assert_eq!(outputs(b.as_ref(), 0.0, &[0.0], &[30.0, 0.0]), [1.0, 0.0], "full throttle");
+        assert_eq!(outputs(&SPEC, b.as_ref(), 0.0, &[0.0], &[30.0, 0.0]), [1.0, 0.0], "full throttle");
         assert!((deriv(b.as_ref(), 0.2, &[11.0, 10.0]) - 0.1).abs() < 1e-12);
         // d = 15 + 0 > 1.05: winds back by (1.05 - 15)/1.
         assert!((deriv(b.as_ref(), 0.0, &[30.0, 0.0]) - (3.0 + 1.05 - 15.0)).abs() < 1e-12);
@@ -212,7 +209,7 @@ mod tests {
                 up[j] += h;
                 let d = (deriv(b.as_ref(), x, &up) - deriv(b.as_ref(), x, &u)) / h;
                 assert!((d - p.df_du[j]).abs() < 1e-6, "df/du{j} at {x} {u:?}");
-                let (y1, y0) = (outputs(b.as_ref(), 0.0, &[x], &up), outputs(b.as_ref(), 0.0, &[x], &u));
+                let (y1, y0) = (outputs(&SPEC, b.as_ref(), 0.0, &[x], &up), outputs(&SPEC, b.as_ref(), 0.0, &[x], &u));
                 for i in 0..2 {
                     assert!(((y1[i] - y0[i]) / h - p.dy_du[i * 2 + j]).abs() < 1e-6, "dy{i}/du{j}");
                 }
@@ -228,6 +225,8 @@ mod tests {
         assert!(build_error(&TYPE, "dead_band = 1").contains("dead band"));
         assert!(build_error(&TYPE, "Tt = 0").contains("Tt") || build_error(&TYPE, "Tt = 0").contains("time constant"));
         let b = build(&TYPE, "Kp = 0");
-        assert!(b.ports().inputs.iter().all(|p| !p.feedthrough));
+        assert!(b.ports(&SPEC).inputs.iter().all(|p| !p.feedthrough));
+        let b = build(&TYPE, "Kp = 0.5");
+        assert!(b.ports(&SPEC).inputs.iter().all(|p| p.feedthrough));
     }
 }

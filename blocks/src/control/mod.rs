@@ -3,6 +3,7 @@
 //! energy of each engagement).
 
 use blocksim_engine::defaults::SAME_INSTANT_REL;
+use blocksim_engine::ports::ZeroCrossing;
 use blocksim_engine::{BlockType, BuildCtx, Direction, EventCause, EventCtx, ModelError};
 
 /// The edge convention shared by the blocks with a trigger input, for their specs.
@@ -125,7 +126,7 @@ impl EdgeDetector {
 
     /// Whether `ev` brings an edge of the input, whose value is `input` and whose
     /// zero-crossing function (if any) is the block's function `index`.
-    fn edge(&mut self, ev: &EventCtx, index: usize, input: f64) -> bool {
+    fn edge(&mut self, ev: &EventCtx, index: ZeroCrossing, input: f64) -> bool {
         if self.trigger == Trigger::Change {
             let previous = self.last.replace(input);
             // NaN never equals itself: treat NaN -> NaN as no change.
@@ -172,7 +173,7 @@ enum Saturation {
 #[cfg(test)]
 mod test_util {
     use blocksim_engine::library::build_block;
-    use blocksim_engine::{Block, BlockType, Ctx, EventCause, EventCtx};
+    use blocksim_engine::{Block, BlockSpec, BlockType, Ctx, EventCause, EventCtx};
 
     pub fn build(ty: &BlockType, params: &str) -> Box<dyn Block> {
         match build_block(ty, params) {
@@ -189,14 +190,25 @@ mod test_util {
         }
     }
 
-    pub fn outputs(b: &dyn Block, t: f64, x: &[f64], u: &[f64]) -> Vec<f64> {
-        let mut y = vec![f64::NAN; b.ports().outputs.len()];
+    /// The outputs of `b`, a block of type `spec`, one per port its instance has.
+    pub fn outputs(spec: &BlockSpec, b: &dyn Block, t: f64, x: &[f64], u: &[f64]) -> Vec<f64> {
+        let mut y = vec![f64::NAN; b.ports(spec).outputs.len()];
         b.outputs(&Ctx { t, x, u }, &mut y);
         y
     }
 
-    pub fn zero_crossings(b: &dyn Block, t: f64, x: &[f64], u: &[f64]) -> Vec<f64> {
-        let mut z = vec![f64::NAN; b.num_zero_crossings()];
+    /// How many zero-crossing functions the engine gives `b`: those `spec` declares, or,
+    /// when it declares none, as many as the block says.
+    pub fn num_zero_crossings(spec: &BlockSpec, b: &dyn Block) -> usize {
+        if spec.zero_crossings.is_empty() {
+            b.num_zero_crossings()
+        } else {
+            spec.zero_crossings.len()
+        }
+    }
+
+    pub fn zero_crossings(spec: &BlockSpec, b: &dyn Block, t: f64, x: &[f64], u: &[f64]) -> Vec<f64> {
+        let mut z = vec![f64::NAN; num_zero_crossings(spec, b)];
         b.zero_crossings(&Ctx { t, x, u }, &mut z);
         z
     }
@@ -231,7 +243,7 @@ mod tests {
     fn check(d: &mut EdgeDetector, t: f64, cause: EventCause, u: f64) -> bool {
         let mut msgs = Vec::new();
         let ev = EventCtx::new(t, cause, &mut [], &[], &mut msgs);
-        d.edge(&ev, 0, u)
+        d.edge(&ev, ZeroCrossing::nth(0), u)
     }
 
     #[test]
@@ -241,14 +253,14 @@ mod tests {
         assert!(!check(&mut d, 1.0, EventCause::ModeCheck, 0.0), "falling: not a rising trigger");
         assert!(check(&mut d, 2.0, EventCause::ModeCheck, 1.0));
         assert!(!check(&mut d, 2.0, EventCause::ModeCheck, 1.0), "once per edge");
-        let falling = EventCause::ZeroCrossing { index: 0, direction: Direction::Falling };
+        let falling = EventCause::ZeroCrossing { index: ZeroCrossing::nth(0), direction: Direction::Falling };
         assert!(!check(&mut d, 3.0, falling, 0.5));
-        let rising = EventCause::ZeroCrossing { index: 0, direction: Direction::Rising };
+        let rising = EventCause::ZeroCrossing { index: ZeroCrossing::nth(0), direction: Direction::Rising };
         assert!(check(&mut d, 4.0, rising, 0.5), "located crossing stopping on the threshold");
         assert!(!check(&mut d, 4.0, EventCause::ModeCheck, 0.5), "same instant: already high");
         assert!(!check(&mut d, 5.0, EventCause::ModeCheck, 0.5), "later, exactly at the threshold: low, falling");
         assert!(check(&mut d, 6.0, EventCause::ModeCheck, 0.7));
-        let other = EventCause::ZeroCrossing { index: 3, direction: Direction::Rising };
+        let other = EventCause::ZeroCrossing { index: ZeroCrossing::nth(3), direction: Direction::Rising };
         assert!(!check(&mut d, 7.0, other, 0.9), "another function's crossing");
     }
 

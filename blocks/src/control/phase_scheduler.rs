@@ -4,9 +4,9 @@
 use std::borrow::Cow;
 
 use super::{reached, EdgeDetector, TRIGGER_CHOICES};
+use blocksim_engine::ports::{Input, Output, PortDecl, ZeroCrossing};
 use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, Direction, EventCtx, ModelError, ParamKind, ParamSpec, Port,
-    PortDoc, Ports,
+    Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, Direction, EventCtx, ModelError, ParamKind, ParamSpec,
 };
 
 pub const SPEC: BlockSpec = BlockSpec {
@@ -49,14 +49,23 @@ The phase is a mode: the trigger input is not direct feedthrough.
             "level for rising / falling / either (unit of the input); finite",
         ),
     ],
-    inputs: &[PortDoc { name: "trigger", doc: "the shift request (a 0/1 pulse, a gear command, ...)" }],
+    inputs: &[PortDecl::input("trigger", "the shift request (a 0/1 pulse, a gear command, ...)")],
     outputs: &[
-        PortDoc { name: "phase", doc: "0 idle, k in the k-th interval, n + 1 after the last boundary" },
-        PortDoc { name: "elapsed", doc: "time since the last trigger (s); 0 while idle" },
+        PortDecl::output("phase", "0 idle, k in the k-th interval, n + 1 after the last boundary")
+            .dim(Dim::DIMENSIONLESS),
+        PortDecl::output("elapsed", "time since the last trigger; 0 while idle").dim(Dim::TIME),
     ],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
+
+const TRIGGER: Input = Input::named(&SPEC, "trigger");
+const PHASE: Output = Output::named(&SPEC, "phase");
+const ELAPSED: Output = Output::named(&SPEC, "elapsed");
+/// The trigger's zero crossing, when it has one (`change` has none, so the spec declares
+/// none).
+const ZC_TRIGGER: ZeroCrossing = ZeroCrossing::nth(0);
 
 #[derive(Clone)]
 struct PhaseScheduler {
@@ -106,19 +115,9 @@ impl Block for PhaseScheduler {
         Some(Cow::Owned(format!("phase {}", self.phase)))
     }
 
-    fn ports(&self) -> Ports {
-        Ports {
-            inputs: vec![Port::input("trigger", false)],
-            outputs: vec![
-                Port::output("phase").with_dim(Some(Dim::DIMENSIONLESS)),
-                Port::output("elapsed").with_dim(Some(Dim::TIME)),
-            ],
-        }
-    }
-
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
-        y[0] = self.phase as f64;
-        y[1] = if self.started.is_nan() { 0.0 } else { ctx.t - self.started };
+        y[PHASE] = self.phase as f64;
+        y[ELAPSED] = if self.started.is_nan() { 0.0 } else { ctx.t - self.started };
     }
 
     fn num_zero_crossings(&self) -> usize {
@@ -130,8 +129,8 @@ impl Block for PhaseScheduler {
     }
 
     fn zero_crossings(&self, ctx: &Ctx, z: &mut [f64]) {
-        if let Some(z) = z.first_mut() {
-            *z = self.edge.zero_crossing(ctx.u[0]);
+        if self.edge.has_zero_crossing() {
+            z[ZC_TRIGGER] = self.edge.zero_crossing(ctx.u[TRIGGER]);
         }
     }
 
@@ -140,7 +139,7 @@ impl Block for PhaseScheduler {
     }
 
     fn on_event(&mut self, ev: &mut EventCtx) {
-        if self.edge.edge(ev, 0, ev.u[0]) {
+        if self.edge.edge(ev, ZC_TRIGGER, ev.u[TRIGGER]) {
             self.started = ev.t;
             self.phase = 1;
             ev.changed("triggered: phase 1");
@@ -185,7 +184,7 @@ mod tests {
             let msgs = event(b, te, EventCause::TimeEvent, &mut [], &[level(te)]);
             let more = event(b, te, EventCause::ModeCheck, &mut [], &[level(te)]);
             if !msgs.is_empty() || !more.is_empty() {
-                log.push((te, outputs(b, te, &[], &[level(te)])[0]));
+                log.push((te, outputs(&SPEC, b, te, &[], &[level(te)])[0]));
             }
             t = te;
         }
@@ -194,8 +193,8 @@ mod tests {
     #[test]
     fn seed_000_phases_after_a_trigger() {
         let mut b = build(&TYPE, "boundaries = [\"0.2 s\", \"0.4 s\", \"1.1 s\"]");
-        assert!(!b.ports().inputs[0].feedthrough);
-        assert_eq!(outputs(b.as_ref(), 0.0, &[], &[0.0]), [0.0, 0.0], "idle");
+        assert!(!b.ports(&SPEC).inputs[TRIGGER.index()].feedthrough);
+        assert_eq!(outputs(&SPEC, b.as_ref(), 0.0, &[], &[0.0]), [0.0, 0.0], "idle");
         let log = run(b.as_mut(), &[0.3], 5.0);
         let want = [(0.3, 1.0), (0.5, 2.0), (0.7, 3.0), (1.4, 4.0)];
         assert_eq!(log.len(), want.len(), "{log:?}");
@@ -203,7 +202,7 @@ mod tests {
             assert!((t - wt).abs() < 1e-15, "{log:?}");
             assert_eq!(*phase, wp);
         }
-        assert!((outputs(b.as_ref(), 2.0, &[], &[1.0])[1] - 1.7).abs() < 1e-15, "elapsed");
+        assert!((outputs(&SPEC, b.as_ref(), 2.0, &[], &[1.0])[1] - 1.7).abs() < 1e-15, "elapsed");
         assert_eq!(b.next_time_event(2.0), None, "over");
     }
 
@@ -228,7 +227,7 @@ mod tests {
         b.zero_crossings(&Ctx { t: 0.0, x: &[], u: &[3.0] }, &mut z);
         assert_eq!(z[0], 1.0);
         event(b.as_mut(), 0.0, EventCause::ModeCheck, &mut [], &[3.0]);
-        let cause = EventCause::ZeroCrossing { index: 0, direction: Direction::Falling };
+        let cause = EventCause::ZeroCrossing { index: ZC_TRIGGER, direction: Direction::Falling };
         assert_eq!(event(b.as_mut(), 0.25, cause, &mut [], &[2.0]), ["triggered: phase 1"]);
         assert_eq!(b.next_time_event(0.25), Some(0.75));
         assert!(event(b.as_mut(), 0.25, EventCause::ModeCheck, &mut [], &[2.0]).is_empty());

@@ -2,9 +2,10 @@
 //! output limits with anti-windup and bumpless tracking, continuous or sampled.
 
 use super::{EdgeDetector, Saturation, Trigger};
+use blocksim_engine::ports::{Input, Output, PortDecl, ZeroCrossing};
 use blocksim_engine::{
     Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, Direction, EventCtx, ModelError, ParamKind, ParamSpec, Partials,
-    Port, PortDoc, Ports, SampleTime,
+    Ports, SampleTime,
 };
 
 pub const SPEC: BlockSpec = BlockSpec {
@@ -108,23 +109,32 @@ All inputs are direct feedthrough.",
         ),
     ],
     inputs: &[
-        PortDoc { name: "setpoint", doc: "r, the reference" },
-        PortDoc { name: "measurement", doc: "y, the controlled variable (unit of r)" },
-        PortDoc { name: "feedforward", doc: "ff, added to the output before the limits (feedforward = true)" },
-        PortDoc { name: "track", doc: "value the output follows while tracking (tracking = true)" },
-        PortDoc { name: "track_enable", doc: "tracking while > 0.5 (tracking = true)" },
+        PortDecl::input("setpoint", "r, the reference").feedthrough(),
+        PortDecl::input("measurement", "y, the controlled variable (unit of r)").feedthrough(),
+        PortDecl::input("feedforward", "ff, added to the output before the limits (feedforward = true)")
+            .feedthrough()
+            .optional(),
+        PortDecl::input("track", "value the output follows while tracking (tracking = true)").feedthrough().optional(),
+        PortDecl::input("track_enable", "tracking while > 0.5 (tracking = true)").feedthrough().optional(),
     ],
-    outputs: &[PortDoc { name: "out", doc: "u, the controller output" }],
+    outputs: &[PortDecl::output("out", "u, the controller output")],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
 
-const SETPOINT: usize = 0;
-const MEASUREMENT: usize = 1;
+const SETPOINT: Input = Input::named(&SPEC, "setpoint");
+const MEASUREMENT: Input = Input::named(&SPEC, "measurement");
+const FEEDFORWARD: Input = Input::named(&SPEC, "feedforward");
+const TRACK: Input = Input::named(&SPEC, "track");
+const TRACK_ENABLE: Input = Input::named(&SPEC, "track_enable");
+const OUT: Output = Output::named(&SPEC, "out");
 const STATE_INTEGRAL: usize = 0;
 const STATE_FILTER: usize = 1;
-const ZC_UPPER: usize = 0;
-const ZC_LOWER: usize = 1;
+// Their number depends on the limits, tracking and sampling, so the spec declares none:
+// the limit pair when limited, then tracking's (see `Pid::track_zc`).
+const ZC_UPPER: ZeroCrossing = ZeroCrossing::nth(0);
+const ZC_LOWER: ZeroCrossing = ZeroCrossing::nth(1);
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum AntiWindup {
@@ -172,17 +182,21 @@ impl Law {
     }
 }
 
-/// Where the optional inputs are.
+/// Which optional inputs the instance has (each keeps its slot either way).
 #[derive(Debug, Clone, Copy)]
-struct InputIndex {
-    feedforward: Option<usize>,
-    track: Option<usize>,
-    track_enable: Option<usize>,
+struct OptionalInputs {
+    feedforward: bool,
+    /// `track` and `track_enable`.
+    tracking: bool,
 }
 
-impl InputIndex {
+impl OptionalInputs {
     fn feedforward(&self, u: &[f64]) -> f64 {
-        self.feedforward.map_or(0.0, |i| u[i])
+        if self.feedforward {
+            u[FEEDFORWARD]
+        } else {
+            0.0
+        }
     }
 }
 
@@ -214,7 +228,7 @@ struct Hit {
 #[derive(Clone)]
 struct Pid {
     law: Law,
-    inputs: InputIndex,
+    inputs: OptionalInputs,
     integral0: f64,
     /// `Some` when discrete.
     sampled: Option<Sampled>,
@@ -294,16 +308,7 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
         return Err(ctx.error("b", "the set-point weights b and c must be finite"));
     }
     let law = Law { kp, ki, kd, tf, b, c, upper, lower, anti_windup, tt };
-    let mut n_inputs = 2;
-    let mut next = || {
-        n_inputs += 1;
-        n_inputs - 1
-    };
-    let feedforward = ctx.boolean("feedforward")?.then(&mut next);
-    let tracking = ctx.boolean("tracking")?;
-    let track = tracking.then(&mut next);
-    let track_enable = tracking.then(&mut next);
-    let inputs = InputIndex { feedforward, track, track_enable };
+    let inputs = OptionalInputs { feedforward: ctx.boolean("feedforward")?, tracking: ctx.boolean("tracking")? };
     let sampled = discrete.then(|| Sampled {
         period: SampleTime { period_s: ts, offset_s: offset },
         integral: integral0,
@@ -329,12 +334,8 @@ impl Pid {
     }
 
     /// Index of the tracking zero crossing, after the limit ones.
-    fn track_zc(&self) -> usize {
-        if self.law.limited() {
-            2
-        } else {
-            0
-        }
+    fn track_zc(&self) -> ZeroCrossing {
+        ZeroCrossing::nth(if self.law.limited() { 2 } else { 0 })
     }
 
     /// P + D + ff of the continuous form (everything in v but the integrator).
@@ -354,7 +355,7 @@ impl Pid {
 
     fn output_from(&self, v: f64, u: &[f64]) -> f64 {
         if self.tracking {
-            return self.inputs.track.map_or(v, |i| u[i]);
+            return if self.inputs.tracking { u[TRACK] } else { v };
         }
         match self.saturation {
             Saturation::Free => v,
@@ -376,10 +377,7 @@ impl Pid {
         let proportional = law.kp * (law.b * r - y);
         let feedforward = self.inputs.feedforward(u);
         let unlimited = proportional + s.integral + derivative + feedforward;
-        let tracking = match (self.inputs.track, self.inputs.track_enable) {
-            (Some(track), Some(enable)) if u[enable] > 0.5 => Some(u[track]),
-            _ => None,
-        };
+        let tracking = (self.inputs.tracking && u[TRACK_ENABLE] > 0.5).then(|| u[TRACK]);
         let output = tracking.unwrap_or_else(|| law.clamp(unlimited));
         Hit { error: r - y, proportional, derivative, derivative_error, feedforward, unlimited, output, tracking }
     }
@@ -405,7 +403,7 @@ impl Pid {
 
 /// `z` as the mode should see it at a located crossing that stopped exactly on the root:
 /// the side it crossed to.
-fn side(ev: &EventCtx, index: usize, z: f64) -> f64 {
+fn side(ev: &EventCtx, index: ZeroCrossing, z: f64) -> f64 {
     match ev.cause {
         blocksim_engine::EventCause::ZeroCrossing { index: i, direction } if i == index && z == 0.0 => {
             if direction == Direction::Rising {
@@ -419,16 +417,11 @@ fn side(ev: &EventCtx, index: usize, z: f64) -> f64 {
 }
 
 impl Block for Pid {
-    fn ports(&self) -> Ports {
-        let mut inputs = vec![Port::input("setpoint", true), Port::input("measurement", true)];
-        if self.inputs.feedforward.is_some() {
-            inputs.push(Port::input("feedforward", true));
-        }
-        if self.inputs.track.is_some() {
-            inputs.push(Port::input("track", true));
-            inputs.push(Port::input("track_enable", true));
-        }
-        Ports { inputs, outputs: vec![Port::output("out")] }
+    fn ports(&self, spec: &BlockSpec) -> Ports {
+        Ports::declared(spec)
+            .without(FEEDFORWARD, self.inputs.feedforward)
+            .without(TRACK, self.inputs.tracking)
+            .without(TRACK_ENABLE, self.inputs.tracking)
     }
 
     fn num_states(&self) -> usize {
@@ -452,7 +445,7 @@ impl Block for Pid {
     }
 
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
-        y[0] = match &self.sampled {
+        y[OUT] = match &self.sampled {
             Some(s) => s.held,
             None => self.output_from(self.unlimited(ctx.x, ctx.u), ctx.u),
         };
@@ -481,6 +474,8 @@ impl Block for Pid {
         }
         let law = &self.law;
         let (ni, nx) = (p.n_inputs, p.n_states);
+        let (col_r, col_y) = (SETPOINT.index(), MEASUREMENT.index());
+        let row_out = OUT.index() * ni;
         // dv/d(inputs) and dv/d(states).
         let mut dv_dr = law.kp * law.b;
         let mut dv_dy = -law.kp;
@@ -491,18 +486,18 @@ impl Block for Pid {
         let dv_dfilter = -law.kd / law.tf;
         let free = !self.tracking && self.saturation == Saturation::Free;
         if self.tracking {
-            if let Some(track) = self.inputs.track {
-                p.dy_du[track] = 1.0;
+            if self.inputs.tracking {
+                p.dy_du[row_out + TRACK.index()] = 1.0;
             }
         } else if free {
-            p.dy_du[SETPOINT] = dv_dr;
-            p.dy_du[MEASUREMENT] = dv_dy;
-            if let Some(ff) = self.inputs.feedforward {
-                p.dy_du[ff] = 1.0;
+            p.dy_du[row_out + col_r] = dv_dr;
+            p.dy_du[row_out + col_y] = dv_dy;
+            if self.inputs.feedforward {
+                p.dy_du[row_out + FEEDFORWARD.index()] = 1.0;
             }
-            p.dy_dx[STATE_INTEGRAL] = 1.0;
+            p.dy_dx[OUT.index() * nx + STATE_INTEGRAL] = 1.0;
             if self.filtered() {
-                p.dy_dx[STATE_FILTER] = dv_dfilter;
+                p.dy_dx[OUT.index() * nx + STATE_FILTER] = dv_dfilter;
             }
         }
         if !self.tracking {
@@ -515,15 +510,15 @@ impl Block for Pid {
                 (Saturation::Lower, AntiWindup::Clamping) => (ki_e > 0.0, 0.0),
             };
             if integrating {
-                p.df_du[row * ni + SETPOINT] = law.ki;
-                p.df_du[row * ni + MEASUREMENT] = -law.ki;
+                p.df_du[row * ni + col_r] = law.ki;
+                p.df_du[row * ni + col_y] = -law.ki;
             }
             if back_gain != 0.0 {
                 // d/d(.) of -(v - u)/Tt with u constant at the limit.
-                p.df_du[row * ni + SETPOINT] -= back_gain * dv_dr;
-                p.df_du[row * ni + MEASUREMENT] -= back_gain * dv_dy;
-                if let Some(ff) = self.inputs.feedforward {
-                    p.df_du[row * ni + ff] = -back_gain;
+                p.df_du[row * ni + col_r] -= back_gain * dv_dr;
+                p.df_du[row * ni + col_y] -= back_gain * dv_dy;
+                if self.inputs.feedforward {
+                    p.df_du[row * ni + FEEDFORWARD.index()] = -back_gain;
                 }
                 p.df_dx[row * nx + STATE_INTEGRAL] = -back_gain;
                 if self.filtered() {
@@ -533,8 +528,8 @@ impl Block for Pid {
         }
         if self.filtered() {
             let row = STATE_FILTER;
-            p.df_du[row * ni + SETPOINT] = law.c / law.tf;
-            p.df_du[row * ni + MEASUREMENT] = -1.0 / law.tf;
+            p.df_du[row * ni + col_r] = law.c / law.tf;
+            p.df_du[row * ni + col_y] = -1.0 / law.tf;
             p.df_dx[row * nx + STATE_FILTER] = -1.0 / law.tf;
         }
         true
@@ -544,7 +539,7 @@ impl Block for Pid {
         if self.sampled.is_some() {
             return 0;
         }
-        2 * usize::from(self.law.limited()) + usize::from(self.inputs.track.is_some())
+        2 * usize::from(self.law.limited()) + usize::from(self.inputs.tracking)
     }
 
     fn zero_crossing_direction(&self, _index: usize) -> Direction {
@@ -557,22 +552,22 @@ impl Block for Pid {
             z[ZC_UPPER] = v - self.law.upper;
             z[ZC_LOWER] = v - self.law.lower;
         }
-        if let Some(enable) = self.inputs.track_enable {
-            z[self.track_zc()] = self.track_edge.zero_crossing(ctx.u[enable]);
+        if self.inputs.tracking {
+            z[self.track_zc()] = self.track_edge.zero_crossing(ctx.u[TRACK_ENABLE]);
         }
     }
 
     fn has_modes(&self) -> bool {
-        self.sampled.is_none() && (self.law.limited() || self.inputs.track.is_some())
+        self.sampled.is_none() && (self.law.limited() || self.inputs.tracking)
     }
 
     fn on_event(&mut self, ev: &mut EventCtx) {
         if self.sampled.is_some() {
             return;
         }
-        if let (Some(track), Some(enable)) = (self.inputs.track, self.inputs.track_enable) {
+        if self.inputs.tracking {
             let index = self.track_zc();
-            self.track_edge.edge(ev, index, ev.u[enable]);
+            self.track_edge.edge(ev, index, ev.u[TRACK_ENABLE]);
             let tracking = self.track_edge.is_high();
             if tracking != self.tracking {
                 self.tracking = tracking;
@@ -580,7 +575,7 @@ impl Block for Pid {
                     ev.changed("tracking");
                 } else {
                     // Bumpless: the integrator takes up whatever makes v equal the tracked value.
-                    let integral = ev.u[track] - self.continuous_terms(ev.x, ev.u);
+                    let integral = ev.u[TRACK] - self.continuous_terms(ev.x, ev.u);
                     ev.x[STATE_INTEGRAL] = integral;
                     ev.changed(format!("active (bumpless: integral = {integral})"));
                 }
@@ -608,7 +603,7 @@ impl Block for Pid {
             s.pending = hit;
             s.held = hit.output;
         }
-        y[0] = hit.output;
+        y[OUT] = hit.output;
     }
 
     fn sample_update(&mut self, _ctx: &Ctx) {
@@ -637,6 +632,7 @@ impl Block for Pid {
 mod tests {
     use super::super::test_util::{build, build_error, event, outputs, settle, zero_crossings};
     use super::*;
+    use blocksim_engine::ports::PortRole;
     use blocksim_engine::EventCause;
 
     fn deriv(b: &dyn Block, x: &[f64], u: &[f64]) -> Vec<f64> {
@@ -653,7 +649,7 @@ mod tests {
         assert!(!b.has_modes());
         let (x, u) = ([0.25, -0.1], [1.0, 0.4]);
         // u = 2 (0.5*1 - 0.4) + 0.25 + 0.5 * 10 * (0*1 - 0.4 + 0.1) = 0.2 + 0.25 - 1.5
-        assert!((outputs(b.as_ref(), 0.0, &x, &u)[0] - (-1.05)).abs() < 1e-12);
+        assert!((outputs(&SPEC, b.as_ref(), 0.0, &x, &u)[0] - (-1.05)).abs() < 1e-12);
         let dx = deriv(b.as_ref(), &x, &u);
         assert!((dx[0] - 3.0 * 0.6).abs() < 1e-12, "Ki e with e = r - y, unweighted");
         assert!((dx[1] - 10.0 * (-0.4 + 0.1)).abs() < 1e-12);
@@ -669,17 +665,18 @@ mod tests {
             let mut b = build(&TYPE, params);
             let nx = b.num_states();
             let mut x = vec![0.3; nx];
-            let u = [1.0, 0.2, 0.05];
+            // Every input keeps its slot: track and track_enable are absent (they read 0).
+            let u = [1.0, 0.2, 0.05, 0.0, 0.0];
             settle(b.as_mut(), 0.0, &mut x, &u);
-            let mut p = Partials::new(nx, 3, 1);
+            let mut p = Partials::new(nx, 5, 1);
             assert!(b.partials(&Ctx { t: 0.0, x: &x, u: &u }, &mut p));
             let h = 1e-7;
-            for j in 0..3 {
+            for j in 0..5 {
                 let mut up = u;
                 up[j] += h;
                 let d = (deriv(b.as_ref(), &x, &up)[0] - deriv(b.as_ref(), &x, &u)[0]) / h;
                 assert!((d - p.df_du[j]).abs() < 1e-5, "{params}: df0/du{j} {d} vs {}", p.df_du[j]);
-                let d = (outputs(b.as_ref(), 0.0, &x, &up)[0] - outputs(b.as_ref(), 0.0, &x, &u)[0]) / h;
+                let d = (outputs(&SPEC, b.as_ref(), 0.0, &x, &up)[0] - outputs(&SPEC, b.as_ref(), 0.0, &x, &u)[0]) / h;
                 assert!((d - p.dy_du[j]).abs() < 1e-5, "{params}: dy/du{j} {d} vs {}", p.dy_du[j]);
             }
             for j in 0..nx {
@@ -701,16 +698,16 @@ mod tests {
         let mut x = [0.5];
         let u = [2.0, 0.0];
         // v = 2 + 0.5 = 2.5 > 1: free until the event says otherwise.
-        assert_eq!(outputs(b.as_ref(), 0.0, &x, &u)[0], 2.5);
-        assert_eq!(zero_crossings(b.as_ref(), 0.0, &x, &u), vec![1.5, 3.5]);
+        assert_eq!(outputs(&SPEC, b.as_ref(), 0.0, &x, &u)[0], 2.5);
+        assert_eq!(zero_crossings(&SPEC, b.as_ref(), 0.0, &x, &u), vec![1.5, 3.5]);
         assert_eq!(settle(b.as_mut(), 0.0, &mut x, &u), ["at upper limit"]);
-        assert_eq!(outputs(b.as_ref(), 0.0, &x, &u)[0], 1.0);
+        assert_eq!(outputs(&SPEC, b.as_ref(), 0.0, &x, &u)[0], 1.0);
         // Tt = Ti = Kp/Ki = 0.25 s: dI/dt = 4*2 + (1 - 2.5)/0.25 = 2.
         assert!((deriv(b.as_ref(), &x, &u)[0] - 2.0).abs() < 1e-12);
         let falling = EventCause::ZeroCrossing { index: ZC_UPPER, direction: Direction::Falling };
         let u_back = [1.0, 0.0];
         assert_eq!(event(b.as_mut(), 1.0, falling, &mut [0.0], &u_back), ["within limits"], "v = 1 exactly");
-        assert_eq!(outputs(b.as_ref(), 1.0, &[0.0], &u_back)[0], 1.0);
+        assert_eq!(outputs(&SPEC, b.as_ref(), 1.0, &[0.0], &u_back)[0], 1.0);
         assert_eq!(settle(b.as_mut(), 1.0, &mut [0.0], &[-3.0, 0.0]), ["at lower limit"]);
     }
 
@@ -730,20 +727,23 @@ mod tests {
     #[test]
     fn tracking_is_bumpless() {
         let mut b = build(&TYPE, "Kp = 2\nKi = 1\nKd = 0.1\nN = 20\ntracking = true");
-        let ports = b.ports();
+        let ports = b.ports(&SPEC);
         let names: Vec<_> = ports.inputs.iter().map(|p| p.name.as_str()).collect();
-        assert_eq!(names, ["setpoint", "measurement", "track", "track_enable"]);
+        assert_eq!(names, ["setpoint", "measurement", "feedforward", "track", "track_enable"], "fixed slots");
+        let connectable: Vec<_> = ports.inputs.iter().filter(|p| p.is_connectable()).map(|p| p.name.as_str()).collect();
+        assert_eq!(connectable, ["setpoint", "measurement", "track", "track_enable"]);
+        assert_eq!(ports.inputs[FEEDFORWARD.index()].role, PortRole::Absent);
         assert_eq!(b.num_zero_crossings(), 1);
         let mut x = [0.0, 0.2];
-        assert!(settle(b.as_mut(), 0.0, &mut x, &[1.0, 0.5, 7.0, 0.0]).is_empty());
-        assert_eq!(settle(b.as_mut(), 1.0, &mut x, &[1.0, 0.5, 7.0, 1.0]), ["tracking"]);
-        assert_eq!(outputs(b.as_ref(), 1.0, &x, &[1.0, 0.5, 7.0, 1.0])[0], 7.0);
-        assert_eq!(deriv(b.as_ref(), &x, &[1.0, 0.5, 7.0, 1.0])[0], 0.0, "integrator holds");
-        let u_back = [1.0, 0.3, 6.5, 0.0];
+        assert!(settle(b.as_mut(), 0.0, &mut x, &[1.0, 0.5, 0.0, 7.0, 0.0]).is_empty());
+        assert_eq!(settle(b.as_mut(), 1.0, &mut x, &[1.0, 0.5, 0.0, 7.0, 1.0]), ["tracking"]);
+        assert_eq!(outputs(&SPEC, b.as_ref(), 1.0, &x, &[1.0, 0.5, 0.0, 7.0, 1.0])[0], 7.0);
+        assert_eq!(deriv(b.as_ref(), &x, &[1.0, 0.5, 0.0, 7.0, 1.0])[0], 0.0, "integrator holds");
+        let u_back = [1.0, 0.3, 0.0, 6.5, 0.0];
         let msgs = settle(b.as_mut(), 2.0, &mut x, &u_back);
         assert_eq!(msgs.len(), 1, "{msgs:?}");
         assert!(msgs[0].starts_with("active"), "{msgs:?}");
-        let after = outputs(b.as_ref(), 2.0, &x, &u_back)[0];
+        let after = outputs(&SPEC, b.as_ref(), 2.0, &x, &u_back)[0];
         assert!((after - 6.5).abs() < 1e-12, "output continuous at the switch: {after}");
     }
 
@@ -752,14 +752,15 @@ mod tests {
         let mut b = build(&TYPE, "Kp = 1\nKi = 2\nupper = 5\ntracking = true");
         assert_eq!(b.num_zero_crossings(), 3, "two limits, then track_enable");
         let mut x = [0.0];
-        assert_eq!(settle(b.as_mut(), 0.0, &mut x, &[1.0, 0.0, 9.0, 1.0]), ["tracking"], "enabled at the start");
-        assert_eq!(outputs(b.as_ref(), 0.0, &x, &[1.0, 0.0, 9.0, 1.0])[0], 9.0, "not limited while tracking");
+        assert_eq!(settle(b.as_mut(), 0.0, &mut x, &[1.0, 0.0, 0.0, 9.0, 1.0]), ["tracking"], "enabled at the start");
+        let tracking = outputs(&SPEC, b.as_ref(), 0.0, &x, &[1.0, 0.0, 0.0, 9.0, 1.0])[0];
+        assert_eq!(tracking, 9.0, "not limited while tracking");
         // Released with the tracked value above the limit: v = 9, so the limit mode follows.
-        let msgs = settle(b.as_mut(), 1.0, &mut x, &[1.0, 0.0, 9.0, 0.0]);
+        let msgs = settle(b.as_mut(), 1.0, &mut x, &[1.0, 0.0, 0.0, 9.0, 0.0]);
         assert_eq!(msgs.len(), 2, "{msgs:?}");
         assert_eq!(x[0], 8.0, "I = track - Kp e");
         assert_eq!(msgs[1], "at upper limit");
-        assert_eq!(outputs(b.as_ref(), 1.0, &x, &[1.0, 0.0, 9.0, 0.0])[0], 5.0);
+        assert_eq!(outputs(&SPEC, b.as_ref(), 1.0, &x, &[1.0, 0.0, 0.0, 9.0, 0.0])[0], 5.0);
     }
 
     #[test]
@@ -777,7 +778,7 @@ mod tests {
         // k = 0: e = 1, D = (0 + 0.01*(1 - 0))/(0.003) = 3.3333, v = 2 + 0 + 3.3333 > 3: limited.
         let u0 = hit(&mut b, 1.0, 0.0);
         assert_eq!(u0, 3.0);
-        assert_eq!(outputs(b.as_ref(), 0.0005, &[], &[9.0, 9.0])[0], 3.0, "held between hits");
+        assert_eq!(outputs(&SPEC, b.as_ref(), 0.0005, &[], &[9.0, 9.0])[0], 3.0, "held between hits");
         // Back-calculation, Tt = sqrt(Ti Td) = sqrt(0.2 * 0.005): I1 = 1e-3 (10 - (5.3333 - 3)/Tt).
         let d0 = 0.01 / 0.003;
         let tt = (0.2f64 * 0.005).sqrt();
@@ -791,16 +792,16 @@ mod tests {
     #[test]
     fn discrete_tracking_sets_the_next_integral() {
         let mut b = build(&TYPE, "Kp = 2\nKi = 10\nsample_time = 0.01\ntracking = true");
-        let hit = |b: &mut Box<dyn Block>, u: [f64; 4]| {
+        let hit = |b: &mut Box<dyn Block>, u: [f64; 5]| {
             let mut out = [f64::NAN];
             b.sample_outputs(&Ctx { t: 0.0, x: &[], u: &u }, &mut out);
             b.sample_update(&Ctx { t: 0.0, x: &[], u: &u });
             out[0]
         };
-        assert_eq!(hit(&mut b, [1.0, 0.0, 4.0, 1.0]), 4.0);
-        assert!((hit(&mut b, [1.0, 0.0, 4.0, 0.0]) - 4.0).abs() < 1e-12, "bumpless at the switch");
+        assert_eq!(hit(&mut b, [1.0, 0.0, 0.0, 4.0, 1.0]), 4.0);
+        assert!((hit(&mut b, [1.0, 0.0, 0.0, 4.0, 0.0]) - 4.0).abs() < 1e-12, "bumpless at the switch");
         // Then it integrates: I = 4 - 2 + 0.01*10*1.
-        assert!((hit(&mut b, [1.0, 0.0, 4.0, 0.0]) - (2.0 + 2.0 + 0.1)).abs() < 1e-12);
+        assert!((hit(&mut b, [1.0, 0.0, 0.0, 4.0, 0.0]) - (2.0 + 2.0 + 0.1)).abs() < 1e-12);
     }
 
     #[test]

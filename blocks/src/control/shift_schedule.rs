@@ -1,10 +1,11 @@
 //! `shift_schedule`: the gear command from up- and down-shift lines over vehicle speed
 //! and throttle, with hysteresis.
 
+use blocksim_engine::ports::{Input, Output, PortDecl, ZeroCrossing, ZeroCrossingDecl};
 use blocksim_engine::value::{Spanned, Value};
 use blocksim_engine::{
     Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, Direction, EventCause, EventCtx, ModelError, ModelErrorKind,
-    ParamKind, ParamSpec, Port, PortDoc, Ports,
+    ParamKind, ParamSpec,
 };
 
 pub const SPEC: BlockSpec = BlockSpec {
@@ -57,18 +58,32 @@ Example (4 speeds, seed 000's AMT):
         ParamSpec::optional("initial_gear", ParamKind::Integer, "1", "gear before the first event, 1..n"),
     ],
     inputs: &[
-        PortDoc { name: "speed", doc: "vehicle speed v (m/s)" },
-        PortDoc { name: "throttle", doc: "throttle theta (0..1)" },
+        PortDecl::input("speed", "vehicle speed v").dim(Dim::SPEED),
+        PortDecl::input("throttle", "throttle theta (0..1)").dim(Dim::DIMENSIONLESS),
     ],
-    outputs: &[PortDoc { name: "gear", doc: "gear command 1..n" }],
+    outputs: &[PortDecl::output("gear", "gear command 1..n").dim(Dim::DIMENSIONLESS)],
+    zero_crossings: &[
+        ZeroCrossingDecl {
+            name: "upshift",
+            direction: Direction::Rising,
+            doc: "v - (upshift line out of the current gear): the speed reaches it (held at -1 in top gear)",
+        },
+        ZeroCrossingDecl {
+            name: "downshift",
+            direction: Direction::Falling,
+            doc: "v - (downshift line out of the current gear): the speed falls to it (held at 1 in first gear)",
+        },
+    ],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
 
-const SPEED: usize = 0;
-const THROTTLE: usize = 1;
-const ZC_UP: usize = 0;
-const ZC_DOWN: usize = 1;
+const SPEED: Input = Input::named(&SPEC, "speed");
+const THROTTLE: Input = Input::named(&SPEC, "throttle");
+const GEAR: Output = Output::named(&SPEC, "gear");
+const ZC_UP: ZeroCrossing = ZeroCrossing::named(&SPEC, "upshift");
+const ZC_DOWN: ZeroCrossing = ZeroCrossing::named(&SPEC, "downshift");
 
 #[derive(Clone)]
 struct ShiftSchedule {
@@ -228,30 +243,8 @@ impl ShiftSchedule {
 }
 
 impl Block for ShiftSchedule {
-    fn ports(&self) -> Ports {
-        Ports {
-            inputs: vec![
-                Port::input("speed", false).with_dim(Some(Dim::SPEED)),
-                Port::input("throttle", false).with_dim(Some(Dim::DIMENSIONLESS)),
-            ],
-            outputs: vec![Port::output("gear").with_dim(Some(Dim::DIMENSIONLESS))],
-        }
-    }
-
     fn outputs(&self, _ctx: &Ctx, y: &mut [f64]) {
-        y[0] = self.gear as f64;
-    }
-
-    fn num_zero_crossings(&self) -> usize {
-        2
-    }
-
-    fn zero_crossing_direction(&self, index: usize) -> Direction {
-        if index == ZC_UP {
-            Direction::Rising
-        } else {
-            Direction::Falling
-        }
+        y[GEAR] = self.gear as f64;
     }
 
     /// A function with no line in this gear is held at a constant that never triggers.
@@ -300,17 +293,17 @@ mod tests {
     #[test]
     fn lines_interpolate_over_throttle() {
         let mut b = build(&TYPE, FOUR_SPEED);
-        assert!(b.ports().inputs.iter().all(|p| !p.feedthrough));
-        assert_eq!(outputs(b.as_ref(), 0.0, &[], &[0.0, 0.5]), [1.0]);
+        assert!(b.ports(&SPEC).inputs.iter().all(|p| !p.feedthrough));
+        assert_eq!(outputs(&SPEC, b.as_ref(), 0.0, &[], &[0.0, 0.5]), [1.0]);
         // Gear 1 at half throttle: up line 6 m/s; no down line.
-        assert_eq!(zero_crossings(b.as_ref(), 0.0, &[], &[5.0, 0.5]), [-1.0, 1.0]);
-        assert_eq!(zero_crossings(b.as_ref(), 0.0, &[], &[5.0, 2.0]), [-3.0, 1.0], "held beyond 1");
+        assert_eq!(zero_crossings(&SPEC, b.as_ref(), 0.0, &[], &[5.0, 0.5]), [-1.0, 1.0]);
+        assert_eq!(zero_crossings(&SPEC, b.as_ref(), 0.0, &[], &[5.0, 2.0]), [-3.0, 1.0], "held beyond 1");
         let up = EventCause::ZeroCrossing { index: ZC_UP, direction: Direction::Rising };
         let msgs = event(b.as_mut(), 1.0, up, &mut [], &[6.0, 0.5]);
         assert_eq!(msgs.len(), 1);
         assert!(msgs[0].starts_with("gear 1 -> 2"), "{msgs:?}");
         // Gear 2 at half throttle: up 12, down 4.
-        assert_eq!(zero_crossings(b.as_ref(), 1.0, &[], &[6.0, 0.5]), [-6.0, 2.0]);
+        assert_eq!(zero_crossings(&SPEC, b.as_ref(), 1.0, &[], &[6.0, 0.5]), [-6.0, 2.0]);
         assert!(settle(b.as_mut(), 1.0, &mut [], &[6.0, 0.5]).is_empty(), "consistent after the shift");
     }
 
@@ -321,11 +314,11 @@ mod tests {
         assert!(settle(b.as_mut(), 1.0, &mut [], &[10.9, 0.5]).is_empty(), "below 10 + 1");
         assert_eq!(settle(b.as_mut(), 1.0, &mut [], &[11.0, 0.5]).len(), 1, "at 10 + 1: up");
         assert!(settle(b.as_mut(), 2.0, &mut [], &[9.1, 0.5]).is_empty(), "above 10 - 1: stays in 2");
-        let z = zero_crossings(b.as_ref(), 2.0, &[], &[9.1, 0.5]);
+        let z = zero_crossings(&SPEC, b.as_ref(), 2.0, &[], &[9.1, 0.5]);
         assert_eq!(z[0], -1.0, "top gear: no upshift line");
         assert!((z[1] - 0.1).abs() < 1e-12, "{z:?}");
         assert_eq!(settle(b.as_mut(), 2.0, &mut [], &[9.0, 0.5]).len(), 1, "at 10 - 1: down");
-        assert_eq!(outputs(b.as_ref(), 2.0, &[], &[9.0, 0.5]), [1.0]);
+        assert_eq!(outputs(&SPEC, b.as_ref(), 2.0, &[], &[9.0, 0.5]), [1.0]);
     }
 
     #[test]

@@ -5,10 +5,11 @@ use std::borrow::Cow;
 
 use blocksim_engine::error::suggestion;
 use blocksim_engine::expr::{self, BinaryOp, CompiledExpr, Expr, ExprKind, Func, Slot, UnaryOp};
+use blocksim_engine::ports::{Output, PortDecl, ZeroCrossing};
 use blocksim_engine::value::{Spanned, Value};
 use blocksim_engine::{
     Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, Direction, EventCause, EventCtx, ModelError, ModelErrorKind,
-    ParamKind, ParamSpec, Port, PortDoc, Ports,
+    ParamKind, ParamSpec, Port, Ports,
 };
 
 pub const SPEC: BlockSpec = BlockSpec {
@@ -70,15 +71,26 @@ closing -> engaged; `request` a detect_change pulse of the gear command):
             "port name = { state = value or expression, ... } with an entry for every state",
         ),
     ],
-    inputs: &[PortDoc { name: "<inputs>", doc: "one port per name in `inputs`" }],
+    inputs: &[PortDecl::input(
+        "<inputs>",
+        "one port per name in `inputs`; feedthrough only if an output expression reads it",
+    )],
     outputs: &[
-        PortDoc { name: "state", doc: "index of the current state in `states` (first = 0)" },
-        PortDoc { name: "elapsed", doc: "time since the current state was entered (s)" },
-        PortDoc { name: "<outputs>", doc: "one port per entry of `outputs`: its value in the current state" },
+        PortDecl::output("state", "index of the current state in `states` (first = 0)").dim(Dim::DIMENSIONLESS),
+        PortDecl::output("elapsed", "time since the current state was entered").dim(Dim::TIME),
+        PortDecl::output("<outputs>", "one port per entry of `outputs`: its value in the current state"),
     ],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
+
+/// The declared pattern of the inputs, one per name in `inputs`.
+const INPUT_PATTERN: usize = 0;
+const STATE: Output = Output::named(&SPEC, "state");
+const ELAPSED_OUT: Output = Output::named(&SPEC, "elapsed");
+/// The first of the ports named by `outputs`, which follow the fixed ones.
+const FIRST_NAMED_OUTPUT: Output = Output::named(&SPEC, "<outputs>");
 
 const INPUTS: u8 = 0;
 const LOCALS: u8 = 1;
@@ -376,24 +388,25 @@ impl Block for StateMachine {
         self.states.get(self.state).map(|name| Cow::Owned(name.clone()))
     }
 
-    fn ports(&self) -> Ports {
-        let mut outputs = vec![
-            Port::output("state").with_dim(Some(Dim::DIMENSIONLESS)),
-            Port::output("elapsed").with_dim(Some(Dim::TIME)),
-        ];
-        outputs.extend(self.outputs.iter().map(|(name, _)| Port::output(name.clone())));
+    fn ports(&self, spec: &BlockSpec) -> Ports {
+        let named = FIRST_NAMED_OUTPUT.index();
+        let mut outputs: Vec<Port> = spec.outputs[..named].iter().map(Port::from).collect();
+        outputs.extend(self.outputs.iter().map(|(name, _)| Port::like(&spec.outputs[named], name.clone())));
+        let inputs = self.inputs.iter().zip(&self.feedthrough);
         Ports {
-            inputs: self.inputs.iter().zip(&self.feedthrough).map(|(n, &f)| Port::input(n.clone(), f)).collect(),
+            inputs: inputs
+                .map(|(n, &feedthrough)| Port { feedthrough, ..Port::like(&spec.inputs[INPUT_PATTERN], n.clone()) })
+                .collect(),
             outputs,
         }
     }
 
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         let elapsed = self.elapsed(ctx.t);
-        y[0] = self.state as f64;
-        y[1] = elapsed[0];
+        y[STATE] = self.state as f64;
+        y[ELAPSED_OUT] = elapsed[0];
         let banks = [ctx.u, &elapsed[..]];
-        for (yi, (_, per_state)) in y[2..].iter_mut().zip(&self.outputs) {
+        for (yi, (_, per_state)) in y[FIRST_NAMED_OUTPUT.index()..].iter_mut().zip(&self.outputs) {
             *yi = per_state[self.state].eval(ctx.t, &banks);
         }
     }
@@ -431,11 +444,9 @@ impl Block for StateMachine {
         let elapsed = self.elapsed(ev.t);
         let banks = [ev.u, &elapsed[..]];
         let state = self.state;
-        let fired = self
-            .transitions
-            .iter()
-            .enumerate()
-            .find(|(k, tr)| tr.from[state] && (crossed == Some(*k) || holds(tr.when.eval(ev.t, &banks))));
+        let fired = self.transitions.iter().enumerate().find(|(k, tr)| {
+            tr.from[state] && (crossed == Some(ZeroCrossing::nth(*k)) || holds(tr.when.eval(ev.t, &banks)))
+        });
         if let Some((_, tr)) = fired {
             let (to, text) = (tr.to, format!("{} -> {} ({})", self.states[state], self.states[tr.to], tr.text));
             self.state = to;
@@ -465,30 +476,32 @@ outputs = { clutch = { engaged = 1, opening = 0, synchronising = 0, closing = "m
     #[test]
     fn seed_000_gearshift_sequence() {
         let mut b = build(&TYPE, GEARSHIFT);
-        let ports = b.ports();
+        let ports = b.ports(&SPEC);
         let outs: Vec<_> = ports.outputs.iter().map(|p| p.name.as_str()).collect();
         assert_eq!(outs, ["state", "elapsed", "clutch"]);
+        let dims: Vec<_> = ports.outputs.iter().map(|p| p.dim).collect();
+        assert_eq!(dims, [Some(Dim::DIMENSIONLESS), Some(Dim::TIME), None]);
         assert!(ports.inputs.iter().all(|p| !p.feedthrough), "outputs read no input");
         assert_eq!(b.num_zero_crossings(), 4);
         assert!(settle(b.as_mut(), 0.0, &mut [], &[0.0, 0.0]).is_empty());
-        assert_eq!(outputs(b.as_ref(), 0.5, &[], &[0.0, 0.0]), [0.0, 0.5, 1.0]);
+        assert_eq!(outputs(&SPEC, b.as_ref(), 0.5, &[], &[0.0, 0.0]), [0.0, 0.5, 1.0]);
         // Request pulse at 1 s.
         assert_eq!(settle(b.as_mut(), 1.0, &mut [], &[1.0, 0.0]), ["engaged -> opening (request > 0.5)"]);
         assert!(settle(b.as_mut(), 1.0, &mut [], &[0.0, 0.0]).is_empty());
         // Only the opening transition is live: elapsed - 0.2.
-        let z = zero_crossings(b.as_ref(), 1.1, &[], &[0.0, 0.0]);
+        let z = zero_crossings(&SPEC, b.as_ref(), 1.1, &[], &[0.0, 0.0]);
         assert_eq!(z[0], -1.0, "\"*\" excludes the target state");
         assert!((z[1] - (-0.1)).abs() < 1e-12 && z[2] == -1.0 && z[3] == -1.0, "{z:?}");
-        let cross = |k| EventCause::ZeroCrossing { index: k, direction: Direction::Rising };
+        let cross = |k| EventCause::ZeroCrossing { index: ZeroCrossing::nth(k), direction: Direction::Rising };
         assert_eq!(event(b.as_mut(), 1.2, cross(1), &mut [], &[0.0, 0.0]).len(), 1);
-        assert_eq!(outputs(b.as_ref(), 1.2, &[], &[0.0, 0.0]), [2.0, 0.0, 0.0]);
+        assert_eq!(outputs(&SPEC, b.as_ref(), 1.2, &[], &[0.0, 0.0]), [2.0, 0.0, 0.0]);
         // Synchronising: both conditions must hold: min(elapsed - 0.2, 10 rpm - slip).
         let ten_rpm = 10.0 * 2.0 * std::f64::consts::PI / 60.0;
-        let z = zero_crossings(b.as_ref(), 1.5, &[], &[0.0, 5.0]);
+        let z = zero_crossings(&SPEC, b.as_ref(), 1.5, &[], &[0.0, 5.0]);
         assert!((z[2] - (ten_rpm - 5.0)).abs() < 1e-12, "{z:?}");
         assert!(settle(b.as_mut(), 1.5, &mut [], &[0.0, 5.0]).is_empty(), "still slipping");
         assert_eq!(settle(b.as_mut(), 1.6, &mut [], &[0.0, 0.5]).len(), 1);
-        assert!((outputs(b.as_ref(), 1.95, &[], &[0.0, 0.5])[2] - 0.5).abs() < 1e-12, "clutch ramp");
+        assert!((outputs(&SPEC, b.as_ref(), 1.95, &[], &[0.0, 0.5])[2] - 0.5).abs() < 1e-12, "clutch ramp");
         // Strict comparisons at an exact root still fire on the located crossing.
         assert_eq!(event(b.as_mut(), 2.3, cross(3), &mut [], &[0.0, 0.0]), ["closing -> engaged (elapsed >= 0.7 s)"]);
     }
@@ -507,8 +520,8 @@ transitions = [
 "#,
         );
         // s0: max(b - a, -(a - 2)).
-        assert_eq!(zero_crossings(b.as_ref(), 0.0, &[], &[3.0, 1.0]), [-1.0, -1.0]);
-        assert_eq!(zero_crossings(b.as_ref(), 0.0, &[], &[5.0, 1.0]), [-3.0, -1.0]);
+        assert_eq!(zero_crossings(&SPEC, b.as_ref(), 0.0, &[], &[3.0, 1.0]), [-1.0, -1.0]);
+        assert_eq!(zero_crossings(&SPEC, b.as_ref(), 0.0, &[], &[5.0, 1.0]), [-3.0, -1.0]);
         assert_eq!(b.zero_crossing_direction(0), Direction::Rising);
     }
 
@@ -524,10 +537,10 @@ transitions = [{ from = "high", to = "low", when = "x < 0" }]
 outputs = { y = { low = "-x", high = "2*x + time" } }
 "#,
         );
-        assert!(b.ports().inputs[0].feedthrough);
-        assert_eq!(outputs(b.as_ref(), 1.0, &[], &[3.0])[2], 7.0);
+        assert!(b.ports(&SPEC).inputs[0].feedthrough);
+        assert_eq!(outputs(&SPEC, b.as_ref(), 1.0, &[], &[3.0])[2], 7.0);
         settle(b.as_mut(), 1.0, &mut [], &[-1.0]);
-        assert_eq!(outputs(b.as_ref(), 1.0, &[], &[-1.0]), [0.0, 0.0, 1.0]);
+        assert_eq!(outputs(&SPEC, b.as_ref(), 1.0, &[], &[-1.0]), [0.0, 0.0, 1.0]);
     }
 
     #[test]

@@ -3,9 +3,9 @@
 //! of each engagement, from the start of closing to lock-up).
 
 use super::{EdgeDetector, TRIGGER_CHOICES};
+use blocksim_engine::ports::{Input, Output, PortDecl, ZeroCrossing};
 use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Direction, EventCtx, ModelError, ParamKind, ParamSpec, Port, PortDoc,
-    Ports,
+    Block, BlockSpec, BlockType, BuildCtx, Ctx, Direction, EventCtx, ModelError, ParamKind, ParamSpec,
 };
 
 pub const SPEC: BlockSpec = BlockSpec {
@@ -57,23 +57,27 @@ before the first) and windows (the number of closed windows).
         ),
     ],
     inputs: &[
-        PortDoc { name: "in", doc: "the integrand (a power, for an energy)" },
-        PortDoc { name: "start", doc: "the signal whose edge opens a window (a controller phase, a request)" },
-        PortDoc { name: "stop", doc: "the signal whose edge closes it (a clutch mode, ...)" },
+        PortDecl::input("in", "the integrand (a power, for an energy)"),
+        PortDecl::input("start", "the signal whose edge opens a window (a controller phase, a request)"),
+        PortDecl::input("stop", "the signal whose edge closes it (a clutch mode, ...)"),
     ],
     outputs: &[
-        PortDoc { name: "value", doc: "the running integral while open, else the last window's (unit of in times s)" },
-        PortDoc { name: "windows", doc: "number of windows closed so far" },
+        PortDecl::output("value", "the running integral while open, else the last window's (unit of in times s)"),
+        PortDecl::output("windows", "number of windows closed so far"),
     ],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
 
-const IN: usize = 0;
-const IN_START: usize = 1;
-const IN_STOP: usize = 2;
-/// Zero-crossing index of the start trigger, when it has one.
-const START_ZC: usize = 0;
+const IN: Input = Input::named(&SPEC, "in");
+const IN_START: Input = Input::named(&SPEC, "start");
+const IN_STOP: Input = Input::named(&SPEC, "stop");
+const VALUE: Output = Output::named(&SPEC, "value");
+const WINDOWS: Output = Output::named(&SPEC, "windows");
+/// The start trigger's zero crossing, when it has one (`change` has none, so their number
+/// depends on the parameters and the spec declares none).
+const START_ZC: ZeroCrossing = ZeroCrossing::nth(0);
 
 #[derive(Clone)]
 struct WindowIntegral {
@@ -99,19 +103,12 @@ impl WindowIntegral {
 
     /// Zero-crossing index of the stop trigger: after the start's, if the start has one
     /// (the start's, when it has one, is [`START_ZC`]).
-    fn stop_index(&self) -> usize {
-        usize::from(self.start.has_zero_crossing())
+    fn stop_index(&self) -> ZeroCrossing {
+        ZeroCrossing::nth(usize::from(self.start.has_zero_crossing()))
     }
 }
 
 impl Block for WindowIntegral {
-    fn ports(&self) -> Ports {
-        Ports {
-            inputs: vec![Port::input("in", false), Port::input("start", false), Port::input("stop", false)],
-            outputs: vec![Port::output("value"), Port::output("windows")],
-        }
-    }
-
     fn num_states(&self) -> usize {
         1
     }
@@ -121,8 +118,8 @@ impl Block for WindowIntegral {
     }
 
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
-        y[0] = if self.is_open() { ctx.x[0] } else { self.last };
-        y[1] = self.windows as f64;
+        y[VALUE] = if self.is_open() { ctx.x[0] } else { self.last };
+        y[WINDOWS] = self.windows as f64;
     }
 
     fn derivatives(&self, ctx: &Ctx, dx: &mut [f64]) {
@@ -134,7 +131,7 @@ impl Block for WindowIntegral {
     }
 
     fn zero_crossing_direction(&self, index: usize) -> Direction {
-        if self.start.has_zero_crossing() && index == START_ZC {
+        if self.start.has_zero_crossing() && index == START_ZC.index() {
             self.start.direction()
         } else {
             self.stop.direction()
@@ -212,16 +209,16 @@ mod tests {
         assert_eq!(dx[0], 5.0);
         // The clutch locks (mode 2) at a located crossing at t = 1.25 with 1.25 integrated.
         x[0] = 1.25;
-        assert_eq!(outputs(b.as_ref(), 1.25, &x, &[5.0, 3.0, 2.0]), [1.25, 0.0], "running value while open");
-        let z = zero_crossings(b.as_ref(), 1.25, &x, &[5.0, 3.0, 1.5]);
+        assert_eq!(outputs(&SPEC, b.as_ref(), 1.25, &x, &[5.0, 3.0, 2.0]), [1.25, 0.0], "running value while open");
+        let z = zero_crossings(&SPEC, b.as_ref(), 1.25, &x, &[5.0, 3.0, 1.5]);
         assert_eq!(z, [0.5, 0.0]);
-        let cause = EventCause::ZeroCrossing { index: 1, direction: Direction::Rising };
+        let cause = EventCause::ZeroCrossing { index: ZeroCrossing::nth(1), direction: Direction::Rising };
         let msgs = event(b.as_mut(), 1.25, cause, &mut x, &[5.0, 3.0, 1.5]);
         assert_eq!(msgs, ["window 1: integral 1.250000 over [1.000000000, 1.250000000] s (0.250000 s)"]);
         assert!(event(b.as_mut(), 1.25, EventCause::ModeCheck, &mut x, &[5.0, 3.0, 2.0]).is_empty());
         // Closed: the value holds, nothing integrates, a stop edge without a window is ignored.
         x[0] = 99.0;
-        assert_eq!(outputs(b.as_ref(), 2.0, &x, &[5.0, 3.0, 2.0]), [1.25, 1.0]);
+        assert_eq!(outputs(&SPEC, b.as_ref(), 2.0, &x, &[5.0, 3.0, 2.0]), [1.25, 1.0]);
         b.derivatives(&Ctx { t: 2.0, x: &x, u: &[5.0, 3.0, 2.0] }, &mut dx);
         assert_eq!(dx[0], 0.0);
         event(b.as_mut(), 2.5, EventCause::ModeCheck, &mut x, &[5.0, 3.0, 0.0]);
@@ -242,7 +239,7 @@ mod tests {
         assert_eq!(msgs.len(), 1);
         assert!(msgs[0].starts_with("window 1: integral 4.000000 over [2.000000000, 3.000000000]"), "{msgs:?}");
         assert_eq!(x[0], 0.0, "and a new window opened");
-        assert_eq!(outputs(b.as_ref(), 3.0, &x, &[1.0, 4.0, 1.0]), [0.0, 1.0]);
+        assert_eq!(outputs(&SPEC, b.as_ref(), 3.0, &x, &[1.0, 4.0, 1.0]), [0.0, 1.0]);
         assert_eq!(b.num_zero_crossings(), 1, "change has no zero crossing; the stop's is index 0");
     }
 

@@ -1,9 +1,9 @@
 //! `logic`: a logical operator over inputs read as booleans (nonzero = true).
 
 use super::LastCrossing;
+use blocksim_engine::ports::{Input, Output, PortDecl, ZeroCrossing};
 use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Direction, EventCtx, ModelError, ParamKind, ParamSpec, Port, PortDoc,
-    Ports,
+    Block, BlockSpec, BlockType, BuildCtx, Ctx, Direction, EventCtx, ModelError, ParamKind, ParamSpec, Port, Ports,
 };
 
 /// Upper bound on `inputs`, so a typo cannot allocate millions of ports.
@@ -37,11 +37,16 @@ pub const SPEC: BlockSpec = BlockSpec {
             "number of inputs, 1..1024; not takes exactly 1 (its default)",
         ),
     ],
-    inputs: &[PortDoc { name: "in1..inN", doc: "boolean inputs, nonzero = true (`in` when N = 1)" }],
-    outputs: &[PortDoc { name: "out", doc: "1 if the operator holds, else 0" }],
+    inputs: &[PortDecl::input("in1..inN", "boolean inputs, nonzero = true (`in` when N = 1)").feedthrough()],
+    outputs: &[PortDecl::output("out", "1 if the operator holds, else 0")],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
+
+/// The declared pattern of the inputs.
+const INPUT_PATTERN: usize = 0;
+const OUT: Output = Output::named(&SPEC, "out");
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Op {
@@ -99,18 +104,19 @@ fn evaluate(op: Op, inputs: &[bool]) -> bool {
 }
 
 impl Block for Logic {
-    fn ports(&self) -> Ports {
+    fn ports(&self, spec: &BlockSpec) -> Ports {
         let n = self.latched.len();
+        let pattern = &spec.inputs[INPUT_PATTERN];
         let inputs = if n == 1 {
-            vec![Port::input("in", true)]
+            vec![Port::like(pattern, "in")]
         } else {
-            (1..=n).map(|i| Port::input(format!("in{i}"), true)).collect()
+            (1..=n).map(|i| Port::like(pattern, format!("in{i}"))).collect()
         };
-        Ports { inputs, outputs: vec![Port::output("out")] }
+        Ports { inputs, ..Ports::declared(spec) }
     }
 
     fn outputs(&self, _ctx: &Ctx, y: &mut [f64]) {
-        y[0] = if self.result { 1.0 } else { 0.0 };
+        y[OUT] = if self.result { 1.0 } else { 0.0 };
     }
 
     fn num_zero_crossings(&self) -> usize {
@@ -131,8 +137,8 @@ impl Block for Logic {
 
     fn on_event(&mut self, ev: &mut EventCtx) {
         for (i, (latched, crossing)) in self.latched.iter_mut().zip(&mut self.crossings).enumerate() {
-            crossing.note(ev, i);
-            *latched = crossing.side(ev.t, ev.u[i]) != 0.0;
+            crossing.note(ev, ZeroCrossing::nth(i));
+            *latched = crossing.side(ev.t, ev.u[Input::nth(i)]) != 0.0;
         }
         let result = evaluate(self.op, &self.latched);
         if result != self.result {
@@ -189,7 +195,8 @@ mod tests {
     #[test]
     fn xor_is_odd_parity() {
         let mut b = build("operator = \"xor\"\ninputs = 3");
-        assert_eq!(b.ports().inputs.len(), 3);
+        let names: Vec<_> = b.ports(&SPEC).inputs.iter().map(|p| (p.name.clone(), p.feedthrough)).collect();
+        assert_eq!(names, [("in1".to_string(), true), ("in2".to_string(), true), ("in3".to_string(), true)]);
         event(b.as_mut(), EventCause::ModeCheck, &[1.0, 1.0, 1.0]);
         assert_eq!(out(b.as_ref()), 1.0);
         event(b.as_mut(), EventCause::ModeCheck, &[1.0, 0.0, 1.0]);
@@ -199,7 +206,7 @@ mod tests {
     #[test]
     fn not_has_one_input_named_in() {
         let mut b = build("operator = \"not\"");
-        assert_eq!(b.ports().inputs, vec![Port::input("in", true)]);
+        assert_eq!(b.ports(&SPEC).inputs, vec![Port::input("in", true)]);
         assert_eq!(out(b.as_ref()), 1.0, "latched false before any event");
         let (changed, msgs) = event(b.as_mut(), EventCause::ModeCheck, &[2.0]);
         assert!(changed);
@@ -220,7 +227,7 @@ mod tests {
         let (changed, _) = event(b.as_mut(), EventCause::ModeCheck, &[1.0, 0.0]);
         assert!(!changed, "in1 latched true, but the output stays 0");
         assert_eq!(out(b.as_ref()), 0.0);
-        let crossing = EventCause::ZeroCrossing { index: 1, direction: Direction::Rising };
+        let crossing = EventCause::ZeroCrossing { index: ZeroCrossing::nth(1), direction: Direction::Rising };
         let (changed, msgs) = event(b.as_mut(), crossing, &[1.0, 1e-9]);
         assert!(changed);
         assert_eq!(msgs, vec!["true".to_string()]);
@@ -231,7 +238,7 @@ mod tests {
     #[test]
     fn crossing_that_stops_exactly_at_zero_is_true() {
         let mut b = build("operator = \"or\"");
-        let crossing = EventCause::ZeroCrossing { index: 0, direction: Direction::Falling };
+        let crossing = EventCause::ZeroCrossing { index: ZeroCrossing::nth(0), direction: Direction::Falling };
         let (changed, _) = event(b.as_mut(), crossing, &[0.0, 0.0]);
         assert!(changed, "in1 passes through zero: nonzero just after");
         assert!(!event(b.as_mut(), EventCause::ModeCheck, &[0.0, 0.0]).0, "event iteration at that instant agrees");

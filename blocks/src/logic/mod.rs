@@ -1,5 +1,6 @@
 //! Logic blocks: comparisons, boolean operators and switching, all with located events.
 
+use blocksim_engine::ports::ZeroCrossing;
 use blocksim_engine::{BlockType, Direction, EventCause, EventCtx};
 
 // Files are named after their block type, and `logic` is both the section and a type.
@@ -25,7 +26,7 @@ struct LastCrossing(Option<(f64, Direction)>);
 
 impl LastCrossing {
     /// Remember the crossing if `ev` is one of function `index`.
-    fn note(&mut self, ev: &EventCtx, index: usize) {
+    fn note(&mut self, ev: &EventCtx, index: ZeroCrossing) {
         if let EventCause::ZeroCrossing { index: i, direction } = ev.cause {
             if i == index {
                 self.0 = Some((ev.t, direction));
@@ -53,10 +54,10 @@ mod tests {
         let mut last = LastCrossing::default();
         assert_eq!(last.side(1.0, 0.0), 0.0);
         let mut msgs = Vec::new();
-        let cause = EventCause::ZeroCrossing { index: 2, direction: Direction::Falling };
-        last.note(&EventCtx::new(1.0, cause, &mut [], &[], &mut msgs), 1);
+        let cause = EventCause::ZeroCrossing { index: ZeroCrossing::nth(2), direction: Direction::Falling };
+        last.note(&EventCtx::new(1.0, cause, &mut [], &[], &mut msgs), ZeroCrossing::nth(1));
         assert_eq!(last.side(1.0, 0.0), 0.0, "another function's crossing");
-        last.note(&EventCtx::new(1.0, cause, &mut [], &[], &mut msgs), 2);
+        last.note(&EventCtx::new(1.0, cause, &mut [], &[], &mut msgs), ZeroCrossing::nth(2));
         assert!(last.side(1.0, 0.0) < 0.0);
         assert_eq!(last.side(1.0, 0.5), 0.5, "nonzero values are kept");
         assert_eq!(last.side(2.0, 0.0), 0.0, "a later instant is exact again");

@@ -1,9 +1,9 @@
 //! `relational`: compare two signals, output 1 or 0.
 
 use super::LastCrossing;
+use blocksim_engine::ports::{Input, Output, PortDecl, ZeroCrossing, ZeroCrossingDecl};
 use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Direction, EventCtx, ModelError, ParamKind, ParamSpec, Port, PortDoc,
-    Ports,
+    Block, BlockSpec, BlockType, BuildCtx, Ctx, Direction, EventCtx, ModelError, ParamKind, ParamSpec,
 };
 
 pub const SPEC: BlockSpec = BlockSpec {
@@ -25,13 +25,24 @@ pub const SPEC: BlockSpec = BlockSpec {
         "the relation in1 <op> in2",
     )],
     inputs: &[
-        PortDoc { name: "in1", doc: "left operand" },
-        PortDoc { name: "in2", doc: "right operand (unit of in1)" },
+        PortDecl::input("in1", "left operand").feedthrough(),
+        PortDecl::input("in2", "right operand (unit of in1)").feedthrough(),
     ],
-    outputs: &[PortDoc { name: "out", doc: "1 if in1 <op> in2, else 0" }],
+    outputs: &[PortDecl::output("out", "1 if in1 <op> in2, else 0")],
+    zero_crossings: &[ZeroCrossingDecl {
+        name: "difference",
+        direction: Direction::Both,
+        doc: "in1 - in2: the relation may change",
+    }],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
+
+const IN1: Input = Input::named(&SPEC, "in1");
+const IN2: Input = Input::named(&SPEC, "in2");
+const OUT: Output = Output::named(&SPEC, "out");
+const ZC_DIFFERENCE: ZeroCrossing = ZeroCrossing::named(&SPEC, "difference");
 
 #[derive(Debug, Clone, Copy)]
 enum Op {
@@ -78,24 +89,12 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
 }
 
 impl Block for Relational {
-    fn ports(&self) -> Ports {
-        Ports { inputs: vec![Port::input("in1", true), Port::input("in2", true)], outputs: vec![Port::output("out")] }
-    }
-
     fn outputs(&self, _ctx: &Ctx, y: &mut [f64]) {
-        y[0] = if self.holds { 1.0 } else { 0.0 };
-    }
-
-    fn num_zero_crossings(&self) -> usize {
-        1
-    }
-
-    fn zero_crossing_direction(&self, _index: usize) -> Direction {
-        Direction::Both
+        y[OUT] = if self.holds { 1.0 } else { 0.0 };
     }
 
     fn zero_crossings(&self, ctx: &Ctx, z: &mut [f64]) {
-        z[0] = ctx.u[0] - ctx.u[1];
+        z[ZC_DIFFERENCE] = ctx.u[IN1] - ctx.u[IN2];
     }
 
     fn has_modes(&self) -> bool {
@@ -103,10 +102,10 @@ impl Block for Relational {
     }
 
     fn on_event(&mut self, ev: &mut EventCtx) {
-        self.crossing.note(ev, 0);
-        let d = ev.u[0] - ev.u[1];
+        self.crossing.note(ev, ZC_DIFFERENCE);
+        let d = ev.u[IN1] - ev.u[IN2];
         // Equal infinities give NaN; compare them directly.
-        let d = if d.is_nan() && ev.u[0] == ev.u[1] { 0.0 } else { self.crossing.side(ev.t, d) };
+        let d = if d.is_nan() && ev.u[IN1] == ev.u[IN2] { 0.0 } else { self.crossing.side(ev.t, d) };
         let holds = self.op.holds(d);
         if holds != self.holds {
             self.holds = holds;
@@ -141,15 +140,17 @@ mod tests {
         y[0]
     }
 
-    const RISING: EventCause = EventCause::ZeroCrossing { index: 0, direction: Direction::Rising };
-    const FALLING: EventCause = EventCause::ZeroCrossing { index: 0, direction: Direction::Falling };
+    const RISING: EventCause = EventCause::ZeroCrossing { index: ZC_DIFFERENCE, direction: Direction::Rising };
+    const FALLING: EventCause = EventCause::ZeroCrossing { index: ZC_DIFFERENCE, direction: Direction::Falling };
 
     #[test]
     fn greater_switches_at_the_crossing() {
         let mut b = build(">");
         assert!(b.has_modes());
-        assert_eq!(b.num_zero_crossings(), 1);
-        assert_eq!(b.zero_crossing_direction(0), Direction::Both);
+        assert_eq!(SPEC.zero_crossings.len(), 1);
+        assert_eq!(SPEC.zero_crossings[ZC_DIFFERENCE.index()].direction, Direction::Both);
+        let ports = b.ports(&SPEC);
+        assert!(ports.inputs.iter().all(|p| p.feedthrough) && ports.inputs.len() == 2);
         let mut z = [f64::NAN];
         b.zero_crossings(&Ctx { t: 0.0, x: &[], u: &[1.0, 3.5] }, &mut z);
         assert_eq!(z, [-2.5]);

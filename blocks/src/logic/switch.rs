@@ -1,9 +1,9 @@
 //! `switch`: pass one of two inputs, chosen by a control signal.
 
 use super::LastCrossing;
+use blocksim_engine::ports::{Input, Output, PortDecl, ZeroCrossing, ZeroCrossingDecl};
 use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Direction, EventCtx, ModelError, ParamKind, ParamSpec, Port, PortDoc,
-    Ports,
+    Block, BlockSpec, BlockType, BuildCtx, Ctx, Direction, EventCtx, ModelError, ParamKind, ParamSpec,
 };
 
 pub const SPEC: BlockSpec = BlockSpec {
@@ -36,18 +36,26 @@ pub const SPEC: BlockSpec = BlockSpec {
         ),
     ],
     inputs: &[
-        PortDoc { name: "in1", doc: "passed while the condition holds" },
-        PortDoc { name: "control", doc: "selects the input (any unit)" },
-        PortDoc { name: "in2", doc: "passed otherwise (unit of in1)" },
+        PortDecl::input("in1", "passed while the condition holds").feedthrough(),
+        PortDecl::input("control", "selects the input (any unit)").feedthrough(),
+        PortDecl::input("in2", "passed otherwise (unit of in1)").feedthrough(),
     ],
-    outputs: &[PortDoc { name: "out", doc: "in1 or in2" }],
+    outputs: &[PortDecl::output("out", "in1 or in2")],
+    zero_crossings: &[ZeroCrossingDecl {
+        name: "control",
+        direction: Direction::Both,
+        doc: "control - threshold (control for != 0): the condition may change",
+    }],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
 
-const IN1: usize = 0;
-const CONTROL: usize = 1;
-const IN2: usize = 2;
+const IN1: Input = Input::named(&SPEC, "in1");
+const CONTROL: Input = Input::named(&SPEC, "control");
+const IN2: Input = Input::named(&SPEC, "in2");
+const OUT: Output = Output::named(&SPEC, "out");
+const ZC_CONTROL: ZeroCrossing = ZeroCrossing::named(&SPEC, "control");
 
 #[derive(Debug, Clone, Copy)]
 enum Criterion {
@@ -95,27 +103,12 @@ impl Switch {
 }
 
 impl Block for Switch {
-    fn ports(&self) -> Ports {
-        Ports {
-            inputs: vec![Port::input("in1", true), Port::input("control", true), Port::input("in2", true)],
-            outputs: vec![Port::output("out")],
-        }
-    }
-
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
-        y[0] = if self.pass_in1 { ctx.u[IN1] } else { ctx.u[IN2] };
-    }
-
-    fn num_zero_crossings(&self) -> usize {
-        1
-    }
-
-    fn zero_crossing_direction(&self, _index: usize) -> Direction {
-        Direction::Both
+        y[OUT] = if self.pass_in1 { ctx.u[IN1] } else { ctx.u[IN2] };
     }
 
     fn zero_crossings(&self, ctx: &Ctx, z: &mut [f64]) {
-        z[0] = ctx.u[CONTROL] - self.threshold;
+        z[ZC_CONTROL] = ctx.u[CONTROL] - self.threshold;
     }
 
     fn has_modes(&self) -> bool {
@@ -123,7 +116,7 @@ impl Block for Switch {
     }
 
     fn on_event(&mut self, ev: &mut EventCtx) {
-        self.crossing.note(ev, 0);
+        self.crossing.note(ev, ZC_CONTROL);
         let pass_in1 = self.condition(self.crossing.side(ev.t, ev.u[CONTROL] - self.threshold));
         if pass_in1 != self.pass_in1 {
             self.pass_in1 = pass_in1;
@@ -169,10 +162,11 @@ mod tests {
     #[test]
     fn at_least_threshold() {
         let mut b = build("threshold = 2");
-        let names: Vec<_> = b.ports().inputs.iter().map(|p| (p.name.clone(), p.feedthrough)).collect();
+        let names: Vec<_> = b.ports(&SPEC).inputs.iter().map(|p| (p.name.clone(), p.feedthrough)).collect();
         assert_eq!(names, [("in1".to_string(), true), ("control".to_string(), true), ("in2".to_string(), true)]);
         assert!(b.has_modes());
-        assert_eq!(b.zero_crossing_direction(0), Direction::Both);
+        assert_eq!(SPEC.zero_crossings.len(), 1);
+        assert_eq!(SPEC.zero_crossings[ZC_CONTROL.index()].direction, Direction::Both);
         assert_eq!(zc(b.as_ref(), 0.5), -1.5);
         assert!(!event(b.as_mut(), EventCause::ModeCheck, 0.5).0);
         assert_eq!(out(b.as_ref(), 0.5), 20.0);
@@ -181,7 +175,7 @@ mod tests {
         assert!(changed, "control == threshold satisfies >=");
         assert_eq!(msgs, vec!["passing in1".to_string()]);
         assert_eq!(out(b.as_ref(), 2.0), 10.0);
-        let crossing = EventCause::ZeroCrossing { index: 0, direction: Direction::Falling };
+        let crossing = EventCause::ZeroCrossing { index: ZC_CONTROL, direction: Direction::Falling };
         assert!(event(b.as_mut(), crossing, 2.0 - 1e-9).0);
         assert_eq!(out(b.as_ref(), 1.9), 20.0);
     }
@@ -191,7 +185,7 @@ mod tests {
         let mut b = build("threshold = 2");
         event(b.as_mut(), EventCause::ModeCheck, 3.0);
         assert_eq!(out(b.as_ref(), 3.0), 10.0);
-        let falling = EventCause::ZeroCrossing { index: 0, direction: Direction::Falling };
+        let falling = EventCause::ZeroCrossing { index: ZC_CONTROL, direction: Direction::Falling };
         assert!(event(b.as_mut(), falling, 2.0).0, "falling through the threshold: below it just after");
         assert!(!event(b.as_mut(), EventCause::ModeCheck, 2.0).0, "event iteration at that instant keeps it");
         assert_eq!(out(b.as_ref(), 2.0), 20.0);
