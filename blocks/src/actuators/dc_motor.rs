@@ -1,9 +1,8 @@
 //! `dc_motor`: a permanent-magnet DC motor with its armature circuit and the shaft
 //! inertia it drives (seed 003, eq. 3, 5-6).
 
-use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Partials, Port, PortDoc, Ports,
-};
+use blocksim_engine::ports::{Input, Output, PortDecl};
+use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Partials};
 
 use super::{finite, non_negative, positive};
 
@@ -73,34 +72,35 @@ pub const SPEC: BlockSpec = BlockSpec {
         ParamSpec::optional("theta0", ParamKind::Scalar(Some(Dim::ANGLE)), "0 rad", "initial angle (rad)"),
     ],
     inputs: &[
-        PortDoc { name: "voltage", doc: "terminal voltage u_m (V); not direct feedthrough" },
-        PortDoc {
-            name: "load_torque",
-            doc: "torque the load exerts against the motor, T_load (N*m); positive opposes positive speed; \
-                  not direct feedthrough",
-        },
+        PortDecl::input("voltage", "terminal voltage u_m").dim(Dim::VOLTAGE),
+        PortDecl::input(
+            "load_torque",
+            "torque the load exerts against the motor, T_load; positive opposes positive speed",
+        )
+        .dim(Dim::TORQUE),
     ],
     outputs: &[
-        PortDoc { name: "current", doc: "armature current i (A)" },
-        PortDoc { name: "torque", doc: "electromagnetic torque T_m = kt i (N*m)" },
-        PortDoc { name: "speed", doc: "shaft speed w (rad/s)" },
-        PortDoc { name: "angle", doc: "shaft angle theta (rad)" },
+        PortDecl::output("current", "armature current i").dim(Dim::CURRENT),
+        PortDecl::output("torque", "electromagnetic torque T_m = kt i").dim(Dim::TORQUE),
+        PortDecl::output("speed", "shaft speed w").dim(Dim::ANGULAR_SPEED),
+        PortDecl::output("angle", "shaft angle theta (rad)").dim(Dim::ANGLE),
     ],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
 
-const IN_VOLTAGE: usize = 0;
-const IN_LOAD: usize = 1;
+const IN_VOLTAGE: Input = Input::named(&SPEC, "voltage");
+const IN_LOAD: Input = Input::named(&SPEC, "load_torque");
 
 const X_CURRENT: usize = 0;
 const X_SPEED: usize = 1;
 const X_ANGLE: usize = 2;
 
-const Y_CURRENT: usize = 0;
-const Y_TORQUE: usize = 1;
-const Y_SPEED: usize = 2;
-const Y_ANGLE: usize = 3;
+const Y_CURRENT: Output = Output::named(&SPEC, "current");
+const Y_TORQUE: Output = Output::named(&SPEC, "torque");
+const Y_SPEED: Output = Output::named(&SPEC, "speed");
+const Y_ANGLE: Output = Output::named(&SPEC, "angle");
 
 #[derive(Clone)]
 struct DcMotor {
@@ -130,21 +130,6 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
 }
 
 impl Block for DcMotor {
-    fn ports(&self) -> Ports {
-        Ports {
-            inputs: vec![
-                Port::input("voltage", false).with_dim(Some(Dim::VOLTAGE)),
-                Port::input("load_torque", false).with_dim(Some(Dim::TORQUE)),
-            ],
-            outputs: vec![
-                Port::output("current").with_dim(Some(Dim::CURRENT)),
-                Port::output("torque").with_dim(Some(Dim::TORQUE)),
-                Port::output("speed").with_dim(Some(Dim::ANGULAR_SPEED)),
-                Port::output("angle").with_dim(Some(Dim::ANGLE)),
-            ],
-        }
-    }
-
     fn num_states(&self) -> usize {
         3
     }
@@ -180,12 +165,12 @@ impl Block for DcMotor {
         p.df_dx[X_SPEED * n + X_SPEED] = -self.damping / self.inertia;
         p.df_dx[X_ANGLE * n + X_SPEED] = 1.0;
         let m = p.n_inputs;
-        p.df_du[X_CURRENT * m + IN_VOLTAGE] = 1.0 / self.inductance;
-        p.df_du[X_SPEED * m + IN_LOAD] = -1.0 / self.inertia;
-        p.dy_dx[Y_CURRENT * n + X_CURRENT] = 1.0;
-        p.dy_dx[Y_TORQUE * n + X_CURRENT] = self.torque_constant;
-        p.dy_dx[Y_SPEED * n + X_SPEED] = 1.0;
-        p.dy_dx[Y_ANGLE * n + X_ANGLE] = 1.0;
+        p.df_du[X_CURRENT * m + IN_VOLTAGE.index()] = 1.0 / self.inductance;
+        p.df_du[X_SPEED * m + IN_LOAD.index()] = -1.0 / self.inertia;
+        p.dy_dx[Y_CURRENT.index() * n + X_CURRENT] = 1.0;
+        p.dy_dx[Y_TORQUE.index() * n + X_CURRENT] = self.torque_constant;
+        p.dy_dx[Y_SPEED.index() * n + X_SPEED] = 1.0;
+        p.dy_dx[Y_ANGLE.index() * n + X_ANGLE] = 1.0;
         true
     }
 }
@@ -226,7 +211,7 @@ mod tests {
         // Inputs NaN: the outputs must not read them (neither is feedthrough).
         b.outputs(&Ctx { t: 0.0, x: &[2.0, 100.0, 7.0], u: &[f64::NAN, f64::NAN] }, &mut y);
         assert_eq!(y, [2.0, 0.032, 100.0, 7.0]);
-        let ports = b.ports();
+        let ports = b.ports(&SPEC);
         assert!(ports.inputs.iter().all(|p| !p.feedthrough));
         assert_eq!(ports.outputs.iter().map(|p| p.name.as_str()).collect::<Vec<_>>(), SPEC_OUTPUTS);
     }
@@ -273,7 +258,7 @@ mod tests {
                 assert!((p.df_du[i * 2 + j] - fd).abs() <= 1e-6 * fd.abs().max(1.0), "df{i}/du{j}");
             }
         }
-        assert_eq!(p.dy_dx[Y_TORQUE * 3 + X_CURRENT], 0.016);
+        assert_eq!(p.dy_dx[Y_TORQUE.index() * 3 + X_CURRENT], 0.016);
         assert!(p.dy_du.iter().all(|&v| v == 0.0));
     }
 

@@ -1,9 +1,8 @@
 //! `lugre_friction`: the LuGre dynamic friction model on a rotating shaft (seed 003,
 //! eq. 7, after Canudas de Wit et al. 1995).
 
-use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Partials, Port, PortDoc, Ports,
-};
+use blocksim_engine::ports::{Input, Output, PortDecl};
+use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Partials};
 
 use super::{finite, non_negative, positive};
 
@@ -66,20 +65,22 @@ pub const SPEC: BlockSpec = BlockSpec {
         ),
         ParamSpec::optional("z0", ParamKind::Scalar(Some(Dim::ANGLE)), "0 rad", "initial bristle deflection (rad)"),
     ],
-    inputs: &[PortDoc { name: "speed", doc: "relative speed of the rubbing surfaces w (rad/s); direct feedthrough" }],
+    inputs: &[PortDecl::input("speed", "relative speed of the rubbing surfaces w")
+        .dim(Dim::ANGULAR_SPEED)
+        .feedthrough()],
     outputs: &[
-        PortDoc {
-            name: "torque",
-            doc: "friction torque T_f (N*m), positive for positive speed (it opposes the motion)",
-        },
-        PortDoc { name: "deflection", doc: "bristle deflection z (rad)" },
+        PortDecl::output("torque", "friction torque T_f, positive for positive speed (it opposes the motion)")
+            .dim(Dim::TORQUE),
+        PortDecl::output("deflection", "bristle deflection z (rad)").dim(Dim::ANGLE),
     ],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
 
-const Y_TORQUE: usize = 0;
-const Y_DEFLECTION: usize = 1;
+const SPEED: Input = Input::named(&SPEC, "speed");
+const Y_TORQUE: Output = Output::named(&SPEC, "torque");
+const Y_DEFLECTION: Output = Output::named(&SPEC, "deflection");
 
 #[derive(Clone)]
 struct LugreFriction {
@@ -127,16 +128,6 @@ impl LugreFriction {
 }
 
 impl Block for LugreFriction {
-    fn ports(&self) -> Ports {
-        Ports {
-            inputs: vec![Port::input("speed", true).with_dim(Some(Dim::ANGULAR_SPEED))],
-            outputs: vec![
-                Port::output("torque").with_dim(Some(Dim::TORQUE)),
-                Port::output("deflection").with_dim(Some(Dim::ANGLE)),
-            ],
-        }
-    }
-
     fn num_states(&self) -> usize {
         1
     }
@@ -150,27 +141,28 @@ impl Block for LugreFriction {
     }
 
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
-        let (z, w) = (ctx.x[0], ctx.u[0]);
+        let (z, w) = (ctx.x[0], ctx.u[SPEED]);
         let rate = self.bristle_rate(z, w);
         y[Y_TORQUE] = self.stiffness * z + self.bristle_damping * rate + self.viscous * w;
         y[Y_DEFLECTION] = z;
     }
 
     fn derivatives(&self, ctx: &Ctx, dx: &mut [f64]) {
-        dx[0] = self.bristle_rate(ctx.x[0], ctx.u[0]);
+        dx[0] = self.bristle_rate(ctx.x[0], ctx.u[SPEED]);
     }
 
     fn partials(&self, ctx: &Ctx, p: &mut Partials) -> bool {
-        let (z, w) = (ctx.x[0], ctx.u[0]);
+        let (z, w) = (ctx.x[0], ctx.u[SPEED]);
         let (g, dg) = self.stribeck(w);
         // d(|w| / g)/dw = sign(w) / g - |w| g' / g^2.
         let relax = self.stiffness * w.abs() / g;
         let drate_dw = 1.0 - self.stiffness * z * (w.signum() * f64::from(w != 0.0) / g - w.abs() * dg / (g * g));
+        // One state and one input: the rows of the partials are the outputs.
         p.df_dx[0] = -relax;
-        p.df_du[0] = drate_dw;
-        p.dy_dx[Y_TORQUE] = self.stiffness - self.bristle_damping * relax;
-        p.dy_dx[Y_DEFLECTION] = 1.0;
-        p.dy_du[Y_TORQUE] = self.bristle_damping * drate_dw + self.viscous;
+        p.df_du[SPEED.index()] = drate_dw;
+        p.dy_dx[Y_TORQUE.index()] = self.stiffness - self.bristle_damping * relax;
+        p.dy_dx[Y_DEFLECTION.index()] = 1.0;
+        p.dy_du[Y_TORQUE.index() * p.n_inputs + SPEED.index()] = self.bristle_damping * drate_dw + self.viscous;
         true
     }
 }
@@ -240,7 +232,7 @@ mod tests {
         let mut x0 = [f64::NAN];
         b.initial_states(&mut x0);
         assert!((x0[0] - 2e-4).abs() < 1e-18);
-        assert!(b.ports().inputs[0].feedthrough);
+        assert!(b.ports(&SPEC).inputs[SPEED.index()].feedthrough);
     }
 
     #[test]

@@ -2,9 +2,10 @@
 //! (eq. 1-4, 8), as a map from the motor angle to the clutch normal force, the clutch
 //! torque and the reaction torque on the motor.
 
+use blocksim_engine::ports::{Input, Output, PortDecl, ZeroCrossing, ZeroCrossingDecl};
 use blocksim_engine::{
     Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, Direction, EventCause, EventCtx, ModelError, ParamKind, ParamSpec,
-    Partials, Port, PortDoc, Ports,
+    Partials,
 };
 
 use super::{non_negative, positive};
@@ -104,47 +105,65 @@ pub const SPEC: BlockSpec = BlockSpec {
         ),
     ],
     inputs: &[
-        PortDoc { name: "motor_angle", doc: "actuator motor angle theta_m (rad); direct feedthrough" },
-        PortDoc {
-            name: "slip",
-            doc: "clutch slip speed, input side minus output side (rad/s); only its sign is used, as a mode",
-        },
+        PortDecl::input("motor_angle", "actuator motor angle theta_m (rad)").dim(Dim::ANGLE).feedthrough(),
+        PortDecl::input("slip", "clutch slip speed, input side minus output side; only its sign is used, as a mode")
+            .dim(Dim::ANGULAR_SPEED),
     ],
     outputs: &[
-        PortDoc {
-            name: "load_torque",
-            doc: "torque against the motor, (2 rp tan(alpha) F_n - T_c) / N_ae (N*m); to dc_motor.load_torque",
-        },
-        PortDoc { name: "normal_force", doc: "clutch engagement force F_n (N)" },
-        PortDoc { name: "clutch_torque", doc: "clutch friction torque T_c = s mu Rc F_n (N*m), signed by the slip" },
-        PortDoc {
-            name: "position",
-            doc: "axial pressure-plate travel x = lead theta_m (m); the kiss point is at `gap`",
-        },
-        PortDoc { name: "plate_angle", doc: "pressure-plate angle theta_a = theta_m / N_ae (rad)" },
-        PortDoc { name: "mode", doc: "0 disengaged, 1 in contact" },
+        PortDecl::output(
+            "load_torque",
+            "torque against the motor, (2 rp tan(alpha) F_n - T_c) / N_ae; to dc_motor.load_torque",
+        )
+        .dim(Dim::TORQUE),
+        PortDecl::output("normal_force", "clutch engagement force F_n").dim(Dim::FORCE),
+        PortDecl::output("clutch_torque", "clutch friction torque T_c = s mu Rc F_n, signed by the slip")
+            .dim(Dim::TORQUE),
+        PortDecl::output("position", "axial pressure-plate travel x = lead theta_m; the kiss point is at `gap`")
+            .dim(Dim::LENGTH),
+        PortDecl::output("plate_angle", "pressure-plate angle theta_a = theta_m / N_ae (rad)").dim(Dim::ANGLE),
+        PortDecl::output("mode", "0 disengaged, 1 in contact"),
     ],
+    zero_crossings: &[
+        ZeroCrossingDecl {
+            name: "kiss_point",
+            direction: Direction::Rising,
+            doc: "disengaged: the pressure plate reaches the clutch (x - gap)",
+        },
+        ZeroCrossingDecl {
+            name: "lift_off",
+            direction: Direction::Falling,
+            doc: "in contact: the pressure plate leaves the clutch (x - gap)",
+        },
+        ZeroCrossingDecl {
+            name: "slip_upper_edge",
+            direction: Direction::Both,
+            doc: "the slip passes the upper edge of the no-slip band (slip - slip_band)",
+        },
+        ZeroCrossingDecl {
+            name: "slip_lower_edge",
+            direction: Direction::Both,
+            doc: "the slip passes the lower edge of the no-slip band (slip + slip_band)",
+        },
+    ],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
 
-const IN_ANGLE: usize = 0;
-const IN_SLIP: usize = 1;
+const IN_ANGLE: Input = Input::named(&SPEC, "motor_angle");
+const IN_SLIP: Input = Input::named(&SPEC, "slip");
 
-const Y_LOAD: usize = 0;
-const Y_FORCE: usize = 1;
-const Y_CLUTCH: usize = 2;
-const Y_POSITION: usize = 3;
-const Y_PLATE_ANGLE: usize = 4;
-const Y_MODE: usize = 5;
+const Y_LOAD: Output = Output::named(&SPEC, "load_torque");
+const Y_FORCE: Output = Output::named(&SPEC, "normal_force");
+const Y_CLUTCH: Output = Output::named(&SPEC, "clutch_torque");
+const Y_POSITION: Output = Output::named(&SPEC, "position");
+const Y_PLATE_ANGLE: Output = Output::named(&SPEC, "plate_angle");
+const Y_MODE: Output = Output::named(&SPEC, "mode");
 
-/// Zero-crossing functions: reaching the kiss point (while disengaged), leaving it (while
-/// in contact), and the slip passing the upper (slip - band) and lower (slip + band) edge
-/// of the no-slip band.
-const ZC_TOUCH: usize = 0;
-const ZC_LIFT: usize = 1;
-const ZC_SLIP_UP: usize = 2;
-const ZC_SLIP_DOWN: usize = 3;
+const ZC_TOUCH: ZeroCrossing = ZeroCrossing::named(&SPEC, "kiss_point");
+const ZC_LIFT: ZeroCrossing = ZeroCrossing::named(&SPEC, "lift_off");
+const ZC_SLIP_UP: ZeroCrossing = ZeroCrossing::named(&SPEC, "slip_upper_edge");
+const ZC_SLIP_DOWN: ZeroCrossing = ZeroCrossing::named(&SPEC, "slip_lower_edge");
 
 #[derive(Clone)]
 struct SelfEnergizingActuator {
@@ -259,23 +278,6 @@ impl SelfEnergizingActuator {
 }
 
 impl Block for SelfEnergizingActuator {
-    fn ports(&self) -> Ports {
-        Ports {
-            inputs: vec![
-                Port::input("motor_angle", true).with_dim(Some(Dim::ANGLE)),
-                Port::input("slip", false).with_dim(Some(Dim::ANGULAR_SPEED)),
-            ],
-            outputs: vec![
-                Port::output("load_torque").with_dim(Some(Dim::TORQUE)),
-                Port::output("normal_force").with_dim(Some(Dim::FORCE)),
-                Port::output("clutch_torque").with_dim(Some(Dim::TORQUE)),
-                Port::output("position").with_dim(Some(Dim::LENGTH)),
-                Port::output("plate_angle").with_dim(Some(Dim::ANGLE)),
-                Port::output("mode"),
-            ],
-        }
-    }
-
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         let angle = ctx.u[IN_ANGLE];
         let position = self.lead * angle;
@@ -290,27 +292,16 @@ impl Block for SelfEnergizingActuator {
 
     fn partials(&self, _ctx: &Ctx, p: &mut Partials) -> bool {
         let m = p.n_inputs;
+        let at = |y: Output| y.index() * m + IN_ANGLE.index();
         if self.in_contact {
             let dforce = self.contact_stiffness * self.lead;
-            p.dy_du[Y_LOAD * m + IN_ANGLE] = self.reaction_arm() * dforce;
-            p.dy_du[Y_FORCE * m + IN_ANGLE] = dforce;
-            p.dy_du[Y_CLUTCH * m + IN_ANGLE] = f64::from(self.slip_sign) * self.friction_arm * dforce;
+            p.dy_du[at(Y_LOAD)] = self.reaction_arm() * dforce;
+            p.dy_du[at(Y_FORCE)] = dforce;
+            p.dy_du[at(Y_CLUTCH)] = f64::from(self.slip_sign) * self.friction_arm * dforce;
         }
-        p.dy_du[Y_POSITION * m + IN_ANGLE] = self.lead;
-        p.dy_du[Y_PLATE_ANGLE * m + IN_ANGLE] = 1.0 / self.gear_ratio;
+        p.dy_du[at(Y_POSITION)] = self.lead;
+        p.dy_du[at(Y_PLATE_ANGLE)] = 1.0 / self.gear_ratio;
         true
-    }
-
-    fn num_zero_crossings(&self) -> usize {
-        4
-    }
-
-    fn zero_crossing_direction(&self, index: usize) -> Direction {
-        match index {
-            ZC_TOUCH => Direction::Rising,
-            ZC_LIFT => Direction::Falling,
-            _ => Direction::Both,
-        }
     }
 
     /// The contact functions of the other mode are held at a constant of the sign that
@@ -413,10 +404,12 @@ mod tests {
         let z = zcs(b.as_ref(), 0.9 * kiss, 20.0);
         assert!((z[ZC_TOUCH] - -0.05e-3).abs() < 1e-15 && z[ZC_LIFT] > 0.0, "{z:?}");
         assert!(z[ZC_SLIP_UP] == 20.0 - 1e-3 && z[ZC_SLIP_DOWN] == 20.0 + 1e-3, "{z:?}");
-        assert_eq!(b.zero_crossing_direction(ZC_TOUCH), Direction::Rising);
-        assert_eq!(b.zero_crossing_direction(ZC_LIFT), Direction::Falling);
-        assert_eq!(b.zero_crossing_direction(ZC_SLIP_UP), Direction::Both);
-        assert_eq!(b.zero_crossing_direction(ZC_SLIP_DOWN), Direction::Both);
+        let direction = |zc: ZeroCrossing| SPEC.zero_crossings[zc.index()].direction;
+        assert_eq!(SPEC.zero_crossings.len(), 4);
+        assert_eq!(direction(ZC_TOUCH), Direction::Rising);
+        assert_eq!(direction(ZC_LIFT), Direction::Falling);
+        assert_eq!(direction(ZC_SLIP_UP), Direction::Both);
+        assert_eq!(direction(ZC_SLIP_DOWN), Direction::Both);
     }
 
     #[test]
@@ -548,12 +541,17 @@ mod tests {
         let (y0, y1) = (outputs(b.as_ref(), angle, -1.0), outputs(b.as_ref(), angle + 1e-6, -1.0));
         for o in 0..N_OUTPUTS {
             let fd = (y1[o] - y0[o]) / 1e-6;
-            assert!((p.dy_du[o * 2] - fd).abs() <= 1e-6 * fd.abs().max(1e-3), "output {o}: {} vs {fd}", p.dy_du[o * 2]);
-            assert_eq!(p.dy_du[o * 2 + 1], 0.0);
+            let (angle_col, slip_col) = (o * 2 + IN_ANGLE.index(), o * 2 + IN_SLIP.index());
+            assert!(
+                (p.dy_du[angle_col] - fd).abs() <= 1e-6 * fd.abs().max(1e-3),
+                "output {o}: {} vs {fd}",
+                p.dy_du[angle_col]
+            );
+            assert_eq!(p.dy_du[slip_col], 0.0);
         }
-        assert!(p.dy_du[Y_FORCE * 2] > 0.0);
-        let ports = b.ports();
-        assert!(ports.inputs[0].feedthrough && !ports.inputs[1].feedthrough);
+        assert!(p.dy_du[Y_FORCE.index() * 2 + IN_ANGLE.index()] > 0.0);
+        let ports = b.ports(&SPEC);
+        assert!(ports.inputs[IN_ANGLE.index()].feedthrough && !ports.inputs[IN_SLIP.index()].feedthrough);
     }
 
     #[test]

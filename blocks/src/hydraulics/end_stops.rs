@@ -6,7 +6,13 @@
 //! stop and reset v = 0 (a fully plastic impact), and hold x and v while the net force
 //! pushes into the stop. The mass leaves a stop where the net force (evaluated with v = 0)
 //! crosses zero away from it: falling at the upper stop, rising at the lower one.
+//!
+//! The stops' four functions exist only when the mass has a finite stop, so the number of
+//! a block's functions depends on its parameters: it answers `num_zero_crossings` and
+//! `zero_crossing_direction` itself (with the stops' functions first) instead of declaring
+//! them in its spec.
 
+use blocksim_engine::ports::ZeroCrossing;
 use blocksim_engine::{Direction, EventCause, EventCtx};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -16,11 +22,12 @@ pub(crate) enum StopMode {
     AtUpper,
 }
 
-/// Zero-crossing functions, in this order, when the mass has a finite stop.
-const ZC_REACH_UPPER: usize = 0;
-const ZC_REACH_LOWER: usize = 1;
-const ZC_LEAVE_UPPER: usize = 2;
-const ZC_LEAVE_LOWER: usize = 3;
+/// Zero-crossing functions, in this order, the block's first when the mass has a finite
+/// stop.
+pub(crate) const ZC_REACH_UPPER: ZeroCrossing = ZeroCrossing::nth(0);
+pub(crate) const ZC_REACH_LOWER: ZeroCrossing = ZeroCrossing::nth(1);
+pub(crate) const ZC_LEAVE_UPPER: ZeroCrossing = ZeroCrossing::nth(2);
+pub(crate) const ZC_LEAVE_LOWER: ZeroCrossing = ZeroCrossing::nth(3);
 pub(crate) const STOP_ZCS: usize = 4;
 
 /// How far a mass is set off a stop it leaves: 1e-9 of the stop's distance from 0, at
@@ -59,8 +66,9 @@ impl EndStops {
         self.mode == StopMode::Free
     }
 
+    /// The direction function `index` (one of the stops') watches.
     pub(crate) fn direction(index: usize) -> Direction {
-        match index {
+        match ZeroCrossing::nth(index) {
             ZC_REACH_UPPER | ZC_LEAVE_LOWER => Direction::Rising,
             _ => Direction::Falling,
         }
@@ -76,14 +84,14 @@ impl EndStops {
         z[ZC_LEAVE_LOWER] = if self.mode == StopMode::AtLower { force_at_rest } else { -1.0 };
     }
 
-    /// Handles an event of the stops. `index` is the cause's zero-crossing index relative
-    /// to the stops' first function, `None` for a mode check or another function's event;
+    /// Handles an event of the stops. `index` is the stops' function that crossed
+    /// ([`EndStops::own_index`]), `None` for a mode check or another function's event;
     /// `x_index` and `v_index` locate position and velocity in `ev.x`; `force_at_rest` is
     /// the net force with v = 0 at the event's states and inputs.
     pub(crate) fn on_event(
         &mut self,
         ev: &mut EventCtx,
-        index: Option<usize>,
+        index: Option<ZeroCrossing>,
         x_index: usize,
         v_index: usize,
         force_at_rest: f64,
@@ -101,10 +109,10 @@ impl EndStops {
         }
     }
 
-    /// The stop index of a zero-crossing cause, given the stops' first function `first`.
-    pub(crate) fn own_index(cause: EventCause, first: usize) -> Option<usize> {
+    /// The stops' function a zero-crossing cause names, if it is one of them.
+    pub(crate) fn own_index(cause: EventCause) -> Option<ZeroCrossing> {
         match cause {
-            EventCause::ZeroCrossing { index, .. } if index >= first && index < first + STOP_ZCS => Some(index - first),
+            EventCause::ZeroCrossing { index, .. } if index.index() < STOP_ZCS => Some(index),
             _ => None,
         }
     }
@@ -170,13 +178,13 @@ mod tests {
         let mut msgs = Vec::new();
         let mut xs = x;
         let mut ev = EventCtx::new(0.0, cause, &mut xs, &[], &mut msgs);
-        stops.on_event(&mut ev, EndStops::own_index(cause, 0), 0, 1, force);
+        stops.on_event(&mut ev, EndStops::own_index(cause), 0, 1, force);
         let changed = ev.has_changed();
         (changed, xs, msgs)
     }
 
-    fn zc(index: usize) -> EventCause {
-        EventCause::ZeroCrossing { index, direction: EndStops::direction(index) }
+    fn zc(index: ZeroCrossing) -> EventCause {
+        EventCause::ZeroCrossing { index, direction: EndStops::direction(index.index()) }
     }
 
     #[test]

@@ -1,9 +1,10 @@
 //! `hydraulic_clutch_actuator`: the lumped electro-hydraulic clutch actuator of seed 000
 //! (eq. 5-9, Table 1): piston, seal drag, return spring, centrifugal pressure, orifice feed.
 
+use blocksim_engine::ports::{Input, Output, PortDecl, ZeroCrossing};
 use blocksim_engine::{
     Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, Direction, EventCause, EventCtx, ModelError, ParamKind, ParamSpec,
-    Partials, Port, PortDoc, Ports,
+    Partials,
 };
 
 use super::end_stops::{EndStops, STOP_ZCS};
@@ -113,21 +114,36 @@ pub const SPEC: BlockSpec = BlockSpec {
         ),
     ],
     inputs: &[
-        PortDoc { name: "p_supply", doc: "supply pressure command u = p_s (absolute), Pa" },
-        PortDoc { name: "drum_speed", doc: "clutch drum speed w, rad/s (centrifugal pressure, eq. 8-9)" },
+        PortDecl::input("p_supply", "supply pressure command u = p_s (absolute)").dim(Dim::PRESSURE),
+        PortDecl::input("drum_speed", "clutch drum speed w (centrifugal pressure, eq. 8-9)").dim(Dim::ANGULAR_SPEED),
     ],
     outputs: &[
-        PortDoc { name: "normal_force", doc: "F_N on the clutch pack, N" },
-        PortDoc { name: "x", doc: "piston stroke x1, m" },
-        PortDoc { name: "v", doc: "piston velocity x2, m/s" },
-        PortDoc { name: "p", doc: "chamber pressure x3 (absolute), Pa" },
+        PortDecl::output("normal_force", "F_N on the clutch pack").dim(Dim::FORCE),
+        PortDecl::output("x", "piston stroke x1").dim(Dim::LENGTH),
+        PortDecl::output("v", "piston velocity x2").dim(Dim::SPEED),
+        PortDecl::output("p", "chamber pressure x3 (absolute)").dim(Dim::PRESSURE),
     ],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
 
-/// The contact zero crossing follows the end stops' functions.
-const ZC_CONTACT: usize = STOP_ZCS;
+const P_SUPPLY: Input = Input::named(&SPEC, "p_supply");
+const DRUM_SPEED: Input = Input::named(&SPEC, "drum_speed");
+const NORMAL_FORCE: Output = Output::named(&SPEC, "normal_force");
+const X: Output = Output::named(&SPEC, "x");
+const V: Output = Output::named(&SPEC, "v");
+const P: Output = Output::named(&SPEC, "p");
+
+/// States: stroke, velocity, chamber pressure.
+const S_X: usize = 0;
+const S_V: usize = 1;
+const S_P: usize = 2;
+const N_STATES: usize = 3;
+
+/// The contact zero crossing follows the end stops' functions; it exists only with a
+/// finite contact position, so the spec declares none of them.
+const ZC_CONTACT: ZeroCrossing = ZeroCrossing::nth(STOP_ZCS);
 
 #[derive(Clone)]
 struct ClutchActuator {
@@ -213,8 +229,8 @@ struct Terms {
 
 impl ClutchActuator {
     fn terms(&self, x: &[f64], u: &[f64]) -> Terms {
-        let (stroke, velocity, pressure) = (x[0], x[1], x[2]);
-        let centrifugal_pa = self.centrifugal_pa_s2 * u[1] * u[1];
+        let (stroke, velocity, pressure) = (x[S_X], x[S_V], x[S_P]);
+        let centrifugal_pa = self.centrifugal_pa_s2 * u[DRUM_SPEED] * u[DRUM_SPEED];
         let normal_force = if self.contact { self.pack_n_m * (stroke - self.contact_m) } else { 0.0 };
         let tanh_v = (velocity / self.seal_velocity_m_s).tanh();
         let drag_n = self.drag_slope_m2 * (pressure + centrifugal_pa) + self.drag_offset_n;
@@ -223,34 +239,19 @@ impl ClutchActuator {
             - drag_n * tanh_v
             - self.spring_n_m * (stroke + self.preload_position_m)
             - normal_force;
-        let (flow, flow_slope) = orifice_flow(u[0] - pressure, self.orifice_coefficient, self.transition_pa);
+        let (flow, flow_slope) = orifice_flow(u[P_SUPPLY] - pressure, self.orifice_coefficient, self.transition_pa);
         let volume_m3 = self.volume_m3 + self.area_m2 * stroke.max(0.0);
         Terms { force, tanh_v, drag_n, volume_m3, flow, flow_slope }
     }
 
     fn force_at_rest(&self, x: &[f64], u: &[f64]) -> f64 {
-        self.terms(&[x[0], 0.0, x[2]], u).force
+        self.terms(&[x[S_X], 0.0, x[S_P]], u).force
     }
 }
 
 impl Block for ClutchActuator {
-    fn ports(&self) -> Ports {
-        Ports {
-            inputs: vec![
-                Port::input("p_supply", false).with_dim(Some(Dim::PRESSURE)),
-                Port::input("drum_speed", false).with_dim(Some(Dim::ANGULAR_SPEED)),
-            ],
-            outputs: vec![
-                Port::output("normal_force").with_dim(Some(Dim::FORCE)),
-                Port::output("x").with_dim(Some(Dim::LENGTH)),
-                Port::output("v").with_dim(Some(Dim::SPEED)),
-                Port::output("p").with_dim(Some(Dim::PRESSURE)),
-            ],
-        }
-    }
-
     fn num_states(&self) -> usize {
-        3
+        N_STATES
     }
 
     fn state_names(&self) -> Vec<String> {
@@ -258,53 +259,53 @@ impl Block for ClutchActuator {
     }
 
     fn initial_states(&self, x0: &mut [f64]) {
-        x0[0] = 0.0;
-        x0[1] = 0.0;
-        x0[2] = self.p0_pa;
+        x0[S_X] = 0.0;
+        x0[S_V] = 0.0;
+        x0[S_P] = self.p0_pa;
     }
 
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
-        y[0] = if self.contact { self.pack_n_m * (ctx.x[0] - self.contact_m) } else { 0.0 };
-        y[1] = ctx.x[0];
-        y[2] = ctx.x[1];
-        y[3] = ctx.x[2];
+        y[NORMAL_FORCE] = if self.contact { self.pack_n_m * (ctx.x[S_X] - self.contact_m) } else { 0.0 };
+        y[X] = ctx.x[S_X];
+        y[V] = ctx.x[S_V];
+        y[P] = ctx.x[S_P];
     }
 
     fn derivatives(&self, ctx: &Ctx, dx: &mut [f64]) {
         let terms = self.terms(ctx.x, ctx.u);
         let free = self.stops.free();
-        dx[0] = if free { ctx.x[1] } else { 0.0 };
-        dx[1] = if free { terms.force / self.mass_kg } else { 0.0 };
-        dx[2] = self.bulk_modulus_pa / terms.volume_m3 * (terms.flow - self.area_m2 * ctx.x[1]);
+        dx[S_X] = if free { ctx.x[S_V] } else { 0.0 };
+        dx[S_V] = if free { terms.force / self.mass_kg } else { 0.0 };
+        dx[S_P] = self.bulk_modulus_pa / terms.volume_m3 * (terms.flow - self.area_m2 * ctx.x[S_V]);
     }
 
     fn partials(&self, ctx: &Ctx, p: &mut Partials) -> bool {
         let terms = self.terms(ctx.x, ctx.u);
         let (m, a) = (self.mass_kg, self.area_m2);
-        // Rows x, v, p; columns x, v, p (states) and p_supply, drum_speed (inputs).
+        let (n, nu) = (N_STATES, p.n_inputs);
         if self.stops.free() {
             let pack = if self.contact { self.pack_n_m } else { 0.0 };
-            let sech = 1.0 / (ctx.x[1] / self.seal_velocity_m_s).cosh();
+            let sech = 1.0 / (ctx.x[S_V] / self.seal_velocity_m_s).cosh();
             let dforce_dpressure = a - self.drag_slope_m2 * terms.tanh_v;
-            p.df_dx[1] = 1.0;
-            p.df_dx[3] = -(self.spring_n_m + pack) / m;
-            p.df_dx[4] = -(self.damping_n_s_m + terms.drag_n * sech * sech / self.seal_velocity_m_s) / m;
-            p.df_dx[5] = dforce_dpressure / m;
-            p.df_du[3] = dforce_dpressure * 2.0 * self.centrifugal_pa_s2 * ctx.u[1] / m;
+            p.df_dx[S_X * n + S_V] = 1.0;
+            p.df_dx[S_V * n + S_X] = -(self.spring_n_m + pack) / m;
+            p.df_dx[S_V * n + S_V] = -(self.damping_n_s_m + terms.drag_n * sech * sech / self.seal_velocity_m_s) / m;
+            p.df_dx[S_V * n + S_P] = dforce_dpressure / m;
+            p.df_du[S_V * nu + DRUM_SPEED.index()] =
+                dforce_dpressure * 2.0 * self.centrifugal_pa_s2 * ctx.u[DRUM_SPEED] / m;
         }
         let stiffness = self.bulk_modulus_pa / terms.volume_m3;
-        let dvolume_dx = if ctx.x[0] > 0.0 { a } else { 0.0 };
-        p.df_dx[6] = -stiffness / terms.volume_m3 * dvolume_dx * (terms.flow - a * ctx.x[1]);
-        p.df_dx[7] = -stiffness * a;
-        p.df_dx[8] = -stiffness * terms.flow_slope;
-        p.df_du[4] = stiffness * terms.flow_slope;
+        let dvolume_dx = if ctx.x[S_X] > 0.0 { a } else { 0.0 };
+        p.df_dx[S_P * n + S_X] = -stiffness / terms.volume_m3 * dvolume_dx * (terms.flow - a * ctx.x[S_V]);
+        p.df_dx[S_P * n + S_V] = -stiffness * a;
+        p.df_dx[S_P * n + S_P] = -stiffness * terms.flow_slope;
+        p.df_du[S_P * nu + P_SUPPLY.index()] = stiffness * terms.flow_slope;
         if self.contact {
-            p.dy_dx[0] = self.pack_n_m;
+            p.dy_dx[NORMAL_FORCE.index() * n + S_X] = self.pack_n_m;
         }
-        // Outputs x, v, p are states 0, 1, 2 (rows 1..3 of a 4 x 3 matrix).
-        p.dy_dx[3] = 1.0;
-        p.dy_dx[2 * 3 + 1] = 1.0;
-        p.dy_dx[3 * 3 + 2] = 1.0;
+        p.dy_dx[X.index() * n + S_X] = 1.0;
+        p.dy_dx[V.index() * n + S_V] = 1.0;
+        p.dy_dx[P.index() * n + S_P] = 1.0;
         true
     }
 
@@ -313,7 +314,7 @@ impl Block for ClutchActuator {
     }
 
     fn zero_crossing_direction(&self, index: usize) -> Direction {
-        if index == ZC_CONTACT {
+        if index == ZC_CONTACT.index() {
             Direction::Both
         } else {
             EndStops::direction(index)
@@ -321,9 +322,9 @@ impl Block for ClutchActuator {
     }
 
     fn zero_crossings(&self, ctx: &Ctx, z: &mut [f64]) {
-        self.stops.zero_crossings(ctx.x[0], self.force_at_rest(ctx.x, ctx.u), z);
+        self.stops.zero_crossings(ctx.x[S_X], self.force_at_rest(ctx.x, ctx.u), z);
         if self.contact_m.is_finite() {
-            z[ZC_CONTACT] = ctx.x[0] - self.contact_m;
+            z[ZC_CONTACT] = ctx.x[S_X] - self.contact_m;
         }
     }
 
@@ -333,7 +334,7 @@ impl Block for ClutchActuator {
 
     fn on_event(&mut self, ev: &mut EventCtx) {
         if self.contact_m.is_finite() {
-            let stroke = ev.x[0];
+            let stroke = ev.x[S_X];
             let touching = match ev.cause {
                 EventCause::ZeroCrossing { index: ZC_CONTACT, direction } => direction == Direction::Rising,
                 // On the contact position exactly, keep the mode a located crossing chose.
@@ -350,8 +351,8 @@ impl Block for ClutchActuator {
             }
         }
         let force_at_rest = self.force_at_rest(ev.x, ev.u);
-        let index = EndStops::own_index(ev.cause, 0);
-        self.stops.on_event(ev, index, 0, 1, force_at_rest);
+        let index = EndStops::own_index(ev.cause);
+        self.stops.on_event(ev, index, S_X, S_V, force_at_rest);
     }
 }
 
@@ -360,6 +361,8 @@ mod tests {
     use super::*;
     use blocksim_engine::library::build_block;
     use blocksim_engine::ModelErrorKind;
+
+    use crate::hydraulics::end_stops::ZC_LEAVE_LOWER;
 
     fn build(params: &str) -> Box<dyn Block> {
         build_block(&TYPE, params).unwrap_or_else(|e| panic!("build failed: {}", e.message))
@@ -417,17 +420,19 @@ mod tests {
         assert_eq!(deriv(b.as_ref(), x0, [1e5, 0.0])[..2], [0.0, 0.0]);
         assert!(deriv(b.as_ref(), x0, [5e5, 0.0])[2] > 0.0, "the chamber fills while the piston rests");
         // Released at 2 bar: A_p (2e5 - 1e5) = 704 N > K_p x_p0 = 539.7 N.
+        assert_eq!(b.num_zero_crossings(), 5);
+        assert_eq!(b.zero_crossing_direction(ZC_CONTACT.index()), Direction::Both);
         let mut z = [0.0; 5];
         b.zero_crossings(&Ctx { t: 0.0, x: &[0.0, 0.0, 2e5], u: &[2e5, 0.0] }, &mut z);
-        assert!((z[3] - (704.0 - 151180.0 * 0.00357)).abs() < 1e-6, "{z:?}");
+        assert!((z[ZC_LEAVE_LOWER] - (704.0 - 151180.0 * 0.00357)).abs() < 1e-6, "{z:?}");
         assert!(mode_check(b.as_mut(), [0.0, 0.0, 2e5], [2e5, 0.0]).0);
         // Past the contact position: F_N = k_pack (x - x_c).
         let (changed, _) = mode_check(b.as_mut(), [2.5e-3, 0.0, 10e5], [10e5, 0.0]);
         assert!(changed);
         let mut y = [f64::NAN; 4];
         b.outputs(&Ctx { t: 0.0, x: &[2.5e-3, 0.0, 10e5], u: &[10e5, 0.0] }, &mut y);
-        assert!((y[0] - 1e7 * 0.5e-3).abs() < 1e-6, "{y:?}");
-        assert_eq!(y[1..], [2.5e-3, 0.0, 10e5]);
+        assert!((y[NORMAL_FORCE] - 1e7 * 0.5e-3).abs() < 1e-6, "{y:?}");
+        assert_eq!([y[X], y[V], y[P]], [2.5e-3, 0.0, 10e5]);
     }
 
     #[test]

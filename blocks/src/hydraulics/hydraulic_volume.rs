@@ -1,12 +1,15 @@
 //! `hydraulic_volume`: a control volume whose pressure is a state, fed by flows and
 //! optionally changed by a piston.
 
+use std::ops::Range;
+
+use blocksim_engine::ports::{Input, Output, PortDecl, ZeroCrossing};
 use blocksim_engine::{
     Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, Direction, EventCause, EventCtx, ModelError, ParamKind, ParamSpec,
-    Partials, Port, PortDoc, Ports,
+    Partials, Ports,
 };
 
-use super::{finite, non_negative, numbered_inputs, port_count, positive};
+use super::{finite, non_negative, numbered_like, port_count, positive};
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "hydraulic_volume",
@@ -70,20 +73,33 @@ pub const SPEC: BlockSpec = BlockSpec {
             "A: when set, the volume has inputs x and v and V = V0 + A x; finite, may be negative",
         ),
     ],
+    // The optional piston inputs come before the numbered flows: an absent input keeps the
+    // slot its declaration gives it, which only a port ahead of the patterns has.
     inputs: &[
-        PortDoc { name: "q1..qN", doc: "flows into the volume, m^3/s (`q` when inflows = 1)" },
-        PortDoc { name: "qout1..qoutM", doc: "flows out of the volume, m^3/s (`qout` when outflows = 1)" },
-        PortDoc { name: "x", doc: "piston displacement, m (only with piston_area)" },
-        PortDoc { name: "v", doc: "piston velocity, m/s (only with piston_area)" },
+        PortDecl::input("x", "piston displacement (only with piston_area)").dim(Dim::LENGTH).optional(),
+        PortDecl::input("v", "piston velocity (only with piston_area)").dim(Dim::SPEED).optional(),
+        PortDecl::input("q1..qN", "flows into the volume (`q` when inflows = 1)").dim(Dim::FLOW),
+        PortDecl::input("qout1..qoutM", "flows out of the volume (`qout` when outflows = 1)").dim(Dim::FLOW),
     ],
-    outputs: &[PortDoc { name: "p", doc: "pressure in the volume, Pa" }],
+    outputs: &[PortDecl::output("p", "pressure in the volume").dim(Dim::PRESSURE)],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
 
-/// Zero-crossing functions, in this order, when there is a vapour pressure.
-const ZC_CAVITATES: usize = 0;
-const ZC_REFILLS: usize = 1;
+const X: Input = Input::named(&SPEC, "x");
+const V: Input = Input::named(&SPEC, "v");
+/// The declared pattern of the inflows, and the slot of the first flow (the outflows
+/// follow the inflows).
+const INFLOWS: usize = Input::named(&SPEC, "q1..qN").index();
+/// The declared pattern of the outflows (not a slot: they start after the inflows).
+const OUTFLOWS: usize = Input::named(&SPEC, "qout1..qoutM").index();
+const P: Output = Output::named(&SPEC, "p");
+
+/// Zero-crossing functions, in this order, when there is a vapour pressure (so their
+/// number depends on the parameters and the spec declares none).
+const ZC_CAVITATES: ZeroCrossing = ZeroCrossing::nth(0);
+const ZC_REFILLS: ZeroCrossing = ZeroCrossing::nth(1);
 
 #[derive(Clone)]
 struct HydraulicVolume {
@@ -94,7 +110,7 @@ struct HydraulicVolume {
     vapour_pa: f64,
     inflows: usize,
     outflows: usize,
-    /// `Some(A)` when the volume has piston inputs x and v (after the flows).
+    /// `Some(A)` when the volume has piston inputs x and v.
     piston_area_m2: Option<f64>,
     clamped: bool,
 }
@@ -133,8 +149,9 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
 }
 
 impl HydraulicVolume {
-    fn flows(&self) -> usize {
-        self.inflows + self.outflows
+    /// Slots of the flow inputs, inflows then outflows.
+    fn flows(&self) -> Range<usize> {
+        INFLOWS..INFLOWS + self.inflows + self.outflows
     }
 
     fn has_vapour_clamp(&self) -> bool {
@@ -145,7 +162,7 @@ impl HydraulicVolume {
     fn volume(&self, u: &[f64]) -> (f64, f64) {
         match self.piston_area_m2 {
             Some(area) => {
-                let v = self.volume_m3 + area * u[self.flows()];
+                let v = self.volume_m3 + area * u[X];
                 if v > self.dead_volume_m3 {
                     (v, area)
                 } else {
@@ -158,11 +175,11 @@ impl HydraulicVolume {
 
     /// sum q_in - sum q_out - dV/dt.
     fn net_inflow(&self, u: &[f64]) -> f64 {
-        let (inflow, outflow) = u[..self.flows()].split_at(self.inflows);
+        let (inflow, outflow) = u[self.flows()].split_at(self.inflows);
         let mut net = inflow.iter().sum::<f64>() - outflow.iter().sum::<f64>();
         if let Some(area) = self.piston_area_m2 {
             if self.volume(u).1 != 0.0 {
-                net -= area * u[self.flows() + 1];
+                net -= area * u[V];
             }
         }
         net
@@ -170,15 +187,13 @@ impl HydraulicVolume {
 }
 
 impl Block for HydraulicVolume {
-    fn ports(&self) -> Ports {
-        let flow = Some(Dim::FLOW);
-        let mut inputs: Vec<Port> = numbered_inputs("q", self.inflows, false).map(|p| p.with_dim(flow)).collect();
-        inputs.extend(numbered_inputs("qout", self.outflows, false).map(|p| p.with_dim(flow)));
-        if self.piston_area_m2.is_some() {
-            inputs.push(Port::input("x", false).with_dim(Some(Dim::LENGTH)));
-            inputs.push(Port::input("v", false).with_dim(Some(Dim::SPEED)));
-        }
-        Ports { inputs, outputs: vec![Port::output("p").with_dim(Some(Dim::PRESSURE))] }
+    fn ports(&self, spec: &BlockSpec) -> Ports {
+        let piston = self.piston_area_m2.is_some();
+        let mut ports = Ports::declared(spec).without(X, piston).without(V, piston);
+        ports.inputs.truncate(INFLOWS);
+        ports.inputs.extend(numbered_like(&spec.inputs[INFLOWS], self.inflows));
+        ports.inputs.extend(numbered_like(&spec.inputs[OUTFLOWS], self.outflows));
+        ports
     }
 
     fn num_states(&self) -> usize {
@@ -194,7 +209,7 @@ impl Block for HydraulicVolume {
     }
 
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
-        y[0] = ctx.x[0];
+        y[P] = ctx.x[0];
     }
 
     fn derivatives(&self, ctx: &Ctx, dx: &mut [f64]) {
@@ -202,22 +217,22 @@ impl Block for HydraulicVolume {
         dx[0] = if self.clamped && net <= 0.0 { 0.0 } else { self.bulk_modulus_pa / self.volume(ctx.u).0 * net };
     }
 
+    /// One state and one output: `df_du` is a single row, indexed by input slot.
     fn partials(&self, ctx: &Ctx, p: &mut Partials) -> bool {
-        p.dy_dx[0] = 1.0;
+        p.dy_dx[P.index()] = 1.0;
         let net = self.net_inflow(ctx.u);
         if self.clamped && net <= 0.0 {
             return true;
         }
         let (volume, dvolume_dx) = self.volume(ctx.u);
         let stiffness = self.bulk_modulus_pa / volume;
-        for i in 0..self.flows() {
-            p.df_du[i] = if i < self.inflows { stiffness } else { -stiffness };
+        for (k, slot) in self.flows().enumerate() {
+            p.df_du[slot] = if k < self.inflows { stiffness } else { -stiffness };
         }
         if let Some(area) = self.piston_area_m2 {
-            let n = self.flows();
-            p.df_du[n] = -stiffness / volume * dvolume_dx * net;
+            p.df_du[X.index()] = -stiffness / volume * dvolume_dx * net;
             if dvolume_dx != 0.0 {
-                p.df_du[n + 1] = -stiffness * area;
+                p.df_du[V.index()] = -stiffness * area;
             }
         }
         true
@@ -232,7 +247,7 @@ impl Block for HydraulicVolume {
     }
 
     fn zero_crossing_direction(&self, index: usize) -> Direction {
-        if index == ZC_CAVITATES {
+        if index == ZC_CAVITATES.index() {
             Direction::Falling
         } else {
             Direction::Rising
@@ -255,7 +270,7 @@ impl Block for HydraulicVolume {
             return;
         }
         let net = self.net_inflow(ev.u);
-        let located = |i: usize| matches!(ev.cause, EventCause::ZeroCrossing { index, .. } if index == i);
+        let located = |zc: ZeroCrossing| matches!(ev.cause, EventCause::ZeroCrossing { index, .. } if index == zc);
         if !self.clamped && (located(ZC_CAVITATES) || (ev.x[0] <= self.vapour_pa && net < 0.0)) {
             self.clamped = true;
             ev.x[0] = self.vapour_pa;
@@ -274,6 +289,7 @@ impl Block for HydraulicVolume {
 mod tests {
     use super::*;
     use blocksim_engine::library::build_block;
+    use blocksim_engine::ports::PortRole;
     use blocksim_engine::ModelErrorKind;
 
     fn build(params: &str) -> Box<dyn Block> {
@@ -295,43 +311,49 @@ mod tests {
         (changed, xs[0], msgs)
     }
 
+    /// The inputs a model may connect.
     fn input_names(b: &dyn Block) -> Vec<String> {
-        b.ports().inputs.into_iter().map(|p| p.name).collect()
+        b.ports(&SPEC).inputs.into_iter().filter(|p| p.is_connectable()).map(|p| p.name).collect()
     }
 
     #[test]
     fn constant_volume_integrates_net_flow() {
         let b = build("volume = \"0.5 L\"\ninflows = 2\noutflows = 1\nbulk_modulus = \"15000 bar\"\np0 = \"2 bar\"");
         assert_eq!(input_names(b.as_ref()), ["q1", "q2", "qout"]);
-        assert!(b.ports().inputs.iter().all(|p| !p.feedthrough));
+        let ports = b.ports(&SPEC);
+        assert!(ports.inputs.iter().all(|p| !p.feedthrough));
+        let names: Vec<_> = ports.inputs.iter().map(|p| p.name.as_str()).collect();
+        assert_eq!(names, ["x", "v", "q1", "q2", "qout"], "without a piston x and v keep their slots");
+        assert_eq!([ports.inputs[X.index()].role, ports.inputs[V.index()].role], [PortRole::Absent; 2]);
+        assert!(ports.inputs[INFLOWS..].iter().all(|p| p.dim == Some(Dim::FLOW)));
         let mut x0 = [0.0];
         b.initial_states(&mut x0);
         assert_eq!(x0[0], 2e5);
         // beta / V = 1.5e9 / 5e-4 = 3e12 Pa/m^3; net flow 1e-5 + 2e-5 - 0.5e-5 m^3/s.
-        let dp = deriv(b.as_ref(), 2e5, &[1e-5, 2e-5, 0.5e-5]);
+        let dp = deriv(b.as_ref(), 2e5, &[0.0, 0.0, 1e-5, 2e-5, 0.5e-5]);
         assert!((dp - 3e12 * 2.5e-5).abs() < 1e-3, "{dp}");
     }
 
     #[test]
     fn piston_changes_the_volume() {
         let b = build("volume = \"50 cm^3\"\npiston_area = \"0.00704 m^2\"\ninflows = 1");
-        assert_eq!(input_names(b.as_ref()), ["q", "x", "v"]);
+        assert_eq!(input_names(b.as_ref()), ["x", "v", "q"]);
         // Seed 000 eq. 5: dp/dt = beta/(V0 + Ap x) (q - Ap v).
         let (beta, v0, ap) = (1.7e9, 5e-5, 0.00704);
         let (q, x, v) = (3e-5, 0.002, 0.01);
         let exact = beta / (v0 + ap * x) * (q - ap * v);
-        let dp = deriv(b.as_ref(), 1e5, &[q, x, v]);
+        let dp = deriv(b.as_ref(), 1e5, &[x, v, q]);
         assert!((dp - exact).abs() < 1e-9 * exact.abs(), "{dp} vs {exact}");
         // Piston pulled far out of a shrinking chamber: the dead volume holds, dV/dt = 0.
         let b = build("volume = \"1 cm^3\"\npiston_area = \"-1 cm^2\"\ndead_volume = \"0.1 cm^3\"");
-        let dp = deriv(b.as_ref(), 1e5, &[1e-6, 0.5, 3.0]);
+        let dp = deriv(b.as_ref(), 1e5, &[0.5, 3.0, 1e-6]);
         assert!((dp - 1.7e9 / 1e-7 * 1e-6).abs() < 1e-3, "{dp}");
     }
 
     #[test]
     fn partials_match_finite_differences() {
         let b = build("volume = \"50 cm^3\"\npiston_area = \"0.00704 m^2\"\ninflows = 2\noutflows = 1");
-        let u = [3e-5, 1e-6, 2e-6, 0.002, 0.01];
+        let u = [0.002, 0.01, 3e-5, 1e-6, 2e-6];
         let mut p = Partials::new(1, 5, 1);
         assert!(b.partials(&Ctx { t: 0.0, x: &[1e5], u: &u }, &mut p));
         assert_eq!(p.dy_dx[0], 1.0);
@@ -349,26 +371,30 @@ mod tests {
         let mut b = build("volume = \"1 L\"\nvapour_pressure = \"0.02 bar\"\np0 = \"1 bar\"");
         assert!(b.has_modes());
         assert_eq!(b.num_zero_crossings(), 2);
-        assert_eq!(b.zero_crossing_direction(ZC_CAVITATES), Direction::Falling);
+        assert_eq!(b.zero_crossing_direction(ZC_CAVITATES.index()), Direction::Falling);
+        assert_eq!(b.zero_crossing_direction(ZC_REFILLS.index()), Direction::Rising);
+        // Inputs (x, v, q): no piston, so x and v are absent and read 0.
+        let drain = [0.0, 0.0, -1e-4];
         let mut z = [0.0; 2];
-        b.zero_crossings(&Ctx { t: 0.0, x: &[1e5], u: &[-1e-4] }, &mut z);
+        b.zero_crossings(&Ctx { t: 0.0, x: &[1e5], u: &drain }, &mut z);
         assert_eq!(z, [1e5 - 2e3, -1.0]);
         let cause = EventCause::ZeroCrossing { index: ZC_CAVITATES, direction: Direction::Falling };
-        let (changed, p, msgs) = event(b.as_mut(), cause, 2e3 - 1e-9, &[-1e-4]);
+        let (changed, p, msgs) = event(b.as_mut(), cause, 2e3 - 1e-9, &drain);
         assert!(changed);
         assert_eq!(p, 2e3);
         assert!(msgs[0].contains("cavitation"), "{msgs:?}");
-        assert_eq!(deriv(b.as_ref(), 2e3, &[-1e-4]), 0.0, "held while drained");
-        b.zero_crossings(&Ctx { t: 0.0, x: &[2e3], u: &[-1e-4] }, &mut z);
-        assert_eq!(z, [1.0, -1e-4]);
-        assert!(!event(b.as_mut(), EventCause::ModeCheck, 2e3, &[-1e-4]).0);
-        let (changed, _, _) = event(b.as_mut(), EventCause::ModeCheck, 2e3, &[1e-6]);
+        assert_eq!(deriv(b.as_ref(), 2e3, &drain), 0.0, "held while drained");
+        b.zero_crossings(&Ctx { t: 0.0, x: &[2e3], u: &drain }, &mut z);
+        assert_eq!(z[ZC_CAVITATES], 1.0);
+        assert_eq!(z[ZC_REFILLS], -1e-4);
+        assert!(!event(b.as_mut(), EventCause::ModeCheck, 2e3, &drain).0);
+        let (changed, _, _) = event(b.as_mut(), EventCause::ModeCheck, 2e3, &[0.0, 0.0, 1e-6]);
         assert!(changed, "refilled");
-        assert!(deriv(b.as_ref(), 2e3, &[1e-6]) > 0.0);
+        assert!(deriv(b.as_ref(), 2e3, &[0.0, 0.0, 1e-6]) > 0.0);
         let mut b = build("volume = \"1 L\"\nvapour_pressure = \"-inf\"");
         assert!(!b.has_modes());
         assert_eq!(b.num_zero_crossings(), 0);
-        assert!(!event(b.as_mut(), EventCause::ModeCheck, -1e9, &[-1.0]).0);
+        assert!(!event(b.as_mut(), EventCause::ModeCheck, -1e9, &[0.0, 0.0, -1.0]).0);
     }
 
     #[test]

@@ -1,8 +1,7 @@
 //! `leakage`: flow through the annular clearance between a spool (or piston) and its bore.
 
-use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Partials, Port, PortDoc, Ports,
-};
+use blocksim_engine::ports::{Input, Output, PortDecl};
+use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Partials};
 
 use super::{flow_coefficient, orifice_flow, positive, Fluid, DENSITY, DISCHARGE_COEFFICIENT, TRANSITION_PRESSURE};
 
@@ -48,13 +47,18 @@ pub const SPEC: BlockSpec = BlockSpec {
         TRANSITION_PRESSURE,
     ],
     inputs: &[
-        PortDoc { name: "p_a", doc: "pressure on side a, Pa" },
-        PortDoc { name: "p_b", doc: "pressure on side b, Pa" },
+        PortDecl::input("p_a", "pressure on side a").dim(Dim::PRESSURE).feedthrough(),
+        PortDecl::input("p_b", "pressure on side b").dim(Dim::PRESSURE).feedthrough(),
     ],
-    outputs: &[PortDoc { name: "q", doc: "leakage flow from a to b, m^3/s" }],
+    outputs: &[PortDecl::output("q", "leakage flow from a to b").dim(Dim::FLOW)],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
+
+const P_A: Input = Input::named(&SPEC, "p_a");
+const P_B: Input = Input::named(&SPEC, "p_b");
+const Q: Output = Output::named(&SPEC, "q");
 
 #[derive(Clone)]
 enum Law {
@@ -96,7 +100,7 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
 impl Leakage {
     /// (q, dq/dp_a).
     fn flow(&self, u: &[f64]) -> (f64, f64) {
-        let dp = u[0] - u[1];
+        let dp = u[P_A] - u[P_B];
         match self.law {
             Law::Orifice { coefficient, transition_pa } => orifice_flow(dp, coefficient, transition_pa),
             Law::Laminar { conductance } => (conductance * dp, conductance),
@@ -105,22 +109,15 @@ impl Leakage {
 }
 
 impl Block for Leakage {
-    fn ports(&self) -> Ports {
-        let pressure = Some(Dim::PRESSURE);
-        Ports {
-            inputs: vec![Port::input("p_a", true).with_dim(pressure), Port::input("p_b", true).with_dim(pressure)],
-            outputs: vec![Port::output("q").with_dim(Some(Dim::FLOW))],
-        }
-    }
-
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
-        y[0] = self.flow(ctx.u).0;
+        y[Q] = self.flow(ctx.u).0;
     }
 
     fn partials(&self, ctx: &Ctx, p: &mut Partials) -> bool {
         let slope = self.flow(ctx.u).1;
-        p.dy_du[0] = slope;
-        p.dy_du[1] = -slope;
+        let row = Q.index() * p.n_inputs;
+        p.dy_du[row + P_A.index()] = slope;
+        p.dy_du[row + P_B.index()] = -slope;
         true
     }
 }
@@ -134,7 +131,7 @@ mod tests {
     fn flow(b: &dyn Block, u: &[f64]) -> f64 {
         let mut y = [f64::NAN];
         b.outputs(&Ctx { t: 0.0, x: &[], u }, &mut y);
-        y[0]
+        y[Q]
     }
 
     #[test]

@@ -8,7 +8,7 @@
 //! volume pressures and the piston motions. Pressures are all absolute or all gauge, as
 //! the model chooses; the defaults (tank at 1 bar, vapour pressure 0 Pa) assume absolute.
 
-use blocksim_engine::{BlockType, BuildCtx, Dim, ModelError, ParamKind, ParamSpec, Port};
+use blocksim_engine::{BlockType, BuildCtx, Dim, ModelError, ParamKind, ParamSpec, Port, PortDecl};
 
 pub mod end_stops;
 pub mod hydraulic_clutch_actuator;
@@ -123,9 +123,11 @@ pub(crate) fn numbered(prefix: &str, n: usize) -> Vec<String> {
     }
 }
 
-/// Feedthrough input ports named as [`numbered`].
-pub(crate) fn numbered_inputs(prefix: &str, n: usize, feedthrough: bool) -> impl Iterator<Item = Port> {
-    numbered(prefix, n).into_iter().map(move |name| Port::input(name, feedthrough))
+/// `n` ports like the declared pattern `decl` (`q1..qN`), named as [`numbered`] with the
+/// pattern's prefix (`q`).
+pub(crate) fn numbered_like(decl: &PortDecl, n: usize) -> impl Iterator<Item = Port> + '_ {
+    let prefix = decl.name.split_once("1..").map_or(decl.name, |(prefix, _)| prefix);
+    numbered(prefix, n).into_iter().map(move |name| Port::like(decl, name))
 }
 
 /// The fluid parameters of every orifice-type block, documented alike.
@@ -176,5 +178,10 @@ mod tests {
         assert_eq!(numbered("q", 1), ["q"]);
         assert_eq!(numbered("q", 3), ["q1", "q2", "q3"]);
         assert!(numbered("q", 0).is_empty());
+        let decl = PortDecl::input("qout1..qoutM", "flows out").dim(Dim::FLOW).feedthrough().stage(1);
+        let ports: Vec<Port> = numbered_like(&decl, 2).collect();
+        assert_eq!(ports.iter().map(|p| p.name.as_str()).collect::<Vec<_>>(), ["qout1", "qout2"]);
+        assert!(ports.iter().all(|p| p.dim == Some(Dim::FLOW) && p.feedthrough && p.stage == 1));
+        assert_eq!(numbered_like(&decl, 1).next().map(|p| p.name), Some("qout".to_string()));
     }
 }

@@ -1,7 +1,8 @@
 //! `orifice`: a sharp-edged orifice, flow from the pressure difference across it.
 
+use blocksim_engine::ports::{Input, Output, PortDecl};
 use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Partials, Port, PortDoc, Ports,
+    Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Partials, Ports,
 };
 
 use super::{flow_coefficient, orifice_flow, Fluid, DENSITY, DISCHARGE_COEFFICIENT, TRANSITION_PRESSURE};
@@ -36,14 +37,20 @@ pub const SPEC: BlockSpec = BlockSpec {
         TRANSITION_PRESSURE,
     ],
     inputs: &[
-        PortDoc { name: "p_a", doc: "pressure upstream (side a), Pa" },
-        PortDoc { name: "p_b", doc: "pressure downstream (side b), Pa" },
-        PortDoc { name: "area", doc: "flow area, m^2 (only with area_input = true)" },
+        PortDecl::input("p_a", "pressure upstream (side a)").dim(Dim::PRESSURE).feedthrough(),
+        PortDecl::input("p_b", "pressure downstream (side b)").dim(Dim::PRESSURE).feedthrough(),
+        PortDecl::input("area", "flow area (only with area_input = true)").dim(Dim::AREA).feedthrough().optional(),
     ],
-    outputs: &[PortDoc { name: "q", doc: "flow from a to b, m^3/s" }],
+    outputs: &[PortDecl::output("q", "flow from a to b").dim(Dim::FLOW)],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
+
+const P_A: Input = Input::named(&SPEC, "p_a");
+const P_B: Input = Input::named(&SPEC, "p_b");
+const AREA: Input = Input::named(&SPEC, "area");
+const Q: Output = Output::named(&SPEC, "q");
 
 #[derive(Clone)]
 struct Orifice {
@@ -90,33 +97,29 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
 impl Orifice {
     /// (q, dq/dp_a, dq/dA).
     fn flow(&self, u: &[f64]) -> (f64, f64, f64) {
-        let area = if self.area_input { u[2].max(0.0) } else { 1.0 };
-        let (q_unit, slope) = orifice_flow(u[0] - u[1], self.coefficient, self.transition_pa);
-        let dq_darea = if self.area_input && u[2] > 0.0 { q_unit } else { 0.0 };
+        let area = if self.area_input { u[AREA].max(0.0) } else { 1.0 };
+        let (q_unit, slope) = orifice_flow(u[P_A] - u[P_B], self.coefficient, self.transition_pa);
+        let dq_darea = if self.area_input && u[AREA] > 0.0 { q_unit } else { 0.0 };
         (area * q_unit, area * slope, dq_darea)
     }
 }
 
 impl Block for Orifice {
-    fn ports(&self) -> Ports {
-        let pressure = Some(Dim::PRESSURE);
-        let mut inputs = vec![Port::input("p_a", true).with_dim(pressure), Port::input("p_b", true).with_dim(pressure)];
-        if self.area_input {
-            inputs.push(Port::input("area", true).with_dim(Some(Dim::AREA)));
-        }
-        Ports { inputs, outputs: vec![Port::output("q").with_dim(Some(Dim::FLOW))] }
+    fn ports(&self, spec: &BlockSpec) -> Ports {
+        Ports::declared(spec).without(AREA, self.area_input)
     }
 
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
-        y[0] = self.flow(ctx.u).0;
+        y[Q] = self.flow(ctx.u).0;
     }
 
     fn partials(&self, ctx: &Ctx, p: &mut Partials) -> bool {
         let (_, dq_dp, dq_darea) = self.flow(ctx.u);
-        p.dy_du[0] = dq_dp;
-        p.dy_du[1] = -dq_dp;
+        let row = Q.index() * p.n_inputs;
+        p.dy_du[row + P_A.index()] = dq_dp;
+        p.dy_du[row + P_B.index()] = -dq_dp;
         if self.area_input {
-            p.dy_du[2] = dq_darea;
+            p.dy_du[row + AREA.index()] = dq_darea;
         }
         true
     }
@@ -126,6 +129,7 @@ impl Block for Orifice {
 mod tests {
     use super::*;
     use blocksim_engine::library::build_block;
+    use blocksim_engine::ports::PortRole;
     use blocksim_engine::ModelErrorKind;
 
     fn build(params: &str) -> Box<dyn Block> {
@@ -135,7 +139,7 @@ mod tests {
     fn flow(b: &dyn Block, u: &[f64]) -> f64 {
         let mut y = [f64::NAN];
         b.outputs(&Ctx { t: 0.0, x: &[], u }, &mut y);
-        y[0]
+        y[Q]
     }
 
     #[test]
@@ -144,9 +148,14 @@ mod tests {
         let b = build("area = \"3.4076e-6 m^2\"");
         let exact = 0.7 * 3.4076e-6 * (2.0 * 1e6 / 813.79f64).sqrt();
         assert!((exact - 1.18258e-4).abs() < 1e-8, "hand value {exact}");
-        assert!((flow(b.as_ref(), &[11e5, 1e5]) - exact).abs() < 1e-15);
-        assert!((flow(b.as_ref(), &[1e5, 11e5]) + exact).abs() < 1e-15, "reverse flow");
-        assert!(b.ports().inputs.iter().all(|p| p.feedthrough));
+        // Without area_input the `area` slot is absent and reads 0.
+        assert!((flow(b.as_ref(), &[11e5, 1e5, 0.0]) - exact).abs() < 1e-15);
+        assert!((flow(b.as_ref(), &[1e5, 11e5, 0.0]) + exact).abs() < 1e-15, "reverse flow");
+        let ports = b.ports(&SPEC);
+        assert!(ports.inputs.iter().all(|p| p.feedthrough));
+        assert_eq!(ports.inputs.len(), 3);
+        assert_eq!(ports.inputs[AREA.index()].role, PortRole::Absent);
+        assert!(ports.inputs[P_A.index()].is_connectable() && ports.inputs[P_B.index()].is_connectable());
     }
 
     #[test]
@@ -155,19 +164,22 @@ mod tests {
         let area = std::f64::consts::PI * 1e-6;
         let k = 0.6 * area * (2.0 / 850.0f64).sqrt();
         // 2000 Pa is below the 10 kPa transition: q = k dp / sqrt(p_t).
-        assert!((flow(b.as_ref(), &[2000.0, 0.0]) - k * 2000.0 / 1e4f64.sqrt()).abs() < 1e-15);
-        assert!((flow(b.as_ref(), &[1e4, 0.0]) - k * 100.0).abs() < 1e-15);
-        assert_eq!(flow(b.as_ref(), &[3e5, 3e5]), 0.0);
-        let mut p = Partials::new(0, 2, 1);
-        assert!(b.partials(&Ctx { t: 0.0, x: &[], u: &[1e5, 0.0] }, &mut p));
+        assert!((flow(b.as_ref(), &[2000.0, 0.0, 0.0]) - k * 2000.0 / 1e4f64.sqrt()).abs() < 1e-15);
+        assert!((flow(b.as_ref(), &[1e4, 0.0, 0.0]) - k * 100.0).abs() < 1e-15);
+        assert_eq!(flow(b.as_ref(), &[3e5, 3e5, 0.0]), 0.0);
+        let mut p = Partials::new(0, 3, 1);
+        assert!(b.partials(&Ctx { t: 0.0, x: &[], u: &[1e5, 0.0, 0.0] }, &mut p));
         let slope = k / (2.0 * 1e5f64.sqrt());
         assert!((p.dy_du[0] - slope).abs() < 1e-15 && (p.dy_du[1] + slope).abs() < 1e-15);
+        assert_eq!(p.dy_du[2], 0.0, "no slope in an absent input");
     }
 
     #[test]
     fn area_input_scales_the_flow() {
         let b = build("area_input = true");
-        assert_eq!(b.ports().inputs.len(), 3);
+        let ports = b.ports(&SPEC);
+        assert_eq!(ports.inputs.len(), 3);
+        assert!(ports.inputs.iter().all(|p| p.is_connectable()));
         let unit = flow(b.as_ref(), &[5e5, 1e5, 1.0]);
         assert!((flow(b.as_ref(), &[5e5, 1e5, 2e-6]) - 2e-6 * unit).abs() < 1e-18);
         assert_eq!(flow(b.as_ref(), &[5e5, 1e5, -1e-6]), 0.0, "negative area closes the orifice");

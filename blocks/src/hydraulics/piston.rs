@@ -1,13 +1,14 @@
 //! `piston`: a translational mass (valve spool, clutch or damper piston) driven by
 //! pressures on its areas, with a preloaded spring, damping and end stops.
 
+use blocksim_engine::ports::{Input, Output, PortDecl};
 use blocksim_engine::{
     Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, Direction, EventCtx, ModelError, ParamKind, ParamSpec, Partials,
-    Port, PortDoc, Ports,
+    Ports,
 };
 
 use super::end_stops::EndStops;
-use super::{finite, non_negative, numbered_inputs, positive, MAX_LIKE_PORTS};
+use super::{finite, non_negative, numbered_like, positive, MAX_LIKE_PORTS};
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "piston",
@@ -69,14 +70,29 @@ pub const SPEC: BlockSpec = BlockSpec {
             "add a `force` input f_ext (a solenoid, a clutch pack reaction)",
         ),
     ],
+    // The optional `force` comes before the numbered pressures: an absent input keeps the
+    // slot its declaration gives it, which only a port ahead of the pattern has.
     inputs: &[
-        PortDoc { name: "p1..pN", doc: "pressures on the areas A_i, Pa (`p` for one area)" },
-        PortDoc { name: "force", doc: "external force f_ext towards +x, N (only with external_force = true)" },
+        PortDecl::input("force", "external force f_ext towards +x (only with external_force = true)")
+            .dim(Dim::FORCE)
+            .optional(),
+        PortDecl::input("p1..pN", "pressures on the areas A_i (`p` for one area)").dim(Dim::PRESSURE),
     ],
-    outputs: &[PortDoc { name: "x", doc: "position, m" }, PortDoc { name: "v", doc: "velocity, m/s" }],
+    outputs: &[PortDecl::output("x", "position").dim(Dim::LENGTH), PortDecl::output("v", "velocity").dim(Dim::SPEED)],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
+
+const FORCE: Input = Input::named(&SPEC, "force");
+/// The declared pattern of the pressure inputs, and the slot of the first of them.
+const PRESSURES: usize = Input::named(&SPEC, "p1..pN").index();
+const X: Output = Output::named(&SPEC, "x");
+const V: Output = Output::named(&SPEC, "v");
+
+/// States: position and velocity.
+const S_X: usize = 0;
+const S_V: usize = 1;
 
 #[derive(Clone)]
 struct Piston {
@@ -131,12 +147,16 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
 }
 
 impl Piston {
+    /// Input of the pressure on area `i`.
+    fn pressure(i: usize) -> Input {
+        Input::nth(PRESSURES + i)
+    }
+
     /// Net force at position x and velocity v.
     fn force(&self, x: f64, v: f64, u: &[f64]) -> f64 {
-        let n = self.areas_m2.len();
-        let mut f: f64 = self.areas_m2.iter().zip(&u[..n]).map(|(a, p)| a * p).sum();
+        let mut f: f64 = self.areas_m2.iter().enumerate().map(|(i, a)| a * u[Self::pressure(i)]).sum();
         if self.external_force {
-            f += u[n];
+            f += u[FORCE];
         }
         f - self.stiffness_n_m * x
             - self.preload_n
@@ -146,16 +166,11 @@ impl Piston {
 }
 
 impl Block for Piston {
-    fn ports(&self) -> Ports {
-        let mut inputs: Vec<Port> =
-            numbered_inputs("p", self.areas_m2.len(), false).map(|p| p.with_dim(Some(Dim::PRESSURE))).collect();
-        if self.external_force {
-            inputs.push(Port::input("force", false).with_dim(Some(Dim::FORCE)));
-        }
-        Ports {
-            inputs,
-            outputs: vec![Port::output("x").with_dim(Some(Dim::LENGTH)), Port::output("v").with_dim(Some(Dim::SPEED))],
-        }
+    fn ports(&self, spec: &BlockSpec) -> Ports {
+        let mut ports = Ports::declared(spec).without(FORCE, self.external_force);
+        ports.inputs.truncate(PRESSURES);
+        ports.inputs.extend(numbered_like(&spec.inputs[PRESSURES], self.areas_m2.len()));
+        ports
     }
 
     fn num_states(&self) -> usize {
@@ -167,43 +182,44 @@ impl Block for Piston {
     }
 
     fn initial_states(&self, x0: &mut [f64]) {
-        x0[0] = self.x0_m;
-        x0[1] = self.v0_m_s;
+        x0[S_X] = self.x0_m;
+        x0[S_V] = self.v0_m_s;
     }
 
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
-        y[0] = ctx.x[0];
-        y[1] = ctx.x[1];
+        y[X] = ctx.x[S_X];
+        y[V] = ctx.x[S_V];
     }
 
     fn derivatives(&self, ctx: &Ctx, dx: &mut [f64]) {
         if self.stops.free() {
-            dx[0] = ctx.x[1];
-            dx[1] = self.force(ctx.x[0], ctx.x[1], ctx.u) / self.mass_kg;
+            dx[S_X] = ctx.x[S_V];
+            dx[S_V] = self.force(ctx.x[S_X], ctx.x[S_V], ctx.u) / self.mass_kg;
         } else {
-            dx[0] = 0.0;
-            dx[1] = 0.0;
+            dx[S_X] = 0.0;
+            dx[S_V] = 0.0;
         }
     }
 
     fn partials(&self, ctx: &Ctx, p: &mut Partials) -> bool {
-        p.dy_dx[0] = 1.0;
-        p.dy_dx[3] = 1.0;
+        let n = p.n_states;
+        p.dy_dx[X.index() * n + S_X] = 1.0;
+        p.dy_dx[V.index() * n + S_V] = 1.0;
         if !self.stops.free() {
             return true;
         }
         let m = self.mass_kg;
-        let sech = 1.0 / (ctx.x[1] / self.friction_velocity_m_s).cosh();
+        let sech = 1.0 / (ctx.x[S_V] / self.friction_velocity_m_s).cosh();
         let friction_slope = self.friction_n / self.friction_velocity_m_s * sech * sech;
-        p.df_dx[1] = 1.0;
-        p.df_dx[2] = -self.stiffness_n_m / m;
-        p.df_dx[3] = -(self.damping_n_s_m + friction_slope) / m;
-        let n_inputs = p.n_inputs;
+        p.df_dx[S_X * n + S_V] = 1.0;
+        p.df_dx[S_V * n + S_X] = -self.stiffness_n_m / m;
+        p.df_dx[S_V * n + S_V] = -(self.damping_n_s_m + friction_slope) / m;
+        let row = S_V * p.n_inputs;
         for (i, a) in self.areas_m2.iter().enumerate() {
-            p.df_du[n_inputs + i] = a / m;
+            p.df_du[row + Self::pressure(i).index()] = a / m;
         }
         if self.external_force {
-            p.df_du[n_inputs + self.areas_m2.len()] = 1.0 / m;
+            p.df_du[row + FORCE.index()] = 1.0 / m;
         }
         true
     }
@@ -218,7 +234,7 @@ impl Block for Piston {
 
     fn zero_crossings(&self, ctx: &Ctx, z: &mut [f64]) {
         if self.stops.limited() {
-            self.stops.zero_crossings(ctx.x[0], self.force(ctx.x[0], 0.0, ctx.u), z);
+            self.stops.zero_crossings(ctx.x[S_X], self.force(ctx.x[S_X], 0.0, ctx.u), z);
         }
     }
 
@@ -227,9 +243,9 @@ impl Block for Piston {
     }
 
     fn on_event(&mut self, ev: &mut EventCtx) {
-        let force_at_rest = self.force(ev.x[0], 0.0, ev.u);
-        let index = EndStops::own_index(ev.cause, 0);
-        self.stops.on_event(ev, index, 0, 1, force_at_rest);
+        let force_at_rest = self.force(ev.x[S_X], 0.0, ev.u);
+        let index = EndStops::own_index(ev.cause);
+        self.stops.on_event(ev, index, S_X, S_V, force_at_rest);
     }
 }
 
@@ -237,7 +253,10 @@ impl Block for Piston {
 mod tests {
     use super::*;
     use blocksim_engine::library::build_block;
+    use blocksim_engine::ports::PortRole;
     use blocksim_engine::{EventCause, ModelErrorKind};
+
+    use crate::hydraulics::end_stops::{ZC_LEAVE_UPPER, ZC_REACH_UPPER};
 
     fn build(params: &str) -> Box<dyn Block> {
         build_block(&TYPE, params).unwrap_or_else(|e| panic!("build failed: {}", e.message))
@@ -257,14 +276,21 @@ mod tests {
     #[test]
     fn force_balance_of_seed_002_eq_3_20() {
         let b = build(SPOOL);
-        let names: Vec<_> = b.ports().inputs.into_iter().map(|p| p.name).collect();
-        assert_eq!(names, ["p1", "p2", "force"]);
+        let ports = b.ports(&SPEC);
+        let names: Vec<_> = ports.inputs.iter().map(|p| p.name.as_str()).collect();
+        assert_eq!(names, ["force", "p1", "p2"]);
+        assert!(ports.inputs.iter().all(|p| p.is_connectable() && !p.feedthrough));
+        assert_eq!(ports.inputs[1].dim, Some(Dim::PRESSURE));
         // F = -50e-6 * 6e5 + 38e-6 * 5e5 + 12 - 2000 * 4e-4 - 1 - 2 * 0.05 = -30 + 19 + 12 - 0.8 - 1 - 0.1.
-        let d = deriv(b.as_ref(), [4e-4, 0.05], &[6e5, 5e5, 12.0]);
+        let d = deriv(b.as_ref(), [4e-4, 0.05], &[12.0, 6e5, 5e5]);
         assert_eq!(d[0], 0.05);
         assert!((d[1] - (-0.9) / 0.02).abs() < 1e-9, "{}", d[1]);
         let b = build("mass = 1\nareas = [\"1 cm^2\"]\nfriction_force = \"10 N\"\nfriction_velocity = \"1 m/s\"");
-        let d = deriv(b.as_ref(), [0.0, 0.5], &[1e5]);
+        let ports = b.ports(&SPEC);
+        let names: Vec<_> = ports.inputs.iter().map(|p| p.name.as_str()).collect();
+        assert_eq!(names, ["force", "p"]);
+        assert_eq!(ports.inputs[FORCE.index()].role, PortRole::Absent, "no external_force: the slot stays, absent");
+        let d = deriv(b.as_ref(), [0.0, 0.5], &[0.0, 1e5]);
         assert!((d[1] - (10.0 - 10.0 * 0.5f64.tanh())).abs() < 1e-12);
         assert!(!b.has_modes());
     }
@@ -273,10 +299,10 @@ mod tests {
     fn stop_holds_until_the_force_reverses() {
         let mut b = build(SPOOL);
         assert_eq!(b.num_zero_crossings(), 4);
-        let u = [1e5, 1e5, 20.0];
+        let u = [20.0, 1e5, 1e5];
         let mut msgs = Vec::new();
         let mut x = [1e-3 + 1e-12, 0.2];
-        let cause = EventCause::ZeroCrossing { index: 0, direction: Direction::Rising };
+        let cause = EventCause::ZeroCrossing { index: ZC_REACH_UPPER, direction: Direction::Rising };
         let mut ev = EventCtx::new(0.0, cause, &mut x, &u, &mut msgs);
         b.on_event(&mut ev);
         assert!(ev.has_changed());
@@ -285,8 +311,8 @@ mod tests {
         let mut z = [0.0; 4];
         b.zero_crossings(&Ctx { t: 0.0, x: &x, u: &u }, &mut z);
         // At rest: -5 + 3.8 + 20 - 2 - 1 = 15.8 N into the stop.
-        assert!((z[2] - 15.8).abs() < 1e-9, "{z:?}");
-        let weak = [1e5, 1e5, 1.0];
+        assert!((z[ZC_LEAVE_UPPER] - 15.8).abs() < 1e-9, "{z:?}");
+        let weak = [1.0, 1e5, 1e5];
         let mut ev = EventCtx::new(0.0, EventCause::ModeCheck, &mut x, &weak, &mut msgs);
         b.on_event(&mut ev);
         assert!(ev.has_changed(), "released");
@@ -296,7 +322,7 @@ mod tests {
     #[test]
     fn partials_match_finite_differences() {
         let b = build(&format!("{SPOOL}\nfriction_force = \"0.5 N\"\nfriction_velocity = \"0.1 m/s\""));
-        let (x, u) = ([4e-4, 0.05], [6e5, 5e5, 12.0]);
+        let (x, u) = ([4e-4, 0.05], [12.0, 6e5, 5e5]);
         let mut p = Partials::new(2, 3, 2);
         assert!(b.partials(&Ctx { t: 0.0, x: &x, u: &u }, &mut p));
         let f0 = deriv(b.as_ref(), x, &u);
@@ -310,9 +336,11 @@ mod tests {
                 assert!((p.df_dx[i * 2 + j] - fd).abs() < 1e-5 * fd.abs().max(1.0), "df{i}/dx{j}");
             }
         }
-        assert!((p.df_du[3] - (-50e-6 / 0.02)).abs() < 1e-12);
-        assert!((p.df_du[4] - 38e-6 / 0.02).abs() < 1e-12);
-        assert!((p.df_du[5] - 50.0).abs() < 1e-12);
+        // Row v of df/du, inputs (force, p1, p2).
+        assert!((p.df_du[3 + 1] - (-50e-6 / 0.02)).abs() < 1e-12);
+        assert!((p.df_du[3 + 2] - 38e-6 / 0.02).abs() < 1e-12);
+        assert!((p.df_du[3 + FORCE.index()] - 50.0).abs() < 1e-12);
+        assert_eq!(p.df_du[..3], [0.0; 3], "no input enters dx/dt = v");
     }
 
     #[test]

@@ -1,8 +1,9 @@
 //! `pressure_source`: an ideal pressure source (a regulated line pressure, a pump with a
 //! relief valve), constant or following an input.
 
+use blocksim_engine::ports::{Input, Output, PortDecl};
 use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Partials, Port, PortDoc, Ports,
+    Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Partials, Ports,
 };
 
 use super::finite;
@@ -29,11 +30,18 @@ pub const SPEC: BlockSpec = BlockSpec {
             "the constant pressure (source = constant), finite",
         ),
     ],
-    inputs: &[PortDoc { name: "p_command", doc: "pressure to deliver, Pa (only with source = input)" }],
-    outputs: &[PortDoc { name: "p", doc: "source pressure, Pa" }],
+    inputs: &[PortDecl::input("p_command", "pressure to deliver (only with source = input)")
+        .dim(Dim::PRESSURE)
+        .feedthrough()
+        .optional()],
+    outputs: &[PortDecl::output("p", "source pressure").dim(Dim::PRESSURE)],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
+
+const P_COMMAND: Input = Input::named(&SPEC, "p_command");
+const P: Output = Output::named(&SPEC, "p");
 
 #[derive(Clone)]
 struct PressureSource {
@@ -55,22 +63,17 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
 }
 
 impl Block for PressureSource {
-    fn ports(&self) -> Ports {
-        let pressure = Some(Dim::PRESSURE);
-        let inputs = match self.constant_pa {
-            Some(_) => vec![],
-            None => vec![Port::input("p_command", true).with_dim(pressure)],
-        };
-        Ports { inputs, outputs: vec![Port::output("p").with_dim(pressure)] }
+    fn ports(&self, spec: &BlockSpec) -> Ports {
+        Ports::declared(spec).without(P_COMMAND, self.constant_pa.is_none())
     }
 
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
-        y[0] = self.constant_pa.unwrap_or_else(|| ctx.u[0]);
+        y[P] = self.constant_pa.unwrap_or_else(|| ctx.u[P_COMMAND]);
     }
 
     fn partials(&self, _ctx: &Ctx, p: &mut Partials) -> bool {
         if self.constant_pa.is_none() {
-            p.dy_du[0] = 1.0;
+            p.dy_du[P.index() * p.n_inputs + P_COMMAND.index()] = 1.0;
         }
         true
     }
@@ -80,20 +83,26 @@ impl Block for PressureSource {
 mod tests {
     use super::*;
     use blocksim_engine::library::build_block;
+    use blocksim_engine::ports::PortRole;
 
     fn out(b: &dyn Block, u: &[f64]) -> f64 {
         let mut y = [f64::NAN];
         b.outputs(&Ctx { t: 0.0, x: &[], u }, &mut y);
-        y[0]
+        y[P]
     }
 
     #[test]
     fn constant_and_input() {
         let b = build_block(&TYPE, "pressure = \"16 bar\"").unwrap();
-        assert!(b.ports().inputs.is_empty());
-        assert_eq!(out(b.as_ref(), &[]), 16e5);
+        let ports = b.ports(&SPEC);
+        assert_eq!(ports.inputs.len(), 1, "the absent input keeps its slot");
+        assert_eq!(ports.inputs[P_COMMAND.index()].role, PortRole::Absent);
+        // An absent input reads 0: the constant must not depend on it.
+        assert_eq!(out(b.as_ref(), &[0.0]), 16e5);
         let b = build_block(&TYPE, "source = \"input\"").unwrap();
-        assert_eq!(b.ports().inputs[0].name, "p_command");
+        let ports = b.ports(&SPEC);
+        assert_eq!(ports.inputs[P_COMMAND.index()].name, "p_command");
+        assert!(ports.inputs[P_COMMAND.index()].is_connectable());
         assert_eq!(out(b.as_ref(), &[3.5e5]), 3.5e5);
         let mut p = Partials::new(0, 1, 1);
         assert!(b.partials(&Ctx { t: 0.0, x: &[], u: &[0.0] }, &mut p));

@@ -1,10 +1,9 @@
 //! `solenoid`: the magnetic force of a proportional (variable-force) solenoid, mapped
 //! over coil current and armature position.
 
+use blocksim_engine::ports::{Input, Output, PortDecl};
 use blocksim_engine::value::{Spanned, Value};
-use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Partials, Port, PortDoc, Ports,
-};
+use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Partials};
 
 use crate::lookup::lookup_2d;
 
@@ -46,13 +45,18 @@ pub const SPEC: BlockSpec = BlockSpec {
         ),
     ],
     inputs: &[
-        PortDoc { name: "current", doc: "coil current i, A" },
-        PortDoc { name: "x", doc: "armature (spool) position, m" },
+        PortDecl::input("current", "coil current i").dim(Dim::CURRENT).feedthrough(),
+        PortDecl::input("x", "armature (spool) position").dim(Dim::LENGTH).feedthrough(),
     ],
-    outputs: &[PortDoc { name: "force", doc: "magnetic force F_MMF, N" }],
+    outputs: &[PortDecl::output("force", "magnetic force F_MMF").dim(Dim::FORCE)],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
+
+const CURRENT: Input = Input::named(&SPEC, "current");
+const X: Input = Input::named(&SPEC, "x");
+const FORCE: Output = Output::named(&SPEC, "force");
 
 #[derive(Clone)]
 struct Solenoid {
@@ -122,7 +126,7 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     )
     .map_err(rename)?;
     let map = (lookup_2d::TYPE.build)(&inner).map_err(rename)?;
-    match map.ports().outputs.first().and_then(|p| p.dim) {
+    match map.ports(lookup_2d::TYPE.spec).outputs.first().and_then(|p| p.dim) {
         None | Some(Dim::FORCE) => {}
         Some(other) => {
             return Err(ctx.error_at(
@@ -146,9 +150,11 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
 
 impl Solenoid {
     fn force(&self, current: f64, x: f64) -> f64 {
+        // The map's only output, from its two inputs in the order `lookup_2d` declares them.
         let mut y = [0.0];
         self.map.outputs(&Ctx { t: 0.0, x: &[], u: &[current, x] }, &mut y);
-        y[0]
+        let [force] = y;
+        force
     }
 
     /// The cell [lo, hi] of `bp` holding `u` (the edge cell beyond the ends), or `None` where
@@ -164,29 +170,20 @@ impl Solenoid {
 }
 
 impl Block for Solenoid {
-    fn ports(&self) -> Ports {
-        Ports {
-            inputs: vec![
-                Port::input("current", true).with_dim(Some(Dim::CURRENT)),
-                Port::input("x", true).with_dim(Some(Dim::LENGTH)),
-            ],
-            outputs: vec![Port::output("force").with_dim(Some(Dim::FORCE))],
-        }
-    }
-
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
-        y[0] = self.force(ctx.u[0], ctx.u[1]);
+        y[FORCE] = self.force(ctx.u[CURRENT], ctx.u[X]);
     }
 
     /// Bilinear interpolation is linear in each input within a cell, so the difference
     /// across the cell's edges is the exact partial derivative.
     fn partials(&self, ctx: &Ctx, p: &mut Partials) -> bool {
-        let (current, x) = (ctx.u[0], ctx.u[1]);
+        let (current, x) = (ctx.u[CURRENT], ctx.u[X]);
+        let row = FORCE.index() * p.n_inputs;
         if let Some((lo, hi)) = self.cell(&self.currents, current) {
-            p.dy_du[0] = (self.force(hi, x) - self.force(lo, x)) / (hi - lo);
+            p.dy_du[row + CURRENT.index()] = (self.force(hi, x) - self.force(lo, x)) / (hi - lo);
         }
         if let Some((lo, hi)) = self.cell(&self.positions, x) {
-            p.dy_du[1] = (self.force(current, hi) - self.force(current, lo)) / (hi - lo);
+            p.dy_du[row + X.index()] = (self.force(current, hi) - self.force(current, lo)) / (hi - lo);
         }
         true
     }
@@ -210,13 +207,13 @@ mod tests {
     fn force(b: &dyn Block, i: f64, x: f64) -> f64 {
         let mut y = [f64::NAN];
         b.outputs(&Ctx { t: 0.0, x: &[], u: &[i, x] }, &mut y);
-        y[0]
+        y[FORCE]
     }
 
     #[test]
     fn interpolates_the_map() {
         let b = build(MAP);
-        assert_eq!(b.ports().outputs[0].dim, Some(Dim::FORCE));
+        assert_eq!(b.ports(&SPEC).outputs[FORCE.index()].dim, Some(Dim::FORCE));
         assert!((force(b.as_ref(), 0.5, 0.0) - 6.0).abs() < 1e-12);
         // Bilinear at (0.75 A, 0.5 mm): mean of 6, 5.8, 12, 11.4.
         assert!((force(b.as_ref(), 0.75, 0.5e-3) - 8.8).abs() < 1e-12);

@@ -1,8 +1,7 @@
 //! `spool_port`: a valve port metered by a spool land, opening area from the spool position.
 
-use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Partials, Port, PortDoc, Ports,
-};
+use blocksim_engine::ports::{Input, Output, PortDecl};
+use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Partials};
 
 use super::{
     finite, flow_coefficient, orifice_flow, positive, Fluid, DENSITY, DISCHARGE_COEFFICIENT, TRANSITION_PRESSURE,
@@ -51,17 +50,24 @@ pub const SPEC: BlockSpec = BlockSpec {
         TRANSITION_PRESSURE,
     ],
     inputs: &[
-        PortDoc { name: "x", doc: "spool position, m" },
-        PortDoc { name: "p_a", doc: "pressure on side a, Pa" },
-        PortDoc { name: "p_b", doc: "pressure on side b, Pa" },
+        PortDecl::input("x", "spool position").dim(Dim::LENGTH).feedthrough(),
+        PortDecl::input("p_a", "pressure on side a").dim(Dim::PRESSURE).feedthrough(),
+        PortDecl::input("p_b", "pressure on side b").dim(Dim::PRESSURE).feedthrough(),
     ],
     outputs: &[
-        PortDoc { name: "q", doc: "flow from a to b, m^3/s" },
-        PortDoc { name: "area", doc: "flow area A, m^2" },
+        PortDecl::output("q", "flow from a to b").dim(Dim::FLOW),
+        PortDecl::output("area", "flow area A").dim(Dim::AREA),
     ],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
+
+const X: Input = Input::named(&SPEC, "x");
+const P_A: Input = Input::named(&SPEC, "p_a");
+const P_B: Input = Input::named(&SPEC, "p_b");
+const Q: Output = Output::named(&SPEC, "q");
+const AREA: Output = Output::named(&SPEC, "area");
 
 #[derive(Clone)]
 struct SpoolPort {
@@ -107,33 +113,21 @@ impl SpoolPort {
 }
 
 impl Block for SpoolPort {
-    fn ports(&self) -> Ports {
-        let pressure = Some(Dim::PRESSURE);
-        Ports {
-            inputs: vec![
-                Port::input("x", true).with_dim(Some(Dim::LENGTH)),
-                Port::input("p_a", true).with_dim(pressure),
-                Port::input("p_b", true).with_dim(pressure),
-            ],
-            outputs: vec![Port::output("q").with_dim(Some(Dim::FLOW)), Port::output("area").with_dim(Some(Dim::AREA))],
-        }
-    }
-
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
-        let (area, _) = self.area(ctx.u[0]);
-        let (q_unit, _) = orifice_flow(ctx.u[1] - ctx.u[2], self.unit_coefficient, self.transition_pa);
-        y[0] = area * q_unit;
-        y[1] = area;
+        let (area, _) = self.area(ctx.u[X]);
+        let (q_unit, _) = orifice_flow(ctx.u[P_A] - ctx.u[P_B], self.unit_coefficient, self.transition_pa);
+        y[Q] = area * q_unit;
+        y[AREA] = area;
     }
 
     fn partials(&self, ctx: &Ctx, p: &mut Partials) -> bool {
-        let (area, darea_dx) = self.area(ctx.u[0]);
-        let (q_unit, slope) = orifice_flow(ctx.u[1] - ctx.u[2], self.unit_coefficient, self.transition_pa);
-        // Row-major: outputs (q, area) by inputs (x, p_a, p_b).
-        p.dy_du[0] = q_unit * darea_dx;
-        p.dy_du[1] = area * slope;
-        p.dy_du[2] = -area * slope;
-        p.dy_du[3] = darea_dx;
+        let (area, darea_dx) = self.area(ctx.u[X]);
+        let (q_unit, slope) = orifice_flow(ctx.u[P_A] - ctx.u[P_B], self.unit_coefficient, self.transition_pa);
+        let n = p.n_inputs;
+        p.dy_du[Q.index() * n + X.index()] = q_unit * darea_dx;
+        p.dy_du[Q.index() * n + P_A.index()] = area * slope;
+        p.dy_du[Q.index() * n + P_B.index()] = -area * slope;
+        p.dy_du[AREA.index() * n + X.index()] = darea_dx;
         true
     }
 }

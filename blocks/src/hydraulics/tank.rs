@@ -1,8 +1,7 @@
 //! `tank`: the reservoir (sump) that exhaust and leakage flows return to.
 
-use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Partials, Port, PortDoc, Ports,
-};
+use blocksim_engine::ports::{Output, PortDecl};
+use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Partials};
 
 use super::finite;
 
@@ -21,10 +20,13 @@ pub const SPEC: BlockSpec = BlockSpec {
         "reservoir pressure, finite",
     )],
     inputs: &[],
-    outputs: &[PortDoc { name: "p", doc: "reservoir pressure, Pa" }],
+    outputs: &[PortDecl::output("p", "reservoir pressure").dim(Dim::PRESSURE)],
+    ..BlockSpec::EMPTY
 };
 
 pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
+
+const P: Output = Output::named(&SPEC, "p");
 
 #[derive(Clone)]
 struct Tank {
@@ -36,12 +38,8 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
 }
 
 impl Block for Tank {
-    fn ports(&self) -> Ports {
-        Ports { inputs: vec![], outputs: vec![Port::output("p").with_dim(Some(Dim::PRESSURE))] }
-    }
-
     fn outputs(&self, _ctx: &Ctx, y: &mut [f64]) {
-        y[0] = self.pressure_pa;
+        y[P] = self.pressure_pa;
     }
 
     fn partials(&self, _ctx: &Ctx, _p: &mut Partials) -> bool {
@@ -59,10 +57,10 @@ mod tests {
         let mut y = [f64::NAN];
         let b = build_block(&TYPE, "").unwrap();
         b.outputs(&Ctx { t: 0.0, x: &[], u: &[] }, &mut y);
-        assert_eq!(y[0], 1e5, "default: atmospheric, absolute");
+        assert_eq!(y[P], 1e5, "default: atmospheric, absolute");
         let b = build_block(&TYPE, "pressure = \"0 Pa\"").unwrap();
         b.outputs(&Ctx { t: 3.0, x: &[], u: &[] }, &mut y);
-        assert_eq!(y[0], 0.0);
+        assert_eq!(y[P], 0.0);
         assert!(build_block(&TYPE, "pressure = \"-inf\"").is_err());
     }
 }
