@@ -79,10 +79,12 @@ fn run(what: &str) -> SimError {
 #[test]
 fn a_nan_output_names_block_port_and_time() {
     match run("nan_output") {
-        SimError::NonFiniteOutput { t, block, port, value, .. } => {
+        SimError::NonFiniteOutput { t, at_s, block, port, value, .. } => {
             assert_eq!((block.as_str(), port.as_str()), ("b", "y"));
             assert!(value.is_nan());
-            assert!((1.0..1.01).contains(&t), "t = {t}");
+            // NaN from 1 s on: found at a trial point at or after it, in a step that starts
+            // before it (its last stage is at its end).
+            assert!(t < 1.0 && at_s >= 1.0 && at_s - t < 0.1, "t = {t}, at {at_s}");
         }
         other => panic!("{other:?}"),
     }
@@ -91,9 +93,11 @@ fn a_nan_output_names_block_port_and_time() {
 #[test]
 fn a_nan_derivative_names_block_state_and_time() {
     match run("nan_derivative") {
-        SimError::NonFiniteDerivative { t, block, state, .. } => {
+        SimError::NonFiniteDerivative { t, at_s, block, state, .. } => {
             assert_eq!((block.as_str(), state.as_str()), ("b", "level"));
-            assert!((1.0..1.01).contains(&t), "t = {t}");
+            // NaN from 1 s on: found at a trial point at or after it, in a step that starts
+            // before it (its last stage is at its end).
+            assert!(t < 1.0 && at_s >= 1.0 && at_s - t < 0.1, "t = {t}, at {at_s}");
         }
         other => panic!("{other:?}"),
     }

@@ -1105,7 +1105,7 @@ mod tests {
         nb.add_element(0, "a", m, &mut p);
         let (m, mut p) = element(&[("flange", 3.0, Some(w.1))], vec![]);
         nb.add_element(1, "b", m, &mut p);
-        let (m, p) =
+        let (m, mut p) =
             element(&[("flange_a", 0.0, None), ("flange_b", 0.0, None)], vec![coupling(0, Some(1), ratio, engaged)]);
         nb.add_element(2, "gear", m, &mut p);
         let (a, ga) = (nb.flange_index(0, "flange").unwrap(), nb.flange_index(2, "flange_a").unwrap());
@@ -1175,7 +1175,7 @@ mod tests {
         let (m, mut p) = element(&[("flange", 1.0, Some(0.0))], vec![]);
         nb.add_element(1, "b", m, &mut p);
         for k in 2..4 {
-            let (m, p) =
+            let (m, mut p) =
                 element(&[("flange_a", 0.0, None), ("flange_b", 0.0, None)], vec![coupling(0, Some(1), 1.0, true)]);
             nb.add_element(k, &format!("clutch{k}"), m, &mut p);
             let (fa, fb) = (nb.flange_index(k, "flange_a").unwrap(), nb.flange_index(k, "flange_b").unwrap());
@@ -1201,7 +1201,7 @@ mod tests {
         let mut nb = NetworkBuilder::new();
         let (m, mut p) = element(&[("flange", 1.0, None)], vec![]);
         nb.add_element(0, "a", m, &mut p);
-        let (m, p) =
+        let (m, mut p) =
             element(&[("flange_a", 0.0, None), ("flange_b", 0.0, None)], vec![coupling(0, Some(1), 1.0, false)]);
         nb.add_element(1, "clutch", m, &mut p);
         let (a, fa) = (nb.flange_index(0, "flange").unwrap(), nb.flange_index(1, "flange_a").unwrap());

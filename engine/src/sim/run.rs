@@ -72,13 +72,15 @@ pub enum SimError {
     /// outside its table), in `message`.
     #[error("block `{block}` at t = {t} s: {message}")]
     Block { t: f64, block: String, message: String },
-    /// Output `port` of `block` came out NaN or infinite (`value`) when evaluated at `t`;
-    /// `why` is the block's own explanation (`: division by zero in ...`) or empty.
-    #[error("output `{block}.{port}` is {value} at t = {t} s{why}")]
-    NonFiniteOutput { t: f64, block: String, port: String, value: f64, why: String },
-    /// The derivative of `state` of `block` came out NaN or infinite (`value`) at `t`.
-    #[error("derivative of state `{state}` of block `{block}` is {value} at t = {t} s{why}")]
-    NonFiniteDerivative { t: f64, block: String, state: String, value: f64, why: String },
+    /// Output `port` of `block` came out NaN or infinite (`value`) when evaluated at
+    /// `at_s` (a trial point of the step from `t`, where the accepted solution ends); `why`
+    /// is the block's own explanation (`: division by zero in ...`) or empty.
+    #[error("output `{block}.{port}` is {value} at t = {at_s} s{why}")]
+    NonFiniteOutput { t: f64, at_s: f64, block: String, port: String, value: f64, why: String },
+    /// The derivative of `state` of `block` came out NaN or infinite (`value`) at `at_s`,
+    /// in the step from `t`.
+    #[error("derivative of state `{state}` of block `{block}` is {value} at t = {at_s} s{why}")]
+    NonFiniteDerivative { t: f64, at_s: f64, block: String, state: String, value: f64, why: String },
     /// The integrator `method` asked for a step below its minimum, `step_s`, in the step
     /// from `t`; `state` of `block` had the largest error.
     #[error(
@@ -102,21 +104,21 @@ pub enum SimError {
     NewtonFailure { method: &'static str, t: f64, step_s: f64, block: String, state: String, residual: f64 },
 }
 
-impl From<RhsFailure> for SimError {
-    fn from(failure: RhsFailure) -> SimError {
+impl SimError {
+    /// The run's error for a right-hand side that failed as `failure` says, in the step
+    /// from `t`.
+    fn from_rhs(failure: RhsFailure, t: f64) -> SimError {
         match failure {
-            RhsFailure::NonFiniteOutput { t, block, port, value, why } => {
-                SimError::NonFiniteOutput { t, block, port, value, why }
+            RhsFailure::NonFiniteOutput { t: at_s, block, port, value, why } => {
+                SimError::NonFiniteOutput { t, at_s, block, port, value, why }
             }
-            RhsFailure::NonFiniteDerivative { t, block, state, value, why } => {
-                SimError::NonFiniteDerivative { t, block, state, value, why }
+            RhsFailure::NonFiniteDerivative { t: at_s, block, state, value, why } => {
+                SimError::NonFiniteDerivative { t, at_s, block, state, value, why }
             }
             RhsFailure::Loop(f) => SimError::AlgebraicLoop { t: f.t, description: f.description, residual: f.residual },
         }
     }
-}
 
-impl SimError {
     /// The simulation time, s, at which the run stopped.
     pub fn time(&self) -> f64 {
         match self {
@@ -450,9 +452,10 @@ impl Loop {
     /// block and state; a failed right-hand side as what the system found.
     fn solver_error(&self, sys: &mut System, e: SolverError) -> SimError {
         let method = self.method.name();
+        let t_run = self.integrator.t().max(self.t);
         if let SolverError::Rhs { .. } = e {
             if let Some(failure) = sys.take_rhs_failure() {
-                return failure.into();
+                return SimError::from_rhs(failure, t_run);
             }
         }
         let owner = |i: usize| sys.state_owner(i).map(|(block, state)| (block.to_string(), state.to_string()));
@@ -474,7 +477,7 @@ impl Loop {
             }
             _ => {}
         }
-        SimError::Solver { method, t: self.integrator.t().max(self.t), message: e.to_string() }
+        SimError::Solver { method, t: t_run, message: e.to_string() }
     }
 
     /// The start time: consistent algebraic variables and modes, the hits and crossings
