@@ -144,10 +144,11 @@ impl CouplingDecl {
 /// A mechanical block's declaration of its flanges and couplings.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Mechanics {
-    /// In the order of the internal ports (see [`MechanicalPorts`]); couplings and
-    /// `same_shaft` refer to them by index.
+    /// The flanges its spec declares ([`BlockSpec::flanges`](crate::BlockSpec::flanges)),
+    /// in that order; couplings and `same_shaft` refer to them by index
+    /// ([`Flange::index`]).
     pub flanges: Vec<FlangeDecl>,
-    /// The rigid couplings the block may engage, in the order of its coupling ports.
+    /// The rigid couplings its spec declares, in that order.
     pub couplings: Vec<CouplingDecl>,
     /// Pairs of flanges that are one rigid body (an inertia's `flange_a` and `flange_b`).
     pub same_shaft: Vec<(usize, usize)>,
