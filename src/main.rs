@@ -498,7 +498,7 @@ fn check_command(path: &Path, set: &[Override], library: &blocksim_engine::Libra
     if let Some(spec) = &p.model.simulation {
         let started = run_start(&mut p.system, spec, &p.model.name);
         if let Err(e) = &started.outcome {
-            print_warnings(p.model.warnings.iter().chain(&p.system.warnings).chain(&started.warnings));
+            print_warnings(p.model.warnings.iter().chain(p.system.warnings()).chain(&started.warnings));
             eprintln!("error: {e}");
             eprintln!("  a run of this model fails at its start time, t = {} s", spec.start_time_s);
             return ExitCode::from(EXIT_RUN_FAILED);
@@ -513,68 +513,19 @@ fn check_command(path: &Path, set: &[Override], library: &blocksim_engine::Libra
 
 fn print_check(p: &Prepared) {
     let sys = &p.system;
-    print_warnings(p.model.warnings.iter().chain(&sys.warnings));
+    print_warnings(p.model.warnings.iter().chain(sys.warnings()));
     outln!(
         "model {} ({}): {} blocks, {} states, {} zero-crossing functions",
         p.model.name,
         p.model.path.display(),
         sys.num_blocks(),
-        sys.n_states,
-        sys.n_zero_crossings
+        sys.n_states(),
+        sys.n_zero_crossings()
     );
     if !p.model.description.is_empty() {
         outln!("  {}", p.model.description);
     }
-    outln!("\nblocks:");
-    for b in &sys.info {
-        // The links between mechanical blocks and their network are the engine's wiring.
-        let inputs: Vec<&str> = b.ports.inputs.iter().filter(|x| x.is_connectable()).map(|x| x.name.as_str()).collect();
-        let outputs: Vec<&str> =
-            b.ports.outputs.iter().filter(|x| x.is_connectable()).map(|x| x.name.as_str()).collect();
-        let mut extra = Vec::new();
-        if !b.state_names.is_empty() {
-            extra.push(format!("states [{}]", b.state_names.join(", ")));
-        }
-        if let Some(st) = b.sample_time {
-            extra.push(format!("sampled every {} s", st.period_s));
-        }
-        if b.has_modes {
-            extra.push("modes".into());
-        }
-        outln!(
-            "  {:<24} {:<16} in [{}] out [{}] {}",
-            b.name,
-            b.type_name,
-            inputs.join(", "),
-            outputs.join(", "),
-            extra.join(", ")
-        );
-    }
-    // A block evaluated in stages (the rotational network and its blocks) appears once
-    // per stage: `name#2` is its second.
-    let mut seen = vec![0usize; sys.info.len()];
-    let order: Vec<String> = sys
-        .order
-        .iter()
-        .map(|&b| {
-            seen[b] += 1;
-            match seen[b] {
-                1 => sys.info[b].name.clone(),
-                k => format!("{}#{k}", sys.info[b].name),
-            }
-        })
-        .collect();
-    outln!("\nevaluation order: {}", order.join(" -> "));
-    for l in &sys.loops {
-        outln!("{}", l.description);
-    }
-    if let Some(summary) = &sys.mechanics_summary {
-        outln!("\nrotational network:\n{}", summary.trim_end());
-    }
-    if sys.has_algebraic_states() {
-        let n = sys.algebraic.iter().filter(|&&a| a).count();
-        outln!("{n} algebraic variable(s): a DAE, run it with an implicit solver");
-    }
+    out!("\n{}", sys.report());
     match &p.model.simulation {
         Some(s) => outln!(
             "\nsimulation: {} .. {} s with {}{}",

@@ -29,7 +29,7 @@ fn check(model: &str, x: &[f64]) {
     let lib = blocksim_blocks::library();
     let mut p = prepare(&common::model_path(model), &[], &lib).unwrap_or_else(|e| panic!("{}", e.render()));
     let sys = &mut p.system;
-    let n = sys.n_states;
+    let n = sys.n_states();
     let mut jac = Jacobian::zeros(n);
     assert!(sys.jacobian(0.3, x, &mut jac).unwrap(), "{model}: analytic Jacobian available");
     let fd = finite_difference(sys, 0.3, x);
@@ -38,7 +38,7 @@ fn check(model: &str, x: &[f64]) {
             let (a, d) = (jac.get(i, j), fd[i][j]);
             assert!((a - d).abs() <= 1e-5 * d.abs().max(1.0), "{model} J[{i}][{j}]: analytic {a}, FD {d}");
             if a != 0.0 {
-                assert!(sys.sparsity.column(j).contains(&i), "{model}: J[{i}][{j}] outside the sparsity pattern");
+                assert!(sys.sparsity().column(j).contains(&i), "{model}: J[{i}][{j}] outside the sparsity pattern");
             }
         }
     }
@@ -56,9 +56,9 @@ fn graph_sparsity_of_block_diagrams() {
     // oscillator: position' = velocity, velocity' = -(k x + c v)/m through gains and a sum.
     let lib = blocksim_blocks::library();
     let p = prepare(&common::model_path("models/examples/oscillator.toml"), &[], &lib).unwrap();
-    let s = &p.system.sparsity;
+    let s = p.system.sparsity();
     assert_eq!(s.dimension(), 2);
     assert_eq!(s.nnz(), 4, "each state feeds both derivatives through the loop");
     let p = prepare(&common::model_path("models/validation/robertson_dae.toml"), &[], &lib).unwrap();
-    assert_eq!(p.system.algebraic, vec![false, false, true]);
+    assert_eq!(p.system.algebraic(), vec![false, false, true]);
 }

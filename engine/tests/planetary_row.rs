@@ -112,6 +112,6 @@ k = 1.5
         let exact = w0[i] + (TORQUES_NM[i] - c[i] * lambda) / INERTIAS_KG_M2[i] * 1.0;
         assert!((w_end - exact).abs() < 1e-8 * exact.abs().max(1.0), "{name}: {w_end} vs {exact}");
     }
-    let summary = sim.system().mechanics_summary.clone().unwrap_or_default();
+    let summary = sim.system().mechanics_summary().unwrap_or_default().to_string();
     assert!(summary.contains("degrees of freedom at start: 2"), "{summary}");
 }

@@ -290,7 +290,7 @@ c = [
     let lib = blocksim_blocks::library();
     let mut p = prepare(&path, &[], &lib).unwrap_or_else(|e| panic!("{}", e.render()));
     let sys = &mut p.system;
-    let n = sys.n_states;
+    let n = sys.n_states();
     assert_eq!(n, 3);
     for x in [[8e5, 1.4e-3, 0.05], [3e5, 0.2e-3, -0.02]] {
         let mut jac = Jacobian::zeros(n);

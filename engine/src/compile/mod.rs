@@ -9,7 +9,10 @@ mod system;
 pub use dot::to_dot;
 
 pub use graph::Edge;
-pub use system::{BlockInfo, LoopFailure, LoopInfo, ModeChange, RhsFailure, System, TornInput, WatchedCrossing};
+pub use system::{
+    BlockInfo, BlockReport, LoopFailure, LoopInfo, ModeChange, RhsFailure, System, SystemReport, TornInput,
+    WatchedCrossing,
+};
 
 use crate::block::{Block, BlockSpec};
 use crate::build::BuildCtx;

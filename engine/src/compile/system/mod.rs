@@ -5,9 +5,16 @@ use std::ops::Range;
 
 use blocksim_solvers::{Jacobian, OdeSystem, RhsError, Sparsity};
 
-use crate::block::{Block, Ctx, EventCause, EventCtx, Partials, Ports, SampleTime};
+use crate::block::{Block, Ctx, Partials, Ports, SampleTime};
 use crate::sink::SignalInfo;
 use crate::source::Span;
+
+mod events;
+mod jacobian;
+mod newton;
+
+use jacobian::{state_dependencies, AnalyticJacobian, ANALYTIC_JACOBIAN_MAX_ENTRIES};
+use newton::Newton;
 
 /// Where one block's pieces live in the flat buffers.
 #[derive(Debug, Clone)]
@@ -118,11 +125,6 @@ pub enum RhsFailure {
     Loop(LoopFailure),
 }
 
-/// Newton's tolerance on a torn connection: |source - guess| <= tol * (1 + |guess|).
-/// Tight, since the loop's values feed the solvers' own error control and Jacobians.
-const LOOP_TOLERANCE: f64 = 1e-12;
-const LOOP_MAX_ITERATIONS: usize = 30;
-
 /// A block's mode before and after one call of its event handler
 /// ([`Block::mode_name`]).
 #[derive(Debug, Clone, Default)]
@@ -131,6 +133,84 @@ pub struct ModeChange {
     pub before: Option<std::borrow::Cow<'static, str>>,
     /// After it.
     pub after: Option<std::borrow::Cow<'static, str>>,
+}
+
+/// What `blocksim check` and a run's summary show of a compiled system
+/// ([`System::report`]); its `Display` is `check`'s text.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SystemReport {
+    /// Every block, the rotational network included, in the model's order.
+    pub blocks: Vec<BlockReport>,
+    /// Block names in evaluation order; a block evaluated in stages appears once per
+    /// stage (`name#2` is its second).
+    pub evaluation_order: Vec<String>,
+    /// Each algebraic loop and how it is solved.
+    pub loops: Vec<String>,
+    /// The rotational network's shafts, couplings and degrees of freedom, if any.
+    pub mechanics: Option<String>,
+    /// Continuous states, algebraic ones included.
+    pub n_states: usize,
+    /// Zero-crossing functions.
+    pub n_zero_crossings: usize,
+    /// Algebraic states.
+    pub n_algebraic: usize,
+}
+
+/// One block of a [`SystemReport`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct BlockReport {
+    /// Hierarchical name.
+    pub name: String,
+    /// Block type.
+    pub type_name: String,
+    /// Inputs a model may connect (internal and absent ones left out).
+    pub inputs: Vec<String>,
+    /// Outputs a model may connect or log.
+    pub outputs: Vec<String>,
+    /// State names.
+    pub states: Vec<String>,
+    /// Sample period (s) of a discrete block.
+    pub sample_period_s: Option<f64>,
+    /// Whether it has modes.
+    pub has_modes: bool,
+}
+
+impl std::fmt::Display for SystemReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(f, "blocks:")?;
+        for b in &self.blocks {
+            let mut extra = Vec::new();
+            if !b.states.is_empty() {
+                extra.push(format!("states [{}]", b.states.join(", ")));
+            }
+            if let Some(period_s) = b.sample_period_s {
+                extra.push(format!("sampled every {period_s} s"));
+            }
+            if b.has_modes {
+                extra.push("modes".into());
+            }
+            writeln!(
+                f,
+                "  {:<24} {:<16} in [{}] out [{}] {}",
+                b.name,
+                b.type_name,
+                b.inputs.join(", "),
+                b.outputs.join(", "),
+                extra.join(", ")
+            )?;
+        }
+        writeln!(f, "\nevaluation order: {}", self.evaluation_order.join(" -> "))?;
+        for l in &self.loops {
+            writeln!(f, "{l}")?;
+        }
+        if let Some(summary) = &self.mechanics {
+            writeln!(f, "\nrotational network:\n{}", summary.trim_end())?;
+        }
+        if self.n_algebraic > 0 {
+            writeln!(f, "{} algebraic variable(s): a DAE, run it with an implicit solver", self.n_algebraic)?;
+        }
+        Ok(())
+    }
 }
 
 /// A compiled model: its blocks, sorted into evaluation order once, over flat state,
@@ -142,43 +222,43 @@ pub struct System {
     blocks: Vec<Box<dyn Block>>,
     /// Per block, in the order of the blocks (the model's, then the rotational network if
     /// there is one): names, ports and where its pieces live in the buffers.
-    pub info: Vec<BlockInfo>,
+    pub(crate) info: Vec<BlockInfo>,
     /// Evaluation order (indices into `blocks`); algebraic loops occupy ranges of it. A
     /// block with several port stages appears once per stage.
-    pub order: Vec<usize>,
+    pub(crate) order: Vec<usize>,
     /// For each position in `order`: whether it is the block's last (complete) evaluation.
     final_eval: Vec<bool>,
     /// The algebraic loops, in evaluation order; empty for most models.
-    pub loops: Vec<LoopInfo>,
+    pub(crate) loops: Vec<LoopInfo>,
     /// For each position in `order`, the loop that starts there.
     loop_at: Vec<Option<usize>>,
     /// Newton work space of the loops (residuals, Jacobian, step), sized for the largest.
-    newton: NewtonBuffers,
+    newton: Newton,
     /// The first loop failure since it was last taken.
-    pub loop_failure: Option<LoopFailure>,
+    pub(crate) loop_failure: Option<LoopFailure>,
     /// What made the last right-hand-side evaluation fail, if it did.
     rhs_failure: Option<RhsFailure>,
     /// Shafts, couplings and degrees of freedom of the rotational network, if any.
-    pub mechanics_summary: Option<String>,
+    pub(crate) mechanics_summary: Option<String>,
     /// The first event a block could not handle: (block, time, why).
-    pub event_failure: Option<(usize, f64, String)>,
+    pub(crate) event_failure: Option<(usize, f64, String)>,
     /// What compiling noticed that is allowed but likely not meant (a changed initial
     /// condition, ...); the run's own warnings are in `RunResult::warnings`.
-    pub warnings: Vec<crate::Warning>,
+    pub(crate) warnings: Vec<crate::Warning>,
     dae: DaeState,
     /// For every block input, the signal slot that drives it.
     input_slots: Vec<usize>,
     input_buf: Vec<f64>,
     /// The signal buffer as last evaluated: every block output at its slot
     /// ([`BlockInfo::outputs`]), then one slot per torn loop connection holding Newton's guess.
-    pub signals: Vec<f64>,
+    pub(crate) signals: Vec<f64>,
     /// Number of continuous states of all blocks, algebraic ones included: the solver's
     /// dimension.
-    pub n_states: usize,
+    pub(crate) n_states: usize,
     /// Number of zero-crossing functions of all blocks.
-    pub n_zero_crossings: usize,
+    pub(crate) n_zero_crossings: usize,
     /// Logged signals and their slots.
-    pub logged: Vec<(SignalInfo, usize)>,
+    pub(crate) logged: Vec<(SignalInfo, usize)>,
     /// Blocks with modes, in data-flow order: the order of mode checks.
     pub(crate) mode_blocks: Vec<usize>,
     /// Blocks with a sample time, in evaluation order.
@@ -187,25 +267,11 @@ pub struct System {
     pub(crate) major_step_blocks: Vec<usize>,
     state_blocks: Vec<usize>,
     /// Per state: algebraic (M_ii = 0, `derivatives` gives a residual).
-    pub algebraic: Vec<bool>,
+    pub(crate) algebraic: Vec<bool>,
     /// Which derivatives may depend on which states, from the signal graph.
-    pub sparsity: Sparsity,
+    pub(crate) sparsity: Sparsity,
     analytic: AnalyticJacobian,
 }
-
-/// Buffers of the analytic Jacobian, and whether every block can supply partials.
-#[derive(Clone)]
-struct AnalyticJacobian {
-    /// `None` until tried; `Some(false)` once a block declined (then finite differences).
-    available: Option<bool>,
-    partials: Vec<Partials>,
-    /// d(signal)/d(x), n_signals x n_states, row-major.
-    signal_sens: Vec<f64>,
-}
-
-/// Largest n_signals * n_states for which the dense sensitivities of the analytic
-/// Jacobian are kept; larger systems use coloured finite differences.
-const ANALYTIC_JACOBIAN_MAX_ENTRIES: usize = 4_000_000;
 
 impl System {
     pub(crate) fn new(
@@ -261,13 +327,7 @@ impl System {
         for (l, lp) in loops.iter().enumerate() {
             loop_at[lp.range.start] = Some(l);
         }
-        let m = loops.iter().map(|l| l.torn.len()).max().unwrap_or(0);
-        let newton = NewtonBuffers {
-            residual: vec![0.0; m],
-            perturbed: vec![0.0; m],
-            jacobian: vec![0.0; m * m],
-            step: vec![0.0; m],
-        };
+        let newton = Newton::new(loops.iter().map(|l| l.torn.len()).max().unwrap_or(0));
         let indices: Vec<usize> = (0..n_states).filter(|&i| algebraic[i]).collect();
         let na = indices.len();
         let x0_alg = {
@@ -283,12 +343,7 @@ impl System {
             x_full: vec![0.0; n_states],
             dx: vec![0.0; n_states],
             last: x0_alg,
-            newton: NewtonBuffers {
-                residual: vec![0.0; na],
-                perturbed: vec![0.0; na],
-                jacobian: vec![0.0; na * na],
-                step: vec![0.0; na],
-            },
+            newton: Newton::new(na),
         };
         System {
             dae,
@@ -317,6 +372,90 @@ impl System {
             sampled_blocks,
             major_step_blocks,
             state_blocks,
+        }
+    }
+
+    /// Per block (the model's, then the rotational network if there is one): names,
+    /// ports and where its pieces live in the buffers.
+    pub fn blocks_info(&self) -> &[BlockInfo] {
+        &self.info
+    }
+
+    /// Number of continuous states, algebraic ones included: the solver's dimension.
+    pub fn n_states(&self) -> usize {
+        self.n_states
+    }
+
+    /// Number of zero-crossing functions of all blocks.
+    pub fn n_zero_crossings(&self) -> usize {
+        self.n_zero_crossings
+    }
+
+    /// Per state: whether it is algebraic.
+    pub fn algebraic(&self) -> &[bool] {
+        &self.algebraic
+    }
+
+    /// Which derivatives may depend on which states, from the signal graph.
+    pub fn sparsity(&self) -> &Sparsity {
+        &self.sparsity
+    }
+
+    /// What compiling noticed that is allowed but likely not meant (a changed initial
+    /// condition, ...); the run's own warnings are in `RunResult::warnings`.
+    pub fn warnings(&self) -> &[crate::Warning] {
+        &self.warnings
+    }
+
+    /// The logged signals and their slots in the signal buffer.
+    pub fn logged(&self) -> &[(SignalInfo, usize)] {
+        &self.logged
+    }
+
+    /// Shafts, couplings and degrees of freedom of the rotational network, if any.
+    pub fn mechanics_summary(&self) -> Option<&str> {
+        self.mechanics_summary.as_deref()
+    }
+
+    /// What `blocksim check` shows of the compiled system.
+    pub fn report(&self) -> SystemReport {
+        // A block evaluated in stages (the rotational network and its blocks) appears
+        // once per stage: `name#2` is its second.
+        let mut seen = vec![0usize; self.info.len()];
+        let evaluation_order = self
+            .order
+            .iter()
+            .map(|&b| {
+                seen[b] += 1;
+                match seen[b] {
+                    1 => self.info[b].name.clone(),
+                    k => format!("{}#{k}", self.info[b].name),
+                }
+            })
+            .collect();
+        let connectable = |ports: &[crate::ports::Port]| {
+            ports.iter().filter(|p| p.is_connectable()).map(|p| p.name.clone()).collect::<Vec<_>>()
+        };
+        SystemReport {
+            blocks: self
+                .info
+                .iter()
+                .map(|b| BlockReport {
+                    name: b.name.clone(),
+                    type_name: b.type_name.clone(),
+                    inputs: connectable(&b.ports.inputs),
+                    outputs: connectable(&b.ports.outputs),
+                    states: b.state_names.clone(),
+                    sample_period_s: b.sample_time.map(|st| st.period_s),
+                    has_modes: b.has_modes,
+                })
+                .collect(),
+            evaluation_order,
+            loops: self.loops.iter().map(|l| l.description.clone()).collect(),
+            mechanics: self.mechanics_summary.clone(),
+            n_states: self.n_states,
+            n_zero_crossings: self.n_zero_crossings,
+            n_algebraic: self.algebraic.iter().filter(|&&a| a).count(),
         }
     }
 
@@ -396,50 +535,6 @@ impl System {
         }
     }
 
-    /// Newton's method on the torn connections of loop `l`, starting from the last
-    /// solution (so a smooth run needs one iteration per evaluation), with a
-    /// finite-difference Jacobian of the residuals `source - guess`.
-    fn solve_loop(&mut self, l: usize, t: f64, x: &[f64]) {
-        let range = self.loops[l].range.clone();
-        let m = self.loops[l].torn.len();
-        for _ in 0..LOOP_MAX_ITERATIONS {
-            self.eval_range(range.clone(), t, x);
-            let mut converged = true;
-            for (i, torn) in self.loops[l].torn.iter().enumerate() {
-                let (source, guess) = (self.signals[torn.source_slot], self.signals[torn.guess_slot]);
-                self.newton.residual[i] = source - guess;
-                converged &= (source - guess).abs() <= LOOP_TOLERANCE * (1.0 + guess.abs());
-            }
-            if converged {
-                return;
-            }
-            for j in 0..m {
-                let slot = self.loops[l].torn[j].guess_slot;
-                let g = self.signals[slot];
-                let h = f64::EPSILON.sqrt() * g.abs().max(1.0);
-                self.signals[slot] = g + h;
-                self.eval_range(range.clone(), t, x);
-                for (i, torn) in self.loops[l].torn.iter().enumerate() {
-                    let r = self.signals[torn.source_slot] - self.signals[torn.guess_slot];
-                    self.newton.jacobian[i * m + j] = (r - self.newton.residual[i]) / h;
-                }
-                self.signals[slot] = g;
-            }
-            if !self.newton.solve(m) {
-                break;
-            }
-            for j in 0..m {
-                let slot = self.loops[l].torn[j].guess_slot;
-                self.signals[slot] += self.newton.step[j];
-            }
-        }
-        // Not converged: keep the last evaluation and report it once.
-        let residual = self.newton.residual[..m].iter().fold(0.0_f64, |a, r| a.max(r.abs()));
-        if self.loop_failure.is_none() {
-            self.loop_failure = Some(LoopFailure { t, description: self.loops[l].description.clone(), residual });
-        }
-    }
-
     /// Derivatives at (t, x); outputs must be current. Eliminated algebraic variables
     /// get derivative zero: the integrator carries them unchanged, the system solves them.
     pub fn eval_derivatives(&mut self, t: f64, x: &[f64], dx: &mut [f64]) {
@@ -487,147 +582,10 @@ impl System {
         self.dae.eliminate = on && !self.dae.indices.is_empty();
     }
 
-    /// Make the algebraic variables of `x` consistent with its differential states
-    /// (Newton on the residuals, finite-difference Jacobian over the algebraic
-    /// variables). Used at the start, after events, and at every evaluation when they
-    /// are eliminated.
-    pub fn solve_algebraic(&mut self, t: f64, x: &mut [f64]) -> Result<(), LoopFailure> {
-        let m = self.dae.indices.len();
-        if m == 0 {
-            return Ok(());
-        }
-        let mut dx = std::mem::take(&mut self.dae.dx);
-        let mut result = Err(0.0);
-        for _ in 0..LOOP_MAX_ITERATIONS {
-            self.outputs_raw(t, x);
-            self.derivatives_raw(t, x, &mut dx);
-            let mut converged = true;
-            for (k, &i) in self.dae.indices.iter().enumerate() {
-                self.dae.newton.residual[k] = dx[i];
-                converged &= dx[i].abs() <= LOOP_TOLERANCE * (1.0 + x[i].abs());
-            }
-            if converged {
-                result = Ok(());
-                break;
-            }
-            for j in 0..m {
-                let col = self.dae.indices[j];
-                let z = x[col];
-                let h = f64::EPSILON.sqrt() * z.abs().max(1.0);
-                x[col] = z + h;
-                self.outputs_raw(t, x);
-                self.derivatives_raw(t, x, &mut dx);
-                for (k, &i) in self.dae.indices.iter().enumerate() {
-                    self.dae.newton.jacobian[k * m + j] = (dx[i] - self.dae.newton.residual[k]) / h;
-                }
-                x[col] = z;
-            }
-            if !self.dae.newton.solve(m) {
-                break;
-            }
-            for (k, &i) in self.dae.indices.iter().enumerate() {
-                x[i] += self.dae.newton.step[k];
-            }
-        }
-        self.dae.dx = dx;
-        result.map_err(|_: f64| {
-            let residual = self.dae.newton.residual[..m].iter().fold(0.0_f64, |a, r| a.max(r.abs()));
-            let blocks: Vec<&str> = self
-                .info
-                .iter()
-                .filter(|b| b.states.clone().any(|i| self.algebraic[i]))
-                .map(|b| b.name.as_str())
-                .collect();
-            LoopFailure { t, description: format!("the algebraic equations of {}", blocks.join(", ")), residual }
-        })
-    }
-
     /// Outputs then zero crossings at a trial point (root location).
     pub fn zero_crossings_at(&mut self, t: f64, x: &[f64], z: &mut [f64]) {
         self.eval_outputs(t, x);
         self.eval_zero_crossings(t, x, z);
-    }
-
-    /// Call block `b`'s event handler; returns whether it changed anything, with its
-    /// messages appended to `messages` and its mode before and after in `modes`.
-    pub fn handle_event(
-        &mut self,
-        b: usize,
-        t: f64,
-        cause: EventCause,
-        x: &mut [f64],
-        messages: &mut Vec<String>,
-        modes: &mut ModeChange,
-    ) -> bool {
-        modes.before = self.blocks[b].mode_name();
-        self.gather(b);
-        let info = &self.info[b];
-        let mut ev =
-            EventCtx::new(t, cause, &mut x[info.states.clone()], &self.input_buf[info.inputs.clone()], messages);
-        self.blocks[b].on_event(&mut ev);
-        if let Some(why) = ev.take_failure() {
-            self.event_failure.get_or_insert((b, t, why));
-        }
-        let changed = ev.has_changed();
-        modes.after = self.blocks[b].mode_name();
-        changed
-    }
-
-    /// The log's kind of event for `cause` at block `b`, its zero crossing named.
-    pub fn event_kind(&self, b: usize, cause: EventCause) -> crate::sink::EventKind {
-        match cause {
-            EventCause::ZeroCrossing { index, direction } => crate::sink::EventKind::ZeroCrossing {
-                name: self.info[b].watched[index.index()].name.clone(),
-                direction,
-            },
-            EventCause::TimeEvent => crate::sink::EventKind::TimeEvent,
-            EventCause::ModeCheck => crate::sink::EventKind::ModeCheck,
-        }
-    }
-
-    /// Block `b`'s next time event after `t` ([`Block::next_time_event`]).
-    pub fn next_time_event(&self, b: usize, t: f64) -> Option<f64> {
-        self.blocks[b].next_time_event(t)
-    }
-
-    /// At a sample hit of the blocks in `hits` (in evaluation order): latch their outputs
-    /// in one ordered pass over all blocks, then advance their discrete states.
-    pub fn sample_hit(&mut self, t: f64, x: &[f64], hits: &[bool]) {
-        for k in 0..self.order.len() {
-            let b = self.order[k];
-            self.gather(b);
-            let info = &self.info[b];
-            let ctx = Ctx { t, x: &x[info.states.clone()], u: &self.input_buf[info.inputs.clone()] };
-            let y = &mut self.signals[info.outputs.clone()];
-            if hits[b] && self.final_eval[k] {
-                self.blocks[b].sample_outputs(&ctx, y);
-            } else {
-                self.blocks[b].outputs(&ctx, y);
-            }
-        }
-        for k in 0..self.sampled_blocks.len() {
-            let b = self.sampled_blocks[k];
-            if hits[b] {
-                self.gather(b);
-                let info = &self.info[b];
-                let ctx = Ctx { t, x: &x[info.states.clone()], u: &self.input_buf[info.inputs.clone()] };
-                self.blocks[b].sample_update(&ctx);
-            }
-        }
-    }
-
-    /// After an accepted step (outputs current): the major-step hooks. True if any
-    /// block's outputs changed.
-    pub fn major_step(&mut self, t: f64, x: &[f64]) -> bool {
-        let mut changed = false;
-        for k in 0..self.major_step_blocks.len() {
-            let b = self.major_step_blocks[k];
-            self.gather(b);
-            let info = &self.info[b];
-            let ctx = Ctx { t, x: &x[info.states.clone()], u: &self.input_buf[info.inputs.clone()] };
-            changed |= self.blocks[b].major_step(&ctx);
-        }
-        changed
     }
 
     /// `: why` from block `b` ([`Block::explain_non_finite`]) after one of its outputs or
@@ -680,170 +638,12 @@ impl System {
         Some((&info.name, info.state_names.get(i - info.states.start).map_or("?", String::as_str)))
     }
 
-    /// The block owning zero-crossing function `i`.
-    pub fn zero_crossing_owner(&self, i: usize) -> usize {
-        self.info.iter().position(|b| b.zero_crossings.contains(&i)).unwrap_or(0)
-    }
-
-    /// The direction that triggers zero-crossing function `i` (global index), as its block
-    /// declares.
-    pub fn zero_crossing_direction(&self, i: usize) -> crate::block::Direction {
-        let b = self.zero_crossing_owner(i);
-        self.info[b].watched[i - self.info[b].zero_crossings.start].direction
-    }
-
     /// Values of the logged signals, written into `out`.
     pub fn logged_values(&self, out: &mut [f64]) {
         for (o, (_, slot)) in out.iter_mut().zip(&self.logged) {
             *o = self.signals[*slot];
         }
     }
-}
-
-impl System {
-    /// Whether any state is algebraic.
-    pub fn has_algebraic_states(&self) -> bool {
-        self.algebraic.iter().any(|&a| a)
-    }
-
-    /// The analytic Jacobian, by the chain rule through the signal graph from every
-    /// block's partials; `false` if some block does not supply them.
-    fn analytic_jacobian(&mut self, t: f64, x: &[f64], jac: &mut Jacobian) -> bool {
-        if self.analytic.available == Some(false) {
-            return false;
-        }
-        let n = self.n_states;
-        self.eval_outputs(t, x);
-        self.analytic.signal_sens.iter_mut().for_each(|v| *v = 0.0);
-        // Outputs in evaluation order: their feedthrough inputs are already known.
-        for k in 0..self.order.len() {
-            let b = self.order[k];
-            if !self.final_eval[k] {
-                continue;
-            }
-            if !self.block_partials(b, t, x) {
-                self.analytic.available = Some(false);
-                return false;
-            }
-            let info = &self.info[b];
-            let p = &self.analytic.partials[b];
-            for o in 0..info.outputs.len() {
-                let row = info.outputs.start + o;
-                for j in 0..info.states.len() {
-                    let d = p.dy_dx[o * p.n_states + j];
-                    if d != 0.0 {
-                        self.analytic.signal_sens[row * n + info.states.start + j] += d;
-                    }
-                }
-                for i in 0..info.inputs.len() {
-                    let d = p.dy_du[o * p.n_inputs + i];
-                    if d != 0.0 {
-                        let src = self.input_slots[info.inputs.start + i];
-                        for j in 0..n {
-                            let v = self.analytic.signal_sens[src * n + j];
-                            self.analytic.signal_sens[row * n + j] += d * v;
-                        }
-                    }
-                }
-            }
-        }
-        jac.fill_zero();
-        for k in 0..self.state_blocks.len() {
-            let b = self.state_blocks[k];
-            // Again, now that every input (also non-feedthrough ones) is current.
-            if !self.block_partials(b, t, x) {
-                self.analytic.available = Some(false);
-                return false;
-            }
-            let info = &self.info[b];
-            let p = &self.analytic.partials[b];
-            for i in 0..info.states.len() {
-                let row = info.states.start + i;
-                for j in 0..info.states.len() {
-                    let d = p.df_dx[i * p.n_states + j];
-                    if d != 0.0 {
-                        jac.set(row, info.states.start + j, jac.get(row, info.states.start + j) + d);
-                    }
-                }
-                for u in 0..info.inputs.len() {
-                    let d = p.df_du[i * p.n_inputs + u];
-                    if d != 0.0 {
-                        let src = self.input_slots[info.inputs.start + u];
-                        for j in 0..n {
-                            let v = self.analytic.signal_sens[src * n + j];
-                            if v != 0.0 {
-                                jac.set(row, j, jac.get(row, j) + d * v);
-                            }
-                        }
-                    }
-                }
-            }
-        }
-        self.analytic.available = Some(true);
-        true
-    }
-
-    fn block_partials(&mut self, b: usize, t: f64, x: &[f64]) -> bool {
-        self.gather(b);
-        let info = &self.info[b];
-        let ctx = Ctx { t, x: &x[info.states.clone()], u: &self.input_buf[info.inputs.clone()] };
-        let p = &mut self.analytic.partials[b];
-        p.clear();
-        self.blocks[b].partials(&ctx, p)
-    }
-}
-
-/// Which derivatives may depend on which states: a block's outputs depend on its own
-/// states and, through its feedthrough inputs, on what those depend on; a block's
-/// derivatives on its own states and everything any of its inputs depends on.
-fn state_dependencies(
-    info: &[BlockInfo],
-    order: &[usize],
-    input_slots: &[usize],
-    n_states: usize,
-    n_signals: usize,
-) -> Sparsity {
-    let mut signal_deps: Vec<Vec<usize>> = vec![Vec::new(); n_signals];
-    let merge = |into: &mut Vec<usize>, from: &[usize]| {
-        into.extend_from_slice(from);
-        into.sort_unstable();
-        into.dedup();
-    };
-    // In evaluation order one pass suffices; inside algebraic loops a source may come
-    // later, so repeat until nothing grows (sets only grow, so this ends).
-    loop {
-        let mut grew = false;
-        for &b in order {
-            let bi = &info[b];
-            let mut deps: Vec<usize> = bi.states.clone().collect();
-            for (k, i) in bi.inputs.clone().enumerate() {
-                if bi.ports.inputs[k].feedthrough {
-                    let src = signal_deps[input_slots[i]].clone();
-                    merge(&mut deps, &src);
-                }
-            }
-            for slot in bi.outputs.clone() {
-                if signal_deps[slot].len() != deps.len() {
-                    grew = true;
-                    signal_deps[slot] = deps.clone();
-                }
-            }
-        }
-        if !grew {
-            break;
-        }
-    }
-    let mut columns: Vec<Vec<usize>> = vec![Vec::new(); n_states];
-    for bi in info.iter().filter(|b| !b.states.is_empty()) {
-        let mut deps: Vec<usize> = bi.states.clone().collect();
-        for i in bi.inputs.clone() {
-            merge(&mut deps, &signal_deps[input_slots[i]]);
-        }
-        for &j in &deps {
-            columns[j].extend(bi.states.clone());
-        }
-    }
-    Sparsity::from_columns(n_states, &columns)
 }
 
 /// Algebraic variables: where they are, and the buffers to solve for them.
@@ -856,57 +656,7 @@ struct DaeState {
     dx: Vec<f64>,
     /// Last solution, the next solve's starting point.
     last: Vec<f64>,
-    newton: NewtonBuffers,
-}
-
-/// Work space of the loop Newton iterations, allocated once.
-#[derive(Clone)]
-struct NewtonBuffers {
-    residual: Vec<f64>,
-    perturbed: Vec<f64>,
-    /// Row-major m x m.
-    jacobian: Vec<f64>,
-    step: Vec<f64>,
-}
-
-impl NewtonBuffers {
-    /// step = -J^-1 residual by Gaussian elimination with partial pivoting, in place (the
-    /// systems are a few torn connections; a general LU would allocate at every call).
-    /// False if J is singular.
-    fn solve(&mut self, m: usize) -> bool {
-        let a = &mut self.jacobian;
-        let b = &mut self.perturbed;
-        for i in 0..m {
-            b[i] = -self.residual[i];
-        }
-        for col in 0..m {
-            let pivot = (col..m).max_by(|&p, &q| a[p * m + col].abs().total_cmp(&a[q * m + col].abs())).unwrap_or(col);
-            if a[pivot * m + col].abs() < 1e-300 {
-                return false;
-            }
-            if pivot != col {
-                for k in 0..m {
-                    a.swap(col * m + k, pivot * m + k);
-                }
-                b.swap(col, pivot);
-            }
-            for row in col + 1..m {
-                let f = a[row * m + col] / a[col * m + col];
-                for k in col..m {
-                    a[row * m + k] -= f * a[col * m + k];
-                }
-                b[row] -= f * b[col];
-            }
-        }
-        for row in (0..m).rev() {
-            let mut v = b[row];
-            for k in row + 1..m {
-                v -= a[row * m + k] * self.step[k];
-            }
-            self.step[row] = v / a[row * m + row];
-        }
-        true
-    }
+    newton: Newton,
 }
 
 impl OdeSystem for System {

@@ -1,0 +1,169 @@
+//! The system's Jacobian: which derivatives may depend on which states (the sparsity
+//! pattern, from the signal graph, computed once), and the analytic Jacobian by the
+//! chain rule through the signal graph from every block's partials, when they all supply
+//! them (else the solvers use finite differences over the pattern).
+
+use blocksim_solvers::{Jacobian, Sparsity};
+
+use super::{BlockInfo, System};
+use crate::block::{Ctx, Partials};
+
+/// Buffers of the analytic Jacobian, and whether every block can supply partials.
+#[derive(Clone)]
+pub(super) struct AnalyticJacobian {
+    /// `None` until tried; `Some(false)` once a block declined (then finite differences).
+    pub(super) available: Option<bool>,
+    pub(super) partials: Vec<Partials>,
+    /// d(signal)/d(x), n_signals x n_states, row-major.
+    pub(super) signal_sens: Vec<f64>,
+}
+
+/// Largest n_signals * n_states for which the dense sensitivities of the analytic
+/// Jacobian are kept; larger systems use coloured finite differences.
+pub(super) const ANALYTIC_JACOBIAN_MAX_ENTRIES: usize = 4_000_000;
+
+impl System {
+    /// Whether any state is algebraic.
+    pub fn has_algebraic_states(&self) -> bool {
+        self.algebraic.iter().any(|&a| a)
+    }
+
+    /// The analytic Jacobian, by the chain rule through the signal graph from every
+    /// block's partials; `false` if some block does not supply them.
+    pub(super) fn analytic_jacobian(&mut self, t: f64, x: &[f64], jac: &mut Jacobian) -> bool {
+        if self.analytic.available == Some(false) {
+            return false;
+        }
+        let n = self.n_states;
+        self.eval_outputs(t, x);
+        self.analytic.signal_sens.iter_mut().for_each(|v| *v = 0.0);
+        // Outputs in evaluation order: their feedthrough inputs are already known.
+        for k in 0..self.order.len() {
+            let b = self.order[k];
+            if !self.final_eval[k] {
+                continue;
+            }
+            if !self.block_partials(b, t, x) {
+                self.analytic.available = Some(false);
+                return false;
+            }
+            let info = &self.info[b];
+            let p = &self.analytic.partials[b];
+            for o in 0..info.outputs.len() {
+                let row = info.outputs.start + o;
+                for j in 0..info.states.len() {
+                    let d = p.dy_dx[o * p.n_states + j];
+                    if d != 0.0 {
+                        self.analytic.signal_sens[row * n + info.states.start + j] += d;
+                    }
+                }
+                for i in 0..info.inputs.len() {
+                    let d = p.dy_du[o * p.n_inputs + i];
+                    if d != 0.0 {
+                        let src = self.input_slots[info.inputs.start + i];
+                        for j in 0..n {
+                            let v = self.analytic.signal_sens[src * n + j];
+                            self.analytic.signal_sens[row * n + j] += d * v;
+                        }
+                    }
+                }
+            }
+        }
+        jac.fill_zero();
+        for k in 0..self.state_blocks.len() {
+            let b = self.state_blocks[k];
+            // Again, now that every input (also non-feedthrough ones) is current.
+            if !self.block_partials(b, t, x) {
+                self.analytic.available = Some(false);
+                return false;
+            }
+            let info = &self.info[b];
+            let p = &self.analytic.partials[b];
+            for i in 0..info.states.len() {
+                let row = info.states.start + i;
+                for j in 0..info.states.len() {
+                    let d = p.df_dx[i * p.n_states + j];
+                    if d != 0.0 {
+                        jac.set(row, info.states.start + j, jac.get(row, info.states.start + j) + d);
+                    }
+                }
+                for u in 0..info.inputs.len() {
+                    let d = p.df_du[i * p.n_inputs + u];
+                    if d != 0.0 {
+                        let src = self.input_slots[info.inputs.start + u];
+                        for j in 0..n {
+                            let v = self.analytic.signal_sens[src * n + j];
+                            if v != 0.0 {
+                                jac.set(row, j, jac.get(row, j) + d * v);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        self.analytic.available = Some(true);
+        true
+    }
+
+    fn block_partials(&mut self, b: usize, t: f64, x: &[f64]) -> bool {
+        self.gather(b);
+        let info = &self.info[b];
+        let ctx = Ctx { t, x: &x[info.states.clone()], u: &self.input_buf[info.inputs.clone()] };
+        let p = &mut self.analytic.partials[b];
+        p.clear();
+        self.blocks[b].partials(&ctx, p)
+    }
+}
+
+/// Which derivatives may depend on which states: a block's outputs depend on its own
+/// states and, through its feedthrough inputs, on what those depend on; a block's
+/// derivatives on its own states and everything any of its inputs depends on.
+pub(super) fn state_dependencies(
+    info: &[BlockInfo],
+    order: &[usize],
+    input_slots: &[usize],
+    n_states: usize,
+    n_signals: usize,
+) -> Sparsity {
+    let mut signal_deps: Vec<Vec<usize>> = vec![Vec::new(); n_signals];
+    let merge = |into: &mut Vec<usize>, from: &[usize]| {
+        into.extend_from_slice(from);
+        into.sort_unstable();
+        into.dedup();
+    };
+    // In evaluation order one pass suffices; inside algebraic loops a source may come
+    // later, so repeat until nothing grows (sets only grow, so this ends).
+    loop {
+        let mut grew = false;
+        for &b in order {
+            let bi = &info[b];
+            let mut deps: Vec<usize> = bi.states.clone().collect();
+            for (k, i) in bi.inputs.clone().enumerate() {
+                if bi.ports.inputs[k].feedthrough {
+                    let src = signal_deps[input_slots[i]].clone();
+                    merge(&mut deps, &src);
+                }
+            }
+            for slot in bi.outputs.clone() {
+                if signal_deps[slot].len() != deps.len() {
+                    grew = true;
+                    signal_deps[slot] = deps.clone();
+                }
+            }
+        }
+        if !grew {
+            break;
+        }
+    }
+    let mut columns: Vec<Vec<usize>> = vec![Vec::new(); n_states];
+    for bi in info.iter().filter(|b| !b.states.is_empty()) {
+        let mut deps: Vec<usize> = bi.states.clone().collect();
+        for i in bi.inputs.clone() {
+            merge(&mut deps, &signal_deps[input_slots[i]]);
+        }
+        for &j in &deps {
+            columns[j].extend(bi.states.clone());
+        }
+    }
+    Sparsity::from_columns(n_states, &columns)
+}
