@@ -69,6 +69,9 @@ pub struct BuildCtx<'a> {
     /// Span of the block's `[blocks.NAME]` table (for errors not tied to a parameter).
     pub block_span: Span,
     params: IndexMap<&'static str, Param>,
+    /// Reading a settings table (`[simulation]`, its `solver`), named by the spec's
+    /// `type_name`, rather than a block: only the messages differ.
+    settings: bool,
 }
 
 impl<'a> BuildCtx<'a> {
@@ -84,23 +87,80 @@ impl<'a> BuildCtx<'a> {
         base_dir: &'a Path,
         block_span: Span,
     ) -> Result<Self, ModelError> {
+        let ctx = BuildCtx {
+            block_name,
+            spec,
+            sources,
+            scope,
+            base_dir,
+            block_span,
+            params: IndexMap::new(),
+            settings: false,
+        };
+        ctx.read(given)
+    }
+
+    /// Validate the keys of a settings table such as `[simulation]` (`spec.type_name`
+    /// names it in messages: `` `rtol` in [simulation] solver must be > 0 ``) as a block's
+    /// parameters are validated; `table_span` is where the table was written.
+    pub fn for_settings(
+        spec: &'static BlockSpec,
+        given: &[(String, Span, Spanned<Value>)],
+        sources: &'a SourceMap,
+        scope: &'a Scope,
+        table_span: Span,
+    ) -> Result<Self, ModelError> {
+        let ctx = BuildCtx {
+            block_name: spec.type_name,
+            spec,
+            sources,
+            scope,
+            base_dir: Path::new(""),
+            block_span: table_span,
+            params: IndexMap::new(),
+            settings: true,
+        };
+        ctx.read(given)
+    }
+
+    /// How messages name parameter `key`: `` parameter `k` of block `b` `` or
+    /// `` `k` in [simulation] ``.
+    fn subject(&self, key: &str) -> String {
+        if self.settings {
+            format!("`{key}` in {}", self.block_name)
+        } else {
+            format!("parameter `{key}` of block `{}`", self.block_name)
+        }
+    }
+
+    /// The label under an error's snippet: `in block `b`` or `in [simulation]`.
+    fn owner_label(&self) -> String {
+        if self.settings {
+            format!("in {}", self.block_name)
+        } else {
+            format!("in block `{}`", self.block_name)
+        }
+    }
+
+    fn read(mut self, given: &[(String, Span, Spanned<Value>)]) -> Result<Self, ModelError> {
+        let (spec, sources, block_name, block_span) = (self.spec, self.sources, self.block_name, self.block_span);
         for (name, key_span, _) in given {
             if spec.param(name).is_none() {
                 let names = spec.params.iter().map(|p| p.name);
-                return Err(ModelError::at(
-                    ModelErrorKind::UnknownParameter,
-                    sources,
-                    *key_span,
-                    format!("block `{block_name}` of type `{}` has no parameter `{name}`", spec.type_name),
-                )
-                .with_label("unknown parameter")
-                .with_help_opt(
-                    suggestion(name, names)
-                        .or_else(|| Some(format!("`blocksim blocks {}` lists its parameters", spec.type_name))),
-                ));
+                let (message, elsewhere) = if self.settings {
+                    (format!("unknown key `{name}` in {block_name}"), None)
+                } else {
+                    (
+                        format!("block `{block_name}` of type `{}` has no parameter `{name}`", spec.type_name),
+                        Some(format!("`blocksim blocks {}` lists its parameters", spec.type_name)),
+                    )
+                };
+                return Err(ModelError::at(ModelErrorKind::UnknownParameter, sources, *key_span, message)
+                    .with_label(if self.settings { "unknown key" } else { "unknown parameter" })
+                    .with_help_opt(suggestion(name, names).or(elsewhere)));
             }
         }
-        let mut ctx = BuildCtx { block_name, spec, sources, scope, base_dir, block_span, params: IndexMap::new() };
+        let ctx = &mut self;
         for p in spec.params {
             let written = given.iter().find(|(n, _, _)| n == p.name);
             let param = match (written, p.presence) {
@@ -122,19 +182,22 @@ impl<'a> BuildCtx<'a> {
                 }
                 (None, Presence::Optional) => continue,
                 (None, Presence::Required) => {
-                    return Err(ModelError::at(
-                        ModelErrorKind::MissingParameter,
-                        sources,
-                        block_span,
-                        format!("block `{block_name}` of type `{}` needs parameter `{}`", spec.type_name, p.name),
-                    )
-                    .with_label("in this block")
-                    .with_help(format!("add `{} = ...` ({})", p.name, p.doc)));
+                    let (message, label) = if ctx.settings {
+                        (format!("{block_name} needs `{}`", p.name), "in this table")
+                    } else {
+                        (
+                            format!("block `{block_name}` of type `{}` needs parameter `{}`", spec.type_name, p.name),
+                            "in this block",
+                        )
+                    };
+                    return Err(ModelError::at(ModelErrorKind::MissingParameter, sources, block_span, message)
+                        .with_label(label)
+                        .with_help(format!("add `{} = ...` ({})", p.name, p.doc)));
                 }
             };
             ctx.params.insert(p.name, param);
         }
-        Ok(ctx)
+        Ok(self)
     }
 
     fn within_bound(&self, p: &ParamSpec, value: &ParamValue) -> bool {
@@ -162,9 +225,7 @@ impl<'a> BuildCtx<'a> {
             .error_at(
                 ModelErrorKind::BadValue,
                 v.span,
-                format!("{what} parameter `{}` of block `{}` must be {bound}, not {x}", p.name, self.block_name)
-                    .trim_start()
-                    .to_string(),
+                format!("{what} {} must be {bound}, not {x}", self.subject(p.name)).trim_start().to_string(),
             )
             .with_label(format!("outside {bound}"))
             .with_help(format!("`{}`: {}", p.name, p.doc)))
@@ -175,7 +236,7 @@ impl<'a> BuildCtx<'a> {
             self.error_at(
                 ModelErrorKind::BadValue,
                 v.span,
-                format!("parameter `{name}` of block `{}` must be {expected}, not {}", self.block_name, v.value.kind()),
+                format!("{} must be {expected}, not {}", self.subject(name), v.value.kind()),
             )
         };
         Ok(match kind {
@@ -191,10 +252,7 @@ impl<'a> BuildCtx<'a> {
                         return Err(self.error_at(
                             ModelErrorKind::BadValue,
                             v.span,
-                            format!(
-                                "parameter `{name}` of block `{}` must be a whole number; this is {x}",
-                                self.block_name
-                            ),
+                            format!("{} must be a whole number; this is {x}", self.subject(name)),
                         ));
                     }
                     ParamValue::Integer(x as i64)
@@ -214,9 +272,8 @@ impl<'a> BuildCtx<'a> {
                                 ModelErrorKind::BadValue,
                                 v.span,
                                 format!(
-                                    "parameter `{name}` of block `{}` must be true or false; the expression is {x}, \
-                                     neither 1 (true) nor 0 (false)",
-                                    self.block_name
+                                    "{} must be true or false; the expression is {x}, neither 1 (true) nor 0 (false)",
+                                    self.subject(name)
                                 ),
                             )
                             .with_help("write true or false, or an expression such as \"flag\" or \"x > 0.5\""))
@@ -231,7 +288,7 @@ impl<'a> BuildCtx<'a> {
                             .error_at(
                                 ModelErrorKind::BadValue,
                                 v.span,
-                                format!("parameter `{name}` of block `{}` cannot be \"{s}\"", self.block_name),
+                                format!("{} cannot be \"{s}\"", self.subject(name)),
                             )
                             .with_help_opt(suggestion(s, choices.iter().copied())));
                     }
@@ -296,7 +353,7 @@ impl<'a> BuildCtx<'a> {
                         got.si_unit()
                     ),
                 )
-                .with_label(format!("in block `{}`", self.block_name))
+                .with_label(self.owner_label())
                 .with_help(format!(
                     "write it in units of {}, e.g. \"1 {}\"",
                     want.name().unwrap_or("that"),
@@ -355,10 +412,15 @@ impl<'a> BuildCtx<'a> {
 
     /// A `Scalar` parameter the model may leave out ([`Presence::Optional`]): `None` if it did.
     pub fn optional_scalar(&self, name: &str) -> Result<Option<f64>, ModelError> {
-        if !self.params.contains_key(name) && self.spec.param(name).is_some_and(|p| p.presence == Presence::Optional) {
+        if self.is_omitted(name) {
             return Ok(None);
         }
         self.scalar(name).map(Some)
+    }
+
+    /// Whether `name` is an omittable parameter ([`Presence::Optional`]) left out.
+    fn is_omitted(&self, name: &str) -> bool {
+        !self.params.contains_key(name) && self.spec.param(name).is_some_and(|p| p.presence == Presence::Optional)
     }
 
     /// A `Scalar` parameter, in SI units. Reading a parameter as another kind than its
@@ -406,6 +468,9 @@ impl<'a> BuildCtx<'a> {
     /// A structured parameter as written, or `None` if it was left out (whatever its
     /// spec's default says: a block supplies its own).
     pub fn structured(&self, name: &str) -> Result<Option<&Spanned<Value>>, ModelError> {
+        if self.is_omitted(name) {
+            return Ok(None);
+        }
         match &self.get(name)?.value {
             ParamValue::Structured(v) => Ok(Some(v)),
             ParamValue::Text(_) => Ok(None),
@@ -431,8 +496,7 @@ impl<'a> BuildCtx<'a> {
 
     /// An error about parameter `name`, pointing where it was written.
     pub fn error(&self, name: &str, message: impl Into<String>) -> ModelError {
-        self.error_at(ModelErrorKind::BadValue, self.span_of(name), message)
-            .with_label(format!("in block `{}`", self.block_name))
+        self.error_at(ModelErrorKind::BadValue, self.span_of(name), message).with_label(self.owner_label())
     }
 
     /// An error of `kind` at `span` of the model's files (a place inside a structured

@@ -44,7 +44,9 @@ fn port_text(port: &PortDecl, input: bool) -> String {
 pub fn render_block(spec: &BlockSpec) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "{} ({}): {}", spec.type_name, spec.category, spec.summary);
-    let _ = writeln!(s);
+    if !spec.description.is_empty() {
+        let _ = writeln!(s);
+    }
     for line in spec.description.lines() {
         let _ = writeln!(s, "    {}", line.trim_end());
     }
@@ -121,6 +123,10 @@ pub fn render_markdown(lib: &Library) -> String {
     );
     for ty in lib.iter() {
         let _ = write!(s, "\n## `{}`\n\n```text\n{}```\n", ty.spec.type_name, render_block(ty.spec));
+    }
+    s.push_str("\n# Model settings\n\nThe keys of a model's `[simulation]` table, declared and checked as block parameters are.\n");
+    for spec in [&crate::model::SIMULATION, &crate::model::SOLVER, &crate::model::OUTPUT] {
+        let _ = write!(s, "\n## `{}`\n\n```text\n{}```\n", spec.type_name, render_block(spec));
     }
     s
 }

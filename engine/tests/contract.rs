@@ -236,3 +236,26 @@ fn a_block_that_breaks_its_declaration_is_reported_as_a_library_bug() {
         err.message
     );
 }
+
+#[test]
+fn simulation_settings_are_checked_by_the_same_declarations() {
+    let model = |solver: &str| format!("[model]\nname = \"s\"\n[simulation]\nstop_time = \"1 s\"\nsolver = {solver}\n");
+    let load = |text: &str| Simulation::from_text(text, "s.toml", &[], &library()).err().expect("refused");
+
+    let err = load(&model("{ method = \"dopri5\", rtol = -1 }"));
+    assert!(err.message.contains("`rtol` in [simulation] solver must be > 0, not -1"), "{}", err.message);
+    assert!(err.render().contains("s.toml:5:38"), "{}", err.render());
+
+    let err = load(&model("{ method = \"bdf\", max_order = 7 }"));
+    assert!(err.message.contains("`max_order` in [simulation] solver must be in [1, 5], not 7"), "{}", err.message);
+
+    let err = load(&model("{ method = \"dopri5\", rtoll = 1e-6 }"));
+    assert!(err.message.contains("unknown key `rtoll` in [simulation] solver"), "{}", err.message);
+    assert!(err.render().contains("rtol"), "suggests the key: {}", err.render());
+
+    let err = load(&model("{ method = \"dopri4\" }"));
+    assert!(err.message.contains("unknown solver method `dopri4`"), "{}", err.message);
+
+    let err = load("[model]\nname = \"s\"\n[simulation]\nstart_time = \"2 s\"\nstop_time = \"1 s\"\n");
+    assert!(err.message.contains("stop_time must be after start_time"), "{}", err.message);
+}

@@ -2,13 +2,13 @@
 
 use blocksim_solvers::{Method, SolverOptions};
 
-use crate::build::Scope;
+use crate::block::{BlockSpec, Bound, ParamKind, ParamSpec};
+use crate::build::{BuildCtx, Scope};
 use crate::defaults;
 use crate::dim::Dim;
 use crate::error::{suggestion, ModelError, ModelErrorKind};
-use crate::expr;
 use crate::source::{SourceMap, Span};
-use crate::value::{Spanned, Table, Value};
+use crate::value::{Spanned, Value};
 
 /// `[simulation] solver`: the method and its settings.
 #[derive(Debug, Clone, PartialEq)]
@@ -48,165 +48,163 @@ pub struct SimulationSpec {
     pub span: Span,
 }
 
-struct Reader<'a> {
+/// The keys of `[simulation]`, declared as a block's parameters are: kinds, dimensions,
+/// bounds and docs drive the validation and the reference (docs/blocks.md).
+pub const SIMULATION: BlockSpec = BlockSpec {
+    type_name: "[simulation]",
+    category: "settings",
+    summary: "The run: time span, solver and output grid",
+    params: &[
+        ParamSpec::optional("start_time", ParamKind::Scalar(Some(Dim::TIME)), "0 s", "start of the run")
+            .bounded(Bound::Finite),
+        ParamSpec::required("stop_time", ParamKind::Scalar(Some(Dim::TIME)), "end of the run, after start_time")
+            .bounded(Bound::Finite),
+        ParamSpec::omittable("solver", ParamKind::Structured, "the method and its settings: see [simulation] solver"),
+        ParamSpec::omittable("output", ParamKind::Structured, "what is logged and when: see [simulation] output"),
+    ],
+    ..BlockSpec::EMPTY
+};
+
+/// The keys of `[simulation] solver`.
+pub const SOLVER: BlockSpec = BlockSpec {
+    type_name: "[simulation] solver",
+    category: "settings",
+    summary: "The integration method and its settings (times in s)",
+    params: &[
+        ParamSpec::omittable(
+            "method",
+            ParamKind::Text { choices: &[] },
+            "dopri5, rk4, radau5, bdf, ... (`--solver`'s help lists them); default dopri5",
+        ),
+        ParamSpec::omittable(
+            "step",
+            ParamKind::Scalar(Some(Dim::TIME)),
+            "the step of a fixed-step method (required for one)",
+        )
+        .bounded(Bound::Positive),
+        ParamSpec::omittable(
+            "rtol",
+            ParamKind::Scalar(Some(Dim::DIMENSIONLESS)),
+            "relative tolerance of a variable-step method",
+        )
+        .bounded(Bound::Positive),
+        ParamSpec::omittable(
+            "atol",
+            ParamKind::Scalar(Some(Dim::DIMENSIONLESS)),
+            "absolute tolerance of a variable-step method",
+        )
+        .bounded(Bound::Positive),
+        ParamSpec::omittable(
+            "max_step",
+            ParamKind::Scalar(Some(Dim::TIME)),
+            "largest step; default from the time span",
+        )
+        .bounded(Bound::Positive),
+        ParamSpec::omittable(
+            "initial_step",
+            ParamKind::Scalar(Some(Dim::TIME)),
+            "first step; default: the solver's estimate",
+        )
+        .bounded(Bound::Positive),
+        ParamSpec::omittable("extrapolation_order", ParamKind::Integer, "ode14x's extrapolation order")
+            .bounded(Bound::Between(1.0, 4.0)),
+        ParamSpec::omittable(
+            "newton_iterations",
+            ParamKind::Integer,
+            "Newton iterations per step of the implicit fixed-step methods",
+        )
+        .bounded(Bound::Between(1.0, 100.0)),
+        ParamSpec::omittable("max_order", ParamKind::Integer, "bdf's largest order").bounded(Bound::Between(1.0, 5.0)),
+    ],
+    ..BlockSpec::EMPTY
+};
+
+/// The keys of `[simulation] output`.
+pub const OUTPUT: BlockSpec = BlockSpec {
+    type_name: "[simulation] output",
+    category: "settings",
+    summary: "Which signals are logged, and when",
+    params: &[
+        ParamSpec::omittable(
+            "step",
+            ParamKind::Scalar(Some(Dim::TIME)),
+            "output grid spacing; left out: every accepted step",
+        )
+        .bounded(Bound::Positive),
+        ParamSpec::omittable("signals", ParamKind::Structured, "\"block.port\" strings to log; left out: every output"),
+        ParamSpec::omittable(
+            "groups",
+            ParamKind::Structured,
+            "named groups of logged signals for viewers: { speeds = [\"engine.w\"] }",
+        ),
+    ],
+    ..BlockSpec::EMPTY
+};
+
+/// `table`'s keys against `spec`, as a block's parameters.
+fn settings<'a>(
+    spec: &'static BlockSpec,
+    table: &Spanned<Value>,
     sources: &'a SourceMap,
     scope: &'a Scope,
-}
-
-impl Reader<'_> {
-    fn unknown_keys(&self, table: &Table, allowed: &[&str], what: &str) -> Result<(), ModelError> {
-        for (key, (span, _)) in table {
-            if !allowed.contains(&key.as_str()) {
-                return Err(ModelError::at(
-                    ModelErrorKind::UnknownParameter,
-                    self.sources,
-                    *span,
-                    format!("unknown key `{key}` in {what}"),
-                )
-                .with_help_opt(suggestion(key, allowed.iter().copied())));
-            }
-        }
-        Ok(())
-    }
-
-    fn scalar(&self, v: &Spanned<Value>, dim: Dim, what: &str) -> Result<f64, ModelError> {
-        let q = match &v.value {
-            Value::Integer(i) => crate::Quantity::plain(*i as f64),
-            Value::Float(f) => crate::Quantity::plain(*f),
-            Value::String(s) => expr::eval_text(s, &|n| self.scope.get(n).copied()).map_err(|e| {
-                ModelError::at(e.kind, self.sources, v.span.inside_string(e.offset, e.len), e.message)
-                    .with_help_opt(e.help)
-            })?,
-            other => {
-                return Err(ModelError::at(
-                    ModelErrorKind::BadValue,
-                    self.sources,
-                    v.span,
-                    format!("{what} must be a number or a quantity, found {}", other.kind()),
-                ))
-            }
-        };
-        if !q.fits(Some(dim)) {
-            return Err(ModelError::at(
-                ModelErrorKind::Dimension,
-                self.sources,
-                v.span,
-                format!("{what} must be a {} ({})", dim.name().unwrap_or("value"), dim.si_unit()),
-            ));
-        }
-        if !q.value.is_finite() {
-            return Err(ModelError::at(
-                ModelErrorKind::BadValue,
-                self.sources,
-                v.span,
-                format!("{what} must be finite"),
-            ));
-        }
-        Ok(q.value)
-    }
-
-    fn positive(&self, v: &Spanned<Value>, dim: Dim, what: &str) -> Result<f64, ModelError> {
-        let x = self.scalar(v, dim, what)?;
-        if x <= 0.0 {
-            return Err(ModelError::at(
-                ModelErrorKind::BadValue,
-                self.sources,
-                v.span,
-                format!("{what} must be positive"),
-            ));
-        }
-        Ok(x)
-    }
-
-    fn table<'v>(&self, v: &'v Spanned<Value>, what: &str) -> Result<&'v Table, ModelError> {
-        v.value.as_table().ok_or_else(|| {
-            ModelError::at(
-                ModelErrorKind::BadValue,
-                self.sources,
-                v.span,
-                format!("{what} must be a table such as {{ method = \"dopri5\" }}, found {}", v.value.kind()),
-            )
-        })
-    }
+) -> Result<BuildCtx<'a>, ModelError> {
+    let Some(entries) = table.value.as_table() else {
+        return Err(ModelError::at(
+            ModelErrorKind::BadValue,
+            sources,
+            table.span,
+            format!(
+                "{} must be a table such as {{ method = \"dopri5\" }}, found {}",
+                spec.type_name,
+                table.value.kind()
+            ),
+        ));
+    };
+    let given: Vec<(String, Span, Spanned<Value>)> =
+        entries.iter().map(|(key, (key_span, value))| (key.clone(), *key_span, value.clone())).collect();
+    BuildCtx::for_settings(spec, &given, sources, scope, table.span)
 }
 
 /// Read `[simulation]`.
 pub fn read(v: &Spanned<Value>, sources: &SourceMap, scope: &Scope) -> Result<SimulationSpec, ModelError> {
-    let r = Reader { sources, scope };
-    let table = r.table(v, "[simulation]")?;
-    r.unknown_keys(table, &["start_time", "stop_time", "solver", "output"], "[simulation]")?;
-    let start_time_s = match table.get("start_time") {
-        Some((_, v)) => r.scalar(v, Dim::TIME, "start_time")?,
-        None => 0.0,
-    };
-    let Some((_, stop)) = table.get("stop_time") else {
-        return Err(ModelError::at(
-            ModelErrorKind::MissingParameter,
-            sources,
-            v.span,
-            "[simulation] needs `stop_time`",
-        )
-        .with_help("add e.g. `stop_time = \"2 s\"`"));
-    };
-    let stop_time_s = r.scalar(stop, Dim::TIME, "stop_time")?;
+    let sim = settings(&SIMULATION, v, sources, scope)?;
+    let start_time_s = sim.scalar("start_time")?;
+    let stop_time_s = sim.scalar("stop_time")?;
     if stop_time_s <= start_time_s {
-        return Err(ModelError::at(ModelErrorKind::BadValue, sources, stop.span, "stop_time must be after start_time"));
+        return Err(sim.error("stop_time", "stop_time must be after start_time"));
     }
 
     let mut solver = SolverSpec { method: defaults::METHOD, options: SolverOptions::default(), max_step_given: false };
-    if let Some((_, sv)) = table.get("solver") {
-        let st = r.table(sv, "solver")?;
-        r.unknown_keys(
-            st,
-            &[
-                "method",
-                "step",
-                "rtol",
-                "atol",
-                "max_step",
-                "initial_step",
-                "extrapolation_order",
-                "newton_iterations",
-                "max_order",
-            ],
-            "solver",
-        )?;
-        if let Some((_, m)) = st.get("method") {
-            solver.method = method(m, sources)?;
+    if let Some(sv) = sim.structured("solver")? {
+        let st = settings(&SOLVER, sv, sources, scope)?;
+        if st.is_set("method") {
+            let name = st.text("method")?;
+            solver.method = Method::from_name(name).ok_or_else(|| {
+                st.error("method", format!("unknown solver method `{name}`"))
+                    .with_help_opt(suggestion(name, Method::ALL.iter().map(|m| m.name())))
+            })?;
         }
         let o = &mut solver.options;
-        if let Some((_, x)) = st.get("step") {
-            o.step = Some(r.positive(x, Dim::TIME, "step")?);
+        o.step = st.optional_scalar("step")?;
+        o.initial_step = st.optional_scalar("initial_step")?;
+        if let Some(rtol) = st.optional_scalar("rtol")? {
+            o.rtol = rtol;
         }
-        if let Some((_, x)) = st.get("rtol") {
-            o.rtol = r.positive(x, Dim::DIMENSIONLESS, "rtol")?;
+        if let Some(atol) = st.optional_scalar("atol")? {
+            o.atol = atol;
         }
-        if let Some((_, x)) = st.get("atol") {
-            o.atol = r.positive(x, Dim::DIMENSIONLESS, "atol")?;
-        }
-        if let Some((_, x)) = st.get("max_step") {
-            o.max_step = r.positive(x, Dim::TIME, "max_step")?;
+        if let Some(max_step) = st.optional_scalar("max_step")? {
+            o.max_step = max_step;
             solver.max_step_given = true;
         }
-        if let Some((_, x)) = st.get("initial_step") {
-            o.initial_step = Some(r.positive(x, Dim::TIME, "initial_step")?);
-        }
-        for (key, field, range) in [
-            ("extrapolation_order", &mut o.extrapolation_order, 1..=4),
-            ("newton_iterations", &mut o.newton_iterations, 1..=100),
-            ("max_order", &mut o.max_order, 1..=5),
+        for (key, field) in [
+            ("extrapolation_order", &mut o.extrapolation_order),
+            ("newton_iterations", &mut o.newton_iterations),
+            ("max_order", &mut o.max_order),
         ] {
-            if let Some((_, x)) = st.get(key) {
-                let v = r.scalar(x, Dim::DIMENSIONLESS, key)?;
-                if v.fract() != 0.0 || !range.contains(&(v as u32)) || v < 0.0 {
-                    return Err(ModelError::at(
-                        ModelErrorKind::BadValue,
-                        sources,
-                        x.span,
-                        format!("{key} must be a whole number from {} to {}", range.start(), range.end()),
-                    ));
-                }
-                *field = v as u32;
+            if st.is_set(key) {
+                // Within its bound, so it fits.
+                *field = st.integer(key)? as u32;
             }
         }
         if solver.method.is_fixed_step() && o.step.is_none() {
@@ -221,34 +219,30 @@ pub fn read(v: &Spanned<Value>, sources: &SourceMap, scope: &Scope) -> Result<Si
     }
 
     let mut output = OutputSpec { step_s: None, signals: None, groups: Vec::new() };
-    if let Some((_, ov)) = table.get("output") {
-        let ot = r.table(ov, "output")?;
-        r.unknown_keys(ot, &["step", "signals", "groups"], "output")?;
-        if let Some((_, x)) = ot.get("step") {
-            output.step_s = Some(r.positive(x, Dim::TIME, "output step")?);
-        }
-        if let Some((_, list)) = ot.get("signals") {
+    if let Some(ov) = sim.structured("output")? {
+        let ot = settings(&OUTPUT, ov, sources, scope)?;
+        output.step_s = ot.optional_scalar("step")?;
+        if let Some(list) = ot.structured("signals")? {
             output.signals = Some(string_list(list, sources)?);
         }
-        if let Some((_, groups)) = ot.get("groups") {
-            let gt = r.table(groups, "output groups")?;
+        if let Some(groups) = ot.structured("groups")? {
+            let Some(gt) = groups.value.as_table() else {
+                return Err(ModelError::at(
+                    ModelErrorKind::BadValue,
+                    sources,
+                    groups.span,
+                    format!(
+                        "output groups must be a table such as {{ speeds = [\"engine.w\"] }}, found {}",
+                        groups.value.kind()
+                    ),
+                ));
+            };
             for (name, (_, members)) in gt {
                 output.groups.push((name.clone(), string_list(members, sources)?));
             }
         }
     }
     Ok(SimulationSpec { start_time_s, stop_time_s, solver, output, span: v.span })
-}
-
-/// A solver method name, with the nearest known name on a typo.
-pub fn method(v: &Spanned<Value>, sources: &SourceMap) -> Result<Method, ModelError> {
-    let name = v.value.as_str().ok_or_else(|| {
-        ModelError::at(ModelErrorKind::BadValue, sources, v.span, "solver method must be a string such as \"dopri5\"")
-    })?;
-    Method::from_name(name).ok_or_else(|| {
-        ModelError::at(ModelErrorKind::BadValue, sources, v.span, format!("unknown solver method `{name}`"))
-            .with_help_opt(suggestion(name, Method::ALL.iter().map(|m| m.name())))
-    })
 }
 
 /// An array of "block.port" strings.
