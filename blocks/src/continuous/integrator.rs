@@ -2,8 +2,8 @@
 
 use blocksim_engine::ports::{Input, Output, PortDecl, ZeroCrossing};
 use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Direction, EventCause, EventCtx, ModelError, ParamKind, ParamSpec,
-    Ports,
+    Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Direction, EventCause, EventCtx, ModelError, ParamKind,
+    ParamSpec, Ports,
 };
 
 pub const SPEC: BlockSpec = BlockSpec {
@@ -33,7 +33,8 @@ pub const SPEC: BlockSpec = BlockSpec {
             ParamKind::Scalar(None),
             "0",
             "initial state and reset value (unit of the output); lower <= x0 <= upper",
-        ),
+        )
+        .bounded(Bound::Finite),
         ParamSpec::optional(
             "upper",
             ParamKind::Scalar(None),
@@ -115,9 +116,6 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     let x0 = ctx.scalar("x0")?;
     let upper = ctx.scalar("upper")?;
     let lower = ctx.scalar("lower")?;
-    if !x0.is_finite() {
-        return Err(ctx.error("x0", "the initial state must be finite"));
-    }
     if lower > upper {
         return Err(ctx.error("lower", format!("the lower limit {lower} is above the upper limit {upper}")));
     }
@@ -512,6 +510,8 @@ mod tests {
         assert_eq!(e.kind, ModelErrorKind::BadValue);
         let Err(e) = build_block(&TYPE, "x0 = \"inf\"") else { panic!("accepted infinite x0") };
         assert_eq!(e.kind, ModelErrorKind::BadValue);
-        assert!(e.message.contains("finite"), "{}", e.message);
+        assert!(e.message.contains("parameter `x0` of block `test` must be finite, not inf"), "{}", e.message);
+        // Refused where it was written (line 1), before the limits are compared.
+        assert!(e.location.as_deref().is_some_and(|l| l.contains(":1:")), "at {:?}", e.location);
     }
 }

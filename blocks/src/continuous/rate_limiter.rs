@@ -1,7 +1,7 @@
 //! `rate_limiter`: follow the input with a bounded rate of change.
 
 use blocksim_engine::ports::{Input, Output, PortDecl};
-use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, EventCtx, ModelError, ParamKind, ParamSpec};
+use blocksim_engine::{Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, EventCtx, ModelError, ParamKind, ParamSpec};
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "rate_limiter",
@@ -28,7 +28,8 @@ pub const SPEC: BlockSpec = BlockSpec {
             "-inf",
             "largest rate of decrease, <= 0 (output unit per second, negative)",
         ),
-        ParamSpec::optional("initial", ParamKind::Scalar(None), "0", "output before the first step (output unit)"),
+        ParamSpec::optional("initial", ParamKind::Scalar(None), "0", "output before the first step (output unit)")
+            .bounded(Bound::Finite),
     ],
     inputs: &[PortDecl::input("in", "u").feedthrough()],
     outputs: &[PortDecl::output("out", "y: u with its rate of change limited to [falling, rising]")],
@@ -61,9 +62,6 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
         return Err(
             ctx.error("falling", format!("the falling rate must be <= 0 (a rate of decrease), found {falling}"))
         );
-    }
-    if !initial.is_finite() {
-        return Err(ctx.error("initial", "the initial output must be finite"));
     }
     Ok(Box::new(RateLimiter { rising, falling, y_prev: initial, t_prev: None }))
 }
@@ -178,6 +176,6 @@ mod tests {
         let Err(e) = build_block(&TYPE, "falling = 1") else { panic!("accepted a positive falling rate") };
         assert!(e.message.contains("<= 0"), "{}", e.message);
         let Err(e) = build_block(&TYPE, "initial = \"inf\"") else { panic!("accepted an infinite initial") };
-        assert!(e.message.contains("finite"), "{}", e.message);
+        assert!(e.message.contains("parameter `initial` of block `test` must be finite, not inf"), "{}", e.message);
     }
 }

@@ -1,7 +1,7 @@
 //! `transfer_fcn`: a SISO linear system given as a ratio of polynomials in s.
 
 use blocksim_engine::ports::PortDecl;
-use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, ModelError, ParamKind, ParamSpec};
+use blocksim_engine::{Block, BlockSpec, BlockType, Bound, BuildCtx, ModelError, ParamKind, ParamSpec};
 use nalgebra::{DMatrix, DVector};
 
 use super::state_space::LinearSystem;
@@ -26,12 +26,14 @@ pub const SPEC: BlockSpec = BlockSpec {
             "num",
             ParamKind::List(None),
             "numerator coefficients, descending powers of s (output unit per input unit, times s^k)",
-        ),
+        )
+        .bounded(Bound::Finite),
         ParamSpec::required(
             "den",
             ParamKind::List(None),
             "denominator coefficients, descending powers of s; den[0] != 0",
-        ),
+        )
+        .bounded(Bound::Finite),
     ],
     // The runtime (`state_space`'s) lists the ports from these, one of each, with the input
     // direct feedthrough iff the transfer function is proper.
@@ -56,14 +58,8 @@ fn realize(num: &[f64], den: &[f64]) -> Result<Realization, RealizeError> {
     if lead == 0.0 {
         return Err(("den", "the leading denominator coefficient den[0] is zero".into()));
     }
-    if let Some(i) = den.iter().position(|v| !v.is_finite()) {
-        return Err(("den", format!("den[{i}] is not finite")));
-    }
     if num.is_empty() {
         return Err(("num", "the numerator has no coefficients".into()));
-    }
-    if let Some(i) = num.iter().position(|v| !v.is_finite()) {
-        return Err(("num", format!("num[{i}] is not finite")));
     }
     let first = num.iter().position(|&v| v != 0.0).unwrap_or(num.len() - 1);
     let num = &num[first..];
@@ -203,10 +199,18 @@ mod tests {
             (&[1.0], &[0.0, 1.0], "den"),
             (&[1.0], &[], "den"),
             (&[], &[1.0], "num"),
-            (&[f64::INFINITY], &[1.0], "num"),
         ] {
             let Err((p, _)) = realize(num, den) else { panic!("realized {num:?} / {den:?}") };
             assert_eq!(p, param);
+        }
+        // Non-finite coefficients are refused by the spec's bound, before `realize`.
+        for (params, param, value) in
+            [("num = [\"inf\"]\nden = [1]", "num", "inf"), ("num = [1]\nden = [1, \"-inf\"]", "den", "-inf")]
+        {
+            let Err(e) = build_block(&TYPE, params) else { panic!("accepted {params}") };
+            assert_eq!(e.kind, ModelErrorKind::BadValue);
+            let expected = format!("every element of parameter `{param}` of block `test` must be finite, not {value}");
+            assert!(e.message.contains(&expected), "{params}: {}", e.message);
         }
     }
 }

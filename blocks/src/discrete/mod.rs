@@ -1,6 +1,6 @@
 //! Discrete blocks: sampled holds and delays, and the major-step memory.
 
-use blocksim_engine::{BlockType, BuildCtx, ModelError, SampleTime};
+use blocksim_engine::{BlockType, Bound, BuildCtx, Dim, ModelError, ParamKind, ParamSpec, SampleTime};
 
 pub mod memory;
 pub mod unit_delay;
@@ -9,18 +9,21 @@ pub mod zero_order_hold;
 /// The discrete block types, in reference order.
 pub const TYPES: &[BlockType] = &[zero_order_hold::TYPE, unit_delay::TYPE, memory::TYPE];
 
-/// The `sample_time` (finite, > 0) and `offset` (finite, >= 0) parameters of a sampled block.
+/// The `sample_time` and `offset` parameters of a sampled block (their spec bounds them:
+/// [`SAMPLE_TIME`], [`OFFSET`]).
 fn sample_time(ctx: &BuildCtx) -> Result<SampleTime, ModelError> {
-    let period_s = ctx.scalar("sample_time")?;
-    let offset_s = ctx.scalar("offset")?;
-    if !(period_s.is_finite() && period_s > 0.0) {
-        return Err(ctx.error("sample_time", format!("the sample time must be a finite time > 0, found {period_s} s")));
-    }
-    if !(offset_s.is_finite() && offset_s >= 0.0) {
-        return Err(ctx.error("offset", format!("the offset must be a finite time >= 0, found {offset_s} s")));
-    }
-    Ok(SampleTime { period_s, offset_s })
+    Ok(SampleTime { period_s: ctx.scalar("sample_time")?, offset_s: ctx.scalar("offset")? })
 }
+
+/// The `sample_time` parameter of a sampled block.
+const SAMPLE_TIME: ParamSpec =
+    ParamSpec::required("sample_time", ParamKind::Scalar(Some(Dim::TIME)), "sample period (s)")
+        .bounded(Bound::Positive);
+
+/// The `offset` parameter of a sampled block.
+const OFFSET: ParamSpec =
+    ParamSpec::optional("offset", ParamKind::Scalar(Some(Dim::TIME)), "0 s", "time of the first hit (s)")
+        .bounded(Bound::NonNegative);
 
 /// Shared test helpers: build a block, evaluate its output.
 #[cfg(test)]

@@ -1,7 +1,7 @@
 //! `unit_delay`: delay the input by one sample period.
 
 use blocksim_engine::ports::{Input, Output, PortDecl};
-use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, SampleTime};
+use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, ModelError, ParamKind, ParamSpec, SampleTime};
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "unit_delay",
@@ -14,13 +14,8 @@ pub const SPEC: BlockSpec = BlockSpec {
         output never depends on the input at the same instant, so the input is not direct \
         feedthrough and a unit delay breaks an algebraic loop.",
     params: &[
-        ParamSpec::required("sample_time", ParamKind::Scalar(Some(Dim::TIME)), "sample period (s); finite, > 0"),
-        ParamSpec::optional(
-            "offset",
-            ParamKind::Scalar(Some(Dim::TIME)),
-            "0 s",
-            "time of the first hit (s); finite, >= 0",
-        ),
+        super::SAMPLE_TIME,
+        super::OFFSET,
         ParamSpec::optional(
             "initial",
             ParamKind::Scalar(None),
@@ -105,9 +100,10 @@ mod tests {
     fn rejects_bad_sample_time() {
         let Err(e) = build_block(&TYPE, "sample_time = 0") else { panic!("accepted a zero sample time") };
         assert_eq!(e.kind, ModelErrorKind::BadValue);
+        assert!(e.message.contains("`sample_time` of block `test` must be > 0, not 0"), "{}", e.message);
         let Err(e) = build_block(&TYPE, "sample_time = 1\noffset = \"inf\"") else {
             panic!("accepted an infinite offset")
         };
-        assert!(e.message.contains("offset"), "{}", e.message);
+        assert!(e.message.contains("`offset` of block `test` must be >= 0, not inf"), "{}", e.message);
     }
 }

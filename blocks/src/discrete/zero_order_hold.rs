@@ -1,7 +1,7 @@
 //! `zero_order_hold`: sample the input periodically and hold it between samples.
 
 use blocksim_engine::ports::{Input, Output, PortDecl};
-use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, SampleTime};
+use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, ModelError, ParamKind, ParamSpec, SampleTime};
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "zero_order_hold",
@@ -11,13 +11,8 @@ pub const SPEC: BlockSpec = BlockSpec {
         the input at that instant, y(t) = u(t_k) for t_k <= t < t_(k+1), so the input is direct \
         feedthrough at the hits (and only there). Before the first hit y = initial.",
     params: &[
-        ParamSpec::required("sample_time", ParamKind::Scalar(Some(Dim::TIME)), "sample period (s); finite, > 0"),
-        ParamSpec::optional(
-            "offset",
-            ParamKind::Scalar(Some(Dim::TIME)),
-            "0 s",
-            "time of the first hit (s); finite, >= 0",
-        ),
+        super::SAMPLE_TIME,
+        super::OFFSET,
         ParamSpec::optional("initial", ParamKind::Scalar(None), "0", "output before the first hit (unit of the input)"),
     ],
     inputs: &[PortDecl::input("in", "u, sampled at the hits").feedthrough()],
@@ -100,12 +95,18 @@ mod tests {
     fn rejects_bad_sample_times() {
         let Err(e) = build_block(&TYPE, "") else { panic!("built without a sample time") };
         assert_eq!(e.kind, ModelErrorKind::MissingParameter);
-        for params in ["sample_time = 0", "sample_time = -0.1", "sample_time = \"inf\""] {
+        for (params, value) in
+            [("sample_time = 0", "0"), ("sample_time = -0.1", "-0.1"), ("sample_time = \"inf\"", "inf")]
+        {
             let Err(e) = build_block(&TYPE, params) else { panic!("accepted {params}") };
             assert_eq!(e.kind, ModelErrorKind::BadValue);
-            assert!(e.message.contains("sample time"), "{params}: {}", e.message);
+            assert!(
+                e.message.contains(&format!("`sample_time` of block `test` must be > 0, not {value}")),
+                "{params}: {}",
+                e.message
+            );
         }
         let Err(e) = build_block(&TYPE, "sample_time = 1\noffset = -1") else { panic!("accepted a negative offset") };
-        assert!(e.message.contains("offset"), "{}", e.message);
+        assert!(e.message.contains("`offset` of block `test` must be >= 0, not -1"), "{}", e.message);
     }
 }

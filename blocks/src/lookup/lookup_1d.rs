@@ -2,7 +2,8 @@
 
 use blocksim_engine::ports::{Input, Output, PortDecl, ZeroCrossing};
 use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Direction, EventCause, EventCtx, ModelError, ParamKind, ParamSpec,
+    Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Direction, EventCause, EventCtx, ModelError, ParamKind,
+    ParamSpec,
 };
 
 use super::{breakpoints, fraction, segment};
@@ -27,12 +28,14 @@ pub const SPEC: BlockSpec = BlockSpec {
             "breakpoints",
             ParamKind::List(None),
             "input values u_i, strictly increasing, at least two (unit of the input)",
-        ),
+        )
+        .bounded(Bound::Finite),
         ParamSpec::required(
             "table",
             ParamKind::List(None),
             "output values y_i, one per breakpoint (unit of the output)",
-        ),
+        )
+        .bounded(Bound::Finite),
         ParamSpec::optional(
             "interpolation",
             ParamKind::Text { choices: &["linear", "nearest", "previous"] },
@@ -96,9 +99,6 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
                 bp.len()
             ),
         ));
-    }
-    if let Some(i) = table.iter().position(|v| !v.is_finite()) {
-        return Err(ctx.error("table", format!("table[{i}] is not finite")));
     }
     let extrapolate = ctx.text("extrapolation")? == "linear";
     let method = match ctx.text("interpolation")? {
@@ -312,9 +312,15 @@ mod tests {
         let m = err("breakpoints = [0]\ntable = [1]");
         assert!(m.contains("at least two"), "{m}");
         let m = err("breakpoints = [0, \"inf\"]\ntable = [1, 2]");
-        assert!(m.contains("not finite"), "{m}");
-        let m = err("breakpoints = [0, 1]\ntable = [1, \"-inf\"]");
-        assert!(m.contains("table[1] is not finite"), "{m}");
+        assert!(m.contains("every element of parameter `breakpoints` of block `test` must be finite, not inf"), "{m}");
+        let Err(e) = build_block(&TYPE, "breakpoints = [0, 1]\ntable = [1, \"-inf\"]") else { panic!("accepted -inf") };
+        assert!(
+            e.message.contains("every element of parameter `table` of block `test` must be finite, not -inf"),
+            "{}",
+            e.message
+        );
+        // Refused where it was written: line 2.
+        assert!(e.location.as_deref().is_some_and(|l| l.contains(":2:")), "at {:?}", e.location);
         let m = err(&format!("{TABLE}\ninterpolation = \"previous\"\nextrapolation = \"linear\""));
         assert!(m.contains("linear extrapolation needs linear interpolation"), "{m}");
         let m = err(&format!("{TABLE}\ninterpolation = \"cubic\""));

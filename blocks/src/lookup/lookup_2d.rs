@@ -2,7 +2,9 @@
 
 use blocksim_engine::ports::{Input, Output, PortDecl};
 use blocksim_engine::value::Value;
-use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Ports};
+use blocksim_engine::{
+    Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Ports,
+};
 
 use super::{breakpoints, fraction, segment};
 
@@ -24,12 +26,14 @@ pub const SPEC: BlockSpec = BlockSpec {
             "row_breakpoints",
             ParamKind::List(None),
             "values of in1 at the table rows, strictly increasing, at least two",
-        ),
+        )
+        .bounded(Bound::Finite),
         ParamSpec::required(
             "column_breakpoints",
             ParamKind::List(None),
             "values of in2 at the table columns, strictly increasing, at least two",
-        ),
+        )
+        .bounded(Bound::Finite),
         ParamSpec::required(
             "table",
             ParamKind::Structured,
@@ -198,6 +202,11 @@ mod tests {
         assert!(m.contains("table must be an array of rows"), "{m}");
         let m = err("row_breakpoints = [0, 1]\ncolumn_breakpoints = [2, 1]\ntable = [[1, 2], [3, 4]]");
         assert!(m.contains("column_breakpoints[1] = 1 is not greater than column_breakpoints[0] = 2"), "{m}");
+        let m = err("row_breakpoints = [0, 1]\ncolumn_breakpoints = [0, \"inf\"]\ntable = [[1, 2], [3, 4]]");
+        assert!(
+            m.contains("every element of parameter `column_breakpoints` of block `test` must be finite, not inf"),
+            "{m}"
+        );
         let m = err(&format!("{bp}table = [[1, 2], [3, \"inf\"], [6, 7]]"));
         assert!(m.contains("row 1 of table has a value that is not finite"), "{m}");
         let m = err(&format!("{bp}table = [[1, 2], [3, true], [6, 7]]"));

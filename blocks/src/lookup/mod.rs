@@ -8,14 +8,12 @@ pub mod lookup_2d;
 /// The lookup block types, in reference order.
 pub const TYPES: &[BlockType] = &[lookup_1d::TYPE, lookup_2d::TYPE];
 
-/// The list parameter `name` as breakpoints: at least two, finite, strictly increasing.
+/// The list parameter `name` as breakpoints: at least two, strictly increasing (its spec
+/// bounds them finite).
 fn breakpoints<'c>(ctx: &'c BuildCtx, name: &str) -> Result<&'c [f64], ModelError> {
     let bp = ctx.list(name)?;
     if bp.len() < 2 {
         return Err(ctx.error(name, format!("{name} needs at least two breakpoints, found {}", bp.len())));
-    }
-    if let Some(i) = bp.iter().position(|v| !v.is_finite()) {
-        return Err(ctx.error(name, format!("{name}[{i}] is not finite")));
     }
     if let Some(i) = (1..bp.len()).find(|&i| bp[i] <= bp[i - 1]) {
         return Err(ctx.error(

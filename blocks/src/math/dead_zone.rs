@@ -2,7 +2,7 @@
 
 use blocksim_engine::ports::{Input, Output, PortDecl, ZeroCrossing, ZeroCrossingDecl};
 use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Direction, EventCtx, ModelError, ParamKind, ParamSpec,
+    Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Direction, EventCtx, ModelError, ParamKind, ParamSpec,
 };
 
 use super::saturation::{next_region, Edges, Region};
@@ -17,12 +17,14 @@ pub const SPEC: BlockSpec = BlockSpec {
         z2 falling -> below, z2 rising -> dead. ModeCheck keeps the mode if u is consistent with \
         it and otherwise selects it from u (as `saturation`).",
     params: &[
-        ParamSpec::required("start", ParamKind::Scalar(None), "lower edge of the dead band (unit of the input, SI)"),
+        ParamSpec::required("start", ParamKind::Scalar(None), "lower edge of the dead band (unit of the input, SI)")
+            .bounded(Bound::Finite),
         ParamSpec::required(
             "end",
             ParamKind::Scalar(None),
             "upper edge of the dead band (unit of the input, SI); >= start",
-        ),
+        )
+        .bounded(Bound::Finite),
     ],
     inputs: &[PortDecl::input("in", "u").feedthrough()],
     outputs: &[PortDecl::output("out", "y = u - start below, 0 inside, u - end above (from the mode)")],
@@ -49,9 +51,6 @@ struct DeadZone {
 
 fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     let (start, end) = (ctx.scalar("start")?, ctx.scalar("end")?);
-    if !(start.is_finite() && end.is_finite()) {
-        return Err(ctx.error(if start.is_finite() { "end" } else { "start" }, "the dead band edges must be finite"));
-    }
     if start > end {
         return Err(ctx.error("start", format!("start {start} is above end {end}")));
     }
@@ -155,6 +154,8 @@ mod tests {
         let Err(err) = build_block(&TYPE, "start = 1\nend = 0") else { panic!("accepted start > end") };
         assert!(err.message.contains("start"), "{}", err.message);
         let Err(err) = build_block(&TYPE, "start = 0\nend = \"inf\"") else { panic!("accepted an infinite edge") };
-        assert!(err.message.contains("finite"), "{}", err.message);
+        assert!(err.message.contains("parameter `end` of block `test` must be finite, not inf"), "{}", err.message);
+        // Refused where it was written: line 2.
+        assert!(err.location.as_deref().is_some_and(|l| l.contains(":2:")), "at {:?}", err.location);
     }
 }

@@ -2,8 +2,8 @@
 
 use blocksim_engine::ports::{Input, Output, PortDecl};
 use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Direction, EventCause, EventCtx, ModelError, ModelErrorKind, ParamKind,
-    ParamSpec, Ports,
+    Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Direction, EventCause, EventCtx, ModelError, ModelErrorKind,
+    ParamKind, ParamSpec, Ports,
 };
 
 use super::numbered_inputs;
@@ -18,7 +18,8 @@ pub const SPEC: BlockSpec = BlockSpec {
         the crossing input i is selected; ModeCheck re-selects the largest input if another \
         input is strictly larger than u_s (ties keep the current selection, then the lowest \
         index).",
-    params: &[ParamSpec::optional("inputs", ParamKind::Integer, "2", "number of inputs N, 2..=1024")],
+    params: &[ParamSpec::optional("inputs", ParamKind::Integer, "2", "number of inputs N, at most 1024")
+        .bounded(Bound::AtLeast(2.0))],
     inputs: &[PortDecl::input("in1..inN", "u_i, all of one unit").feedthrough()],
     outputs: &[PortDecl::output("out", "y = max of u_i (the selected input)")],
     ..BlockSpec::EMPTY
@@ -42,9 +43,6 @@ pub(super) struct Select {
 
 pub(super) fn build_select(ctx: &BuildCtx, largest: bool) -> Result<Box<dyn Block>, ModelError> {
     let n = ctx.integer("inputs")?;
-    if n < 2 {
-        return Err(ctx.error("inputs", format!("needs at least 2 inputs, not {n}")));
-    }
     if n > MAX_INPUTS {
         return Err(ctx
             .error_at(ModelErrorKind::Limit, ctx.span_of("inputs"), format!("at most {MAX_INPUTS} inputs, not {n}"))
@@ -197,9 +195,11 @@ mod tests {
 
     #[test]
     fn rejects_bad_input_counts() {
-        for body in ["inputs = 1", "inputs = 0", "inputs = -3"] {
+        for (body, value) in [("inputs = 1", "1"), ("inputs = 0", "0"), ("inputs = -3", "-3")] {
             let Err(err) = build_block(&TYPE, body) else { panic!("accepted {body}") };
             assert_eq!(err.kind, ModelErrorKind::BadValue);
+            let expected = format!("parameter `inputs` of block `test` must be >= 2, not {value}");
+            assert!(err.message.contains(&expected), "{}", err.message);
         }
         let Err(err) = build_block(&TYPE, "inputs = 100000") else { panic!("accepted 100000 inputs") };
         assert_eq!(err.kind, ModelErrorKind::Limit);

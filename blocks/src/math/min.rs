@@ -1,7 +1,7 @@
 //! `min`: the smallest of N inputs, with the selected input held as a mode.
 
 use blocksim_engine::ports::{Output, PortDecl};
-use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, ModelError, ParamKind, ParamSpec};
+use blocksim_engine::{Block, BlockSpec, BlockType, Bound, BuildCtx, ModelError, ParamKind, ParamSpec};
 
 use super::max::{build_select, OUT};
 
@@ -15,7 +15,8 @@ pub const SPEC: BlockSpec = BlockSpec {
         At the crossing input i is selected; ModeCheck re-selects the smallest input if another \
         input is strictly smaller than u_s (ties keep the current selection, then the lowest \
         index). Shares its implementation with `max`.",
-    params: &[ParamSpec::optional("inputs", ParamKind::Integer, "2", "number of inputs N, 2..=1024")],
+    params: &[ParamSpec::optional("inputs", ParamKind::Integer, "2", "number of inputs N, at most 1024")
+        .bounded(Bound::AtLeast(2.0))],
     inputs: &[PortDecl::input("in1..inN", "u_i, all of one unit").feedthrough()],
     outputs: &[PortDecl::output("out", "y = min of u_i (the selected input)")],
     ..BlockSpec::EMPTY
@@ -87,5 +88,6 @@ mod tests {
     fn rejects_one_input() {
         let Err(err) = build_block(&TYPE, "inputs = 1") else { panic!("accepted 1 input") };
         assert_eq!(err.kind, ModelErrorKind::BadValue);
+        assert!(err.message.contains("parameter `inputs` of block `test` must be >= 2, not 1"), "{}", err.message);
     }
 }

@@ -1,7 +1,9 @@
 //! `pulse`: a periodic rectangular pulse train with exact edges.
 
 use blocksim_engine::ports::{Output, PortDecl};
-use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, EventCtx, ModelError, ParamKind, ParamSpec};
+use blocksim_engine::{
+    Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, EventCtx, ModelError, ParamKind, ParamSpec,
+};
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "pulse",
@@ -20,14 +22,16 @@ pub const SPEC: BlockSpec = BlockSpec {
             "1",
             "height of the pulse above base (output unit, SI)",
         ),
-        ParamSpec::required("period", ParamKind::Scalar(Some(Dim::TIME)), "pulse period (s); > 0"),
+        ParamSpec::required("period", ParamKind::Scalar(Some(Dim::TIME)), "pulse period (s)").bounded(Bound::Positive),
         ParamSpec::optional(
             "duty",
             ParamKind::Scalar(Some(Dim::DIMENSIONLESS)),
             "0.5",
-            "fraction of the period spent high, 0..1 (\"50 %\" works)",
-        ),
-        ParamSpec::optional("delay", ParamKind::Scalar(Some(Dim::TIME)), "0 s", "time of the first rising edge (s)"),
+            "fraction of the period spent high (\"50 %\" works)",
+        )
+        .bounded(Bound::Between(0.0, 1.0)),
+        ParamSpec::optional("delay", ParamKind::Scalar(Some(Dim::TIME)), "0 s", "time of the first rising edge (s)")
+            .bounded(Bound::Finite),
         ParamSpec::optional("base", ParamKind::Scalar(None), "0", "output while low (output unit, SI)"),
     ],
     outputs: &[PortDecl::output("out", "y = base + amplitude while high, base while low")],
@@ -52,17 +56,8 @@ struct Pulse {
 
 fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     let period = ctx.scalar("period")?;
-    if period <= 0.0 || !period.is_finite() {
-        return Err(ctx.error("period", format!("the period must be positive and finite, not {period} s")));
-    }
     let duty = ctx.scalar("duty")?;
-    if !(0.0..=1.0).contains(&duty) {
-        return Err(ctx.error("duty", format!("the duty cycle must be between 0 and 1 (0 % .. 100 %), not {duty}")));
-    }
     let delay = ctx.scalar("delay")?;
-    if !delay.is_finite() {
-        return Err(ctx.error("delay", "the delay must be finite"));
-    }
     Ok(Box::new(Pulse {
         amplitude: ctx.scalar("amplitude")?,
         period,
@@ -241,14 +236,21 @@ mod tests {
     fn rejects_bad_period_and_duty() {
         let Err(err) = build_block(&TYPE, "") else { panic!("built without period") };
         assert_eq!(err.kind, ModelErrorKind::MissingParameter);
-        for body in ["period = 0", "period = -1", "period = \"inf\""] {
+        for (body, value) in [("period = 0", "0"), ("period = -1", "-1"), ("period = \"inf\"", "inf")] {
             let Err(err) = build_block(&TYPE, body) else { panic!("accepted {body}") };
-            assert!(err.message.contains("period"), "{}", err.message);
+            assert_eq!(err.kind, ModelErrorKind::BadValue);
+            let expected = format!("parameter `period` of block `test` must be > 0, not {value}");
+            assert!(err.message.contains(&expected), "{}", err.message);
         }
-        for body in ["period = 1\nduty = 1.5", "period = 1\nduty = -0.1"] {
+        for (body, value) in [("period = 1\nduty = 1.5", "1.5"), ("period = 1\nduty = -0.1", "-0.1")] {
             let Err(err) = build_block(&TYPE, body) else { panic!("accepted {body}") };
-            assert!(err.message.contains("duty"), "{}", err.message);
+            let expected = format!("parameter `duty` of block `test` must be in [0, 1], not {value}");
+            assert!(err.message.contains(&expected), "{}", err.message);
+            // Refused where it was written: line 2.
+            assert!(err.location.as_deref().is_some_and(|l| l.contains(":2:")), "at {:?}", err.location);
         }
+        let Err(err) = build_block(&TYPE, "period = 1\ndelay = \"-inf\"") else { panic!("accepted delay = -inf") };
+        assert!(err.message.contains("parameter `delay` of block `test` must be finite, not -inf"), "{}", err.message);
     }
 
     #[test]

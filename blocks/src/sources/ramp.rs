@@ -1,7 +1,9 @@
 //! `ramp`: a signal that rises linearly from a start time on.
 
 use blocksim_engine::ports::{Output, PortDecl};
-use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, EventCtx, ModelError, ParamKind, ParamSpec};
+use blocksim_engine::{
+    Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, EventCtx, ModelError, ParamKind, ParamSpec,
+};
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "ramp",
@@ -17,13 +19,10 @@ pub const SPEC: BlockSpec = BlockSpec {
             "slope",
             ParamKind::Scalar(None),
             "rate of rise (output unit per second, e.g. \"4000 N/s\")",
-        ),
-        ParamSpec::optional(
-            "start_time",
-            ParamKind::Scalar(Some(Dim::TIME)),
-            "0 s",
-            "time the ramp starts (s); finite",
-        ),
+        )
+        .bounded(Bound::Finite),
+        ParamSpec::optional("start_time", ParamKind::Scalar(Some(Dim::TIME)), "0 s", "time the ramp starts (s)")
+            .bounded(Bound::Finite),
         ParamSpec::optional("initial", ParamKind::Scalar(None), "0", "output before start_time (output unit, SI)"),
     ],
     outputs: &[PortDecl::output("out", "y = initial + slope*max(0, t - start_time)")],
@@ -44,13 +43,7 @@ struct Ramp {
 
 fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     let start_time = ctx.scalar("start_time")?;
-    if !start_time.is_finite() {
-        return Err(ctx.error("start_time", "the start time must be finite"));
-    }
     let slope = ctx.scalar("slope")?;
-    if !slope.is_finite() {
-        return Err(ctx.error("slope", "the slope must be finite"));
-    }
     Ok(Box::new(Ramp { slope, start_time, initial: ctx.scalar("initial")?, rising: false }))
 }
 
@@ -132,7 +125,13 @@ mod tests {
     #[test]
     fn rejects_infinite_start() {
         let Err(err) = build_block(&TYPE, "slope = 1\nstart_time = \"-inf\"") else { panic!("accepted -inf") };
-        assert!(err.message.contains("finite"), "{}", err.message);
+        assert!(
+            err.message.contains("parameter `start_time` of block `test` must be finite, not -inf"),
+            "{}",
+            err.message
+        );
+        let Err(err) = build_block(&TYPE, "slope = \"inf\"") else { panic!("accepted slope = inf") };
+        assert!(err.message.contains("parameter `slope` of block `test` must be finite, not inf"), "{}", err.message);
     }
 
     #[test]

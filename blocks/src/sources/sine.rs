@@ -3,7 +3,7 @@
 use std::f64::consts::TAU;
 
 use blocksim_engine::ports::{Output, PortDecl};
-use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec};
+use blocksim_engine::{Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec};
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "sine",
@@ -20,8 +20,10 @@ pub const SPEC: BlockSpec = BlockSpec {
             "frequency",
             ParamKind::Scalar(Some(Dim::FREQUENCY)),
             "frequency in cycles per second (Hz), e.g. \"50 Hz\"; NOT angular frequency: divide rad/s by 2*pi",
-        ),
-        ParamSpec::optional("phase", ParamKind::Scalar(Some(Dim::ANGLE)), "0", "phase at t = 0 (rad, or \"90 deg\")"),
+        )
+        .bounded(Bound::Finite),
+        ParamSpec::optional("phase", ParamKind::Scalar(Some(Dim::ANGLE)), "0", "phase at t = 0 (rad, or \"90 deg\")")
+            .bounded(Bound::Finite),
         ParamSpec::optional("offset", ParamKind::Scalar(None), "0", "value added to the wave (output unit, SI)"),
     ],
     outputs: &[PortDecl::output("out", "y = offset + amplitude*sin(2*pi*frequency*t + phase)")],
@@ -43,13 +45,7 @@ struct Sine {
 
 fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     let frequency = ctx.scalar("frequency")?;
-    if !frequency.is_finite() {
-        return Err(ctx.error("frequency", "the frequency must be finite"));
-    }
     let phase = ctx.scalar("phase")?;
-    if !phase.is_finite() {
-        return Err(ctx.error("phase", "the phase must be finite"));
-    }
     Ok(Box::new(Sine {
         amplitude: ctx.scalar("amplitude")?,
         omega: TAU * frequency,
@@ -106,7 +102,13 @@ mod tests {
     #[test]
     fn rejects_infinite_frequency() {
         let Err(err) = build_block(&TYPE, "frequency = \"inf\"") else { panic!("accepted inf") };
-        assert!(err.message.contains("finite"), "{}", err.message);
+        assert!(
+            err.message.contains("parameter `frequency` of block `test` must be finite, not inf"),
+            "{}",
+            err.message
+        );
+        let Err(err) = build_block(&TYPE, "frequency = 1\nphase = \"inf\"") else { panic!("accepted phase = inf") };
+        assert!(err.message.contains("parameter `phase` of block `test` must be finite, not inf"), "{}", err.message);
     }
 
     #[test]

@@ -1,7 +1,9 @@
 //! `step`: a signal that jumps from one value to another at a given time.
 
 use blocksim_engine::ports::{Output, PortDecl};
-use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, EventCtx, ModelError, ParamKind, ParamSpec};
+use blocksim_engine::{
+    Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, EventCtx, ModelError, ParamKind, ParamSpec,
+};
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "step",
@@ -14,7 +16,13 @@ pub const SPEC: BlockSpec = BlockSpec {
         Event iteration (ModeCheck) also sets the mode from t, so a simulation starting at or \
         after `time` starts in mode after.",
     params: &[
-        ParamSpec::optional("time", ParamKind::Scalar(Some(Dim::TIME)), "1 s", "step time (s); finite"),
+        ParamSpec::optional(
+            "time",
+            ParamKind::Scalar(Some(Dim::TIME)),
+            "1 s",
+            "step time (s); a step that never happens is a `constant`",
+        )
+        .bounded(Bound::Finite),
         ParamSpec::optional("initial", ParamKind::Scalar(None), "0", "value before the step (any unit, SI)"),
         ParamSpec::optional(
             "final",
@@ -41,9 +49,6 @@ struct Step {
 
 fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     let time = ctx.scalar("time")?;
-    if !time.is_finite() {
-        return Err(ctx.error("time", "the step time must be finite (a step that never happens is a `constant`)"));
-    }
     Ok(Box::new(Step { time, initial: ctx.scalar("initial")?, final_value: ctx.scalar("final")?, after: false }))
 }
 
@@ -138,7 +143,8 @@ mod tests {
     fn rejects_infinite_time() {
         let Err(err) = build_block(&TYPE, "time = \"inf\"") else { panic!("accepted an infinite step time") };
         assert_eq!(err.kind, ModelErrorKind::BadValue);
-        assert!(err.message.contains("finite"), "{}", err.message);
+        assert!(err.message.contains("parameter `time` of block `test` must be finite, not inf"), "{}", err.message);
+        assert!(err.help.as_deref().is_some_and(|h| h.contains("`constant`")), "{:?}", err.help);
     }
 
     #[test]
