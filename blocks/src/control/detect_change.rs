@@ -4,7 +4,7 @@
 use super::{reached, EdgeDetector, TRIGGER_CHOICES};
 use blocksim_engine::ports::{Input, Output, PortDecl, ZeroCrossing};
 use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, Direction, EventCtx, ModelError, ParamKind, ParamSpec,
+    Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, Direction, EventCtx, ModelError, ParamKind, ParamSpec,
 };
 
 pub const SPEC: BlockSpec = BlockSpec {
@@ -39,14 +39,16 @@ An edge during a pulse restarts it.
             "threshold",
             ParamKind::Scalar(None),
             "0.5",
-            "level for rising / falling / either (unit of the input); finite",
-        ),
+            "level for rising / falling / either (unit of the input)",
+        )
+        .bounded(Bound::Finite),
         ParamSpec::optional(
             "width",
             ParamKind::Scalar(Some(Dim::TIME)),
             "0 s",
-            "pulse duration (s), >= 0; 0: only within the event iteration at the edge",
-        ),
+            "pulse duration (s); 0: only within the event iteration at the edge",
+        )
+        .bounded(Bound::NonNegative),
     ],
     inputs: &[PortDecl::input("in", "the watched signal (a gear command, a request, ...)")],
     outputs: &[
@@ -77,9 +79,6 @@ struct DetectChange {
 fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     let edge = EdgeDetector::from_params(ctx, "trigger", "threshold")?;
     let width = ctx.scalar("width")?;
-    if !(width.is_finite() && width >= 0.0) {
-        return Err(ctx.error("width", format!("the pulse width must be a finite time >= 0, found {width} s")));
-    }
     Ok(Box::new(DetectChange { edge, width, pulse_at: f64::NAN, count: 0 }))
 }
 
@@ -171,7 +170,10 @@ mod tests {
 
     #[test]
     fn rejects_bad_width() {
-        assert!(build_error(&TYPE, "width = -1").contains("width"));
+        let e = build_error(&TYPE, "width = -1");
+        assert!(e.contains("parameter `width` of block `test` must be >= 0, not -1"), "{e}");
+        let e = build_error(&TYPE, "threshold = \"inf\"");
+        assert!(e.contains("parameter `threshold` of block `test` must be finite, not inf"), "{e}");
         assert!(build_error(&TYPE, "trigger = \"up\"").contains("up"));
     }
 }

@@ -2,7 +2,7 @@
 
 use blocksim_engine::ports::{Input, Output, PortDecl};
 use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Partials, Ports,
+    Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Partials, Ports,
 };
 
 pub const SPEC: BlockSpec = BlockSpec {
@@ -25,27 +25,27 @@ are not.",
             "Kp",
             ParamKind::Scalar(None),
             "0.5",
-            "proportional gain (pedal per m/s, e.g. \"0.5 s/m\"); >= 0",
-        ),
-        ParamSpec::optional(
-            "Ki",
-            ParamKind::Scalar(None),
-            "0.1",
-            "integral gain (pedal per m, e.g. \"0.1 1/m\"); >= 0",
-        ),
+            "proportional gain (pedal per m/s, e.g. \"0.5 s/m\")",
+        )
+        .bounded(Bound::NonNegative),
+        ParamSpec::optional("Ki", ParamKind::Scalar(None), "0.1", "integral gain (pedal per m, e.g. \"0.1 1/m\")")
+            .bounded(Bound::NonNegative),
         ParamSpec::optional(
             "dead_band",
             ParamKind::Scalar(Some(Dim::DIMENSIONLESS)),
             "0.02",
-            "width of the demand band around 0 where neither pedal is pressed, 0..1",
-        ),
-        ParamSpec::optional("Tt", ParamKind::Scalar(Some(Dim::TIME)), "1 s", "back-calculation time constant (s), > 0"),
+            "width of the demand band around 0 where neither pedal is pressed; < 1",
+        )
+        .bounded(Bound::Between(0.0, 1.0)),
+        ParamSpec::optional("Tt", ParamKind::Scalar(Some(Dim::TIME)), "1 s", "back-calculation time constant (s)")
+            .bounded(Bound::Positive),
         ParamSpec::optional(
             "integral0",
             ParamKind::Scalar(Some(Dim::DIMENSIONLESS)),
             "0",
             "initial integrator value I(0) (pedal demand)",
-        ),
+        )
+        .bounded(Bound::Finite),
     ],
     // Feedthrough as with the default Kp; none with Kp = 0 (see `ports`).
     inputs: &[
@@ -77,23 +77,13 @@ struct Driver {
 
 fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     let (kp, ki) = (ctx.scalar("Kp")?, ctx.scalar("Ki")?);
-    for (name, v) in [("Kp", kp), ("Ki", ki)] {
-        if !(v.is_finite() && v >= 0.0) {
-            return Err(ctx.error(name, format!("the gain {name} must be finite and >= 0, found {v}")));
-        }
-    }
+    // The bound is [0, 1]; the open end is the block's own.
     let dead_band = ctx.scalar("dead_band")?;
-    if !(0.0..1.0).contains(&dead_band) {
+    if dead_band == 1.0 {
         return Err(ctx.error("dead_band", format!("the dead band must be in [0, 1), found {dead_band}")));
     }
     let tt = ctx.scalar("Tt")?;
-    if !(tt.is_finite() && tt > 0.0) {
-        return Err(ctx.error("Tt", format!("the back-calculation time constant must be > 0, found {tt} s")));
-    }
     let integral0 = ctx.scalar("integral0")?;
-    if !integral0.is_finite() {
-        return Err(ctx.error("integral0", "the initial integrator value must be finite"));
-    }
     Ok(Box::new(Driver { kp, ki, half_band: dead_band / 2.0, tt, integral0 }))
 }
 
@@ -221,9 +211,15 @@ mod tests {
 
     #[test]
     fn rejects_bad_parameters() {
-        assert!(build_error(&TYPE, "Kp = -1").contains("Kp"));
+        let e = build_error(&TYPE, "Kp = -1");
+        assert!(e.contains("parameter `Kp` of block `test` must be >= 0, not -1"), "{e}");
         assert!(build_error(&TYPE, "dead_band = 1").contains("dead band"));
-        assert!(build_error(&TYPE, "Tt = 0").contains("Tt") || build_error(&TYPE, "Tt = 0").contains("time constant"));
+        let e = build_error(&TYPE, "dead_band = -0.1");
+        assert!(e.contains("parameter `dead_band` of block `test` must be in [0, 1], not -0.1"), "{e}");
+        let e = build_error(&TYPE, "Tt = 0");
+        assert!(e.contains("parameter `Tt` of block `test` must be > 0, not 0"), "{e}");
+        let e = build_error(&TYPE, "integral0 = \"inf\"");
+        assert!(e.contains("parameter `integral0` of block `test` must be finite, not inf"), "{e}");
         let b = build(&TYPE, "Kp = 0");
         assert!(b.ports(&SPEC).inputs.iter().all(|p| !p.feedthrough));
         let b = build(&TYPE, "Kp = 0.5");

@@ -83,12 +83,10 @@ impl EdgeDetector {
     }
 
     /// The detector a block's parameters describe: the trigger choice `trigger_param`
-    /// (one of [`TRIGGER_CHOICES`]) and the finite level `threshold_param`.
+    /// (one of [`TRIGGER_CHOICES`]) and the level `threshold_param` (declared
+    /// `Bound::Finite`).
     fn from_params(ctx: &BuildCtx, trigger_param: &str, threshold_param: &str) -> Result<Self, ModelError> {
         let threshold = ctx.scalar(threshold_param)?;
-        if !threshold.is_finite() {
-            return Err(ctx.error(threshold_param, "the threshold must be finite"));
-        }
         Ok(EdgeDetector::new(Trigger::from_choice(ctx.text(trigger_param)?), threshold))
     }
 

@@ -6,7 +6,7 @@ use std::borrow::Cow;
 use super::{reached, EdgeDetector, TRIGGER_CHOICES};
 use blocksim_engine::ports::{Input, Output, PortDecl, ZeroCrossing};
 use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, Direction, EventCtx, ModelError, ParamKind, ParamSpec,
+    Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, Direction, EventCtx, ModelError, ParamKind, ParamSpec,
 };
 
 pub const SPEC: BlockSpec = BlockSpec {
@@ -34,8 +34,9 @@ The phase is a mode: the trigger input is not direct feedthrough.
         ParamSpec::required(
             "boundaries",
             ParamKind::List(Some(Dim::TIME)),
-            "phase boundaries after the trigger (s), > 0 and strictly increasing, e.g. [\"0.2 s\", \"0.4 s\", \"1.1 s\"]",
-        ),
+            "phase boundaries after the trigger (s), strictly increasing, e.g. [\"0.2 s\", \"0.4 s\", \"1.1 s\"]",
+        )
+        .bounded(Bound::Positive),
         ParamSpec::optional(
             "trigger",
             ParamKind::Text { choices: TRIGGER_CHOICES },
@@ -46,8 +47,9 @@ The phase is a mode: the trigger input is not direct feedthrough.
             "threshold",
             ParamKind::Scalar(None),
             "0.5",
-            "level for rising / falling / either (unit of the input); finite",
-        ),
+            "level for rising / falling / either (unit of the input)",
+        )
+        .bounded(Bound::Finite),
     ],
     inputs: &[PortDecl::input("trigger", "the shift request (a 0/1 pulse, a gear command, ...)")],
     outputs: &[
@@ -80,9 +82,6 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     let boundaries = ctx.list("boundaries")?.to_vec();
     if boundaries.is_empty() {
         return Err(ctx.error("boundaries", "at least one boundary is needed, e.g. [\"0.2 s\"]"));
-    }
-    if let Some(i) = boundaries.iter().position(|b| !(b.is_finite() && *b > 0.0)) {
-        return Err(ctx.error("boundaries", format!("boundaries[{i}] = {} s must be finite and > 0", boundaries[i])));
     }
     if let Some(i) = (1..boundaries.len()).find(|&i| boundaries[i] <= boundaries[i - 1]) {
         return Err(ctx.error(
@@ -238,8 +237,10 @@ mod tests {
     fn rejects_bad_boundaries() {
         assert!(build_error(&TYPE, "boundaries = []").contains("at least one"));
         assert!(build_error(&TYPE, "boundaries = [0.2, 0.2]").contains("strictly increasing"));
-        assert!(build_error(&TYPE, "boundaries = [0, 1]").contains("> 0"));
+        let e = build_error(&TYPE, "boundaries = [0, 1]");
+        assert!(e.contains("every element of parameter `boundaries` of block `test` must be > 0, not 0"), "{e}");
         assert!(build_error(&TYPE, "boundaries = [\"1 m\"]").contains("time"));
-        assert!(build_error(&TYPE, "boundaries = [1]\nthreshold = \"inf\"").contains("finite"));
+        let e = build_error(&TYPE, "boundaries = [1]\nthreshold = \"inf\"");
+        assert!(e.contains("parameter `threshold` of block `test` must be finite, not inf"), "{e}");
     }
 }

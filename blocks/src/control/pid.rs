@@ -4,8 +4,8 @@
 use super::{EdgeDetector, Saturation, Trigger};
 use blocksim_engine::ports::{Input, Output, PortDecl, ZeroCrossing};
 use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, Direction, EventCtx, ModelError, ParamKind, ParamSpec, Partials,
-    Ports, SampleTime,
+    Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, Direction, EventCtx, ModelError, ParamKind, ParamSpec,
+    Partials, Ports, SampleTime,
 };
 
 pub const SPEC: BlockSpec = BlockSpec {
@@ -46,33 +46,38 @@ difference Kd (ed_k - ed_(k-1))/Ts; D_(-1) = 0 and ed_(-1) = 0. u_k is held unti
 before the first hit u = min(max(integral0, lower), upper).
 All inputs are direct feedthrough.",
     params: &[
-        ParamSpec::optional("Kp", ParamKind::Scalar(None), "1", "proportional gain (output unit per input unit)"),
+        ParamSpec::optional("Kp", ParamKind::Scalar(None), "1", "proportional gain (output unit per input unit)")
+            .bounded(Bound::Finite),
         ParamSpec::optional(
             "Ki",
             ParamKind::Scalar(None),
             "0",
             "integral gain (output unit per input unit per second, e.g. \"40 1/s\")",
-        ),
+        )
+        .bounded(Bound::Finite),
         ParamSpec::optional(
             "Kd",
             ParamKind::Scalar(None),
             "0",
             "derivative gain (output unit per input unit times seconds, e.g. \"0.01 s\")",
-        ),
+        )
+        .bounded(Bound::Finite),
         ParamSpec::optional(
             "N",
             ParamKind::Scalar(Some(Dim::FREQUENCY)),
             "100",
             "derivative filter coefficient (1/s), Tf = 1/N; > 0 (inf only when discrete)",
         ),
-        ParamSpec::optional(
+        ParamSpec::omittable(
             "Tf",
             ParamKind::Scalar(Some(Dim::TIME)),
-            "0 s",
-            "derivative filter time constant (s), instead of N; > 0 when continuous, >= 0 when discrete",
-        ),
-        ParamSpec::optional("b", ParamKind::Scalar(Some(Dim::DIMENSIONLESS)), "1", "set-point weight of the P term"),
-        ParamSpec::optional("c", ParamKind::Scalar(Some(Dim::DIMENSIONLESS)), "1", "set-point weight of the D term"),
+            "derivative filter time constant (s), instead of N; left out: 1/N; > 0 for a continuous derivative",
+        )
+        .bounded(Bound::NonNegative),
+        ParamSpec::optional("b", ParamKind::Scalar(Some(Dim::DIMENSIONLESS)), "1", "set-point weight of the P term")
+            .bounded(Bound::Finite),
+        ParamSpec::optional("c", ParamKind::Scalar(Some(Dim::DIMENSIONLESS)), "1", "set-point weight of the D term")
+            .bounded(Bound::Finite),
         ParamSpec::optional("upper", ParamKind::Scalar(None), "inf", "upper output limit (output unit); inf: none"),
         ParamSpec::optional("lower", ParamKind::Scalar(None), "-inf", "lower output limit (output unit); -inf: none"),
         ParamSpec::optional(
@@ -81,13 +86,14 @@ All inputs are direct feedthrough.",
             "back_calculation",
             "integrator behaviour at a limit",
         ),
-        ParamSpec::optional(
+        ParamSpec::omittable(
             "Tt",
             ParamKind::Scalar(Some(Dim::TIME)),
-            "0 s",
-            "back-calculation time constant (s), > 0; 0: sqrt(Ti*Td), or Ti = Kp/Ki without derivative",
-        ),
-        ParamSpec::optional("integral0", ParamKind::Scalar(None), "0", "initial integrator value I(0) (output unit)"),
+            "back-calculation time constant (s); left out (or 0): sqrt(Ti*Td), or Ti = Kp/Ki without derivative",
+        )
+        .bounded(Bound::NonNegative),
+        ParamSpec::optional("integral0", ParamKind::Scalar(None), "0", "initial integrator value I(0) (output unit)")
+            .bounded(Bound::Finite),
         ParamSpec::optional("feedforward", ParamKind::Bool, "false", "add a `feedforward` input before the limits"),
         ParamSpec::optional(
             "tracking",
@@ -100,13 +106,15 @@ All inputs are direct feedthrough.",
             ParamKind::Scalar(Some(Dim::TIME)),
             "0 s",
             "Ts (s): 0 continuous, > 0 discrete (seed 000 controller: \"1 ms\")",
-        ),
+        )
+        .bounded(Bound::NonNegative),
         ParamSpec::optional(
             "offset",
             ParamKind::Scalar(Some(Dim::TIME)),
             "0 s",
-            "time of the first hit when discrete (s); >= 0",
-        ),
+            "time of the first hit when discrete (s)",
+        )
+        .bounded(Bound::NonNegative),
     ],
     inputs: &[
         PortDecl::input("setpoint", "r, the reference").feedthrough(),
@@ -239,38 +247,26 @@ struct Pid {
 
 fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     let (kp, ki, kd) = (ctx.scalar("Kp")?, ctx.scalar("Ki")?, ctx.scalar("Kd")?);
-    for (name, v) in [("Kp", kp), ("Ki", ki), ("Kd", kd)] {
-        if !v.is_finite() {
-            return Err(ctx.error(name, format!("the gain {name} must be finite, found {v}")));
-        }
-    }
     let ts = ctx.scalar("sample_time")?;
-    if !(ts.is_finite() && ts >= 0.0) {
-        return Err(ctx.error("sample_time", format!("the sample time must be a finite time >= 0, found {ts} s")));
-    }
     let offset = ctx.scalar("offset")?;
-    if !(offset.is_finite() && offset >= 0.0) {
-        return Err(ctx.error("offset", format!("the offset must be a finite time >= 0, found {offset} s")));
-    }
     let discrete = ts > 0.0;
-    if ctx.is_set("N") && ctx.is_set("Tf") {
+    let tf_given = ctx.optional_scalar("Tf")?;
+    if ctx.is_set("N") && tf_given.is_some() {
         return Err(ctx.error("Tf", "give either N or Tf (Tf = 1/N), not both"));
     }
-    let tf = if ctx.is_set("Tf") {
-        let tf = ctx.scalar("Tf")?;
-        if !(tf.is_finite() && tf >= 0.0) {
-            return Err(ctx.error("Tf", format!("the filter time constant must be finite and >= 0, found {tf} s")));
+    let tf = match tf_given {
+        Some(tf) => tf,
+        None => {
+            // N may be inf (Tf = 0, for a discrete derivative), which no bound admits.
+            let n = ctx.scalar("N")?;
+            if n.is_nan() || n <= 0.0 {
+                return Err(ctx.error("N", format!("the filter coefficient N must be > 0, found {n} 1/s")));
+            }
+            1.0 / n
         }
-        tf
-    } else {
-        let n = ctx.scalar("N")?;
-        if n.is_nan() || n <= 0.0 {
-            return Err(ctx.error("N", format!("the filter coefficient N must be > 0, found {n} 1/s")));
-        }
-        1.0 / n
     };
     if kd != 0.0 && !discrete && tf <= 0.0 {
-        let name = if ctx.is_set("Tf") { "Tf" } else { "N" };
+        let name = if tf_given.is_some() { "Tf" } else { "N" };
         return Err(ctx
             .error(name, "a continuous derivative needs a filter: Tf > 0 (finite N)")
             .with_help("set N (e.g. 100 1/s) or Tf, or sample the controller (sample_time > 0)"));
@@ -284,10 +280,8 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
         "clamping" => AntiWindup::Clamping,
         _ => AntiWindup::None,
     };
-    let mut tt = ctx.scalar("Tt")?;
-    if !(tt.is_finite() && tt >= 0.0) {
-        return Err(ctx.error("Tt", format!("the tracking time constant must be finite and >= 0, found {tt} s")));
-    }
+    // Left out or 0: derived from the gains (below), as before Tt was omittable.
+    let mut tt = ctx.optional_scalar("Tt")?.unwrap_or(0.0);
     let limited = upper.is_finite() || lower.is_finite();
     if tt == 0.0 && anti_windup == AntiWindup::BackCalculation && limited && ki != 0.0 {
         let ti = kp / ki;
@@ -300,13 +294,7 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
         }
     }
     let integral0 = ctx.scalar("integral0")?;
-    if !integral0.is_finite() {
-        return Err(ctx.error("integral0", "the initial integrator value must be finite"));
-    }
     let (b, c) = (ctx.scalar("b")?, ctx.scalar("c")?);
-    if !(b.is_finite() && c.is_finite()) {
-        return Err(ctx.error("b", "the set-point weights b and c must be finite"));
-    }
     let law = Law { kp, ki, kd, tf, b, c, upper, lower, anti_windup, tt };
     let inputs = OptionalInputs { feedforward: ctx.boolean("feedforward")?, tracking: ctx.boolean("tracking")? };
     let sampled = discrete.then(|| Sampled {
@@ -811,9 +799,30 @@ mod tests {
         assert!(build_error(&TYPE, "N = 10\nTf = 0.1").contains("not both"));
         assert!(build_error(&TYPE, "N = 0").contains("N"));
         assert!(build_error(&TYPE, "upper = 1\nlower = 2").contains("below"));
-        assert!(build_error(&TYPE, "sample_time = -1").contains("sample time"));
-        assert!(build_error(&TYPE, "Kp = \"inf\"").contains("finite"));
+        let e = build_error(&TYPE, "sample_time = -1");
+        assert!(e.contains("parameter `sample_time` of block `test` must be >= 0, not -1"), "{e}");
+        let e = build_error(&TYPE, "Kp = \"inf\"");
+        assert!(e.contains("parameter `Kp` of block `test` must be finite, not inf"), "{e}");
         assert!(build_error(&TYPE, "Kp = -1\nKi = 1\nupper = 1").contains("Tt"));
+        for (params, refused) in [
+            ("Ki = \"-inf\"", "parameter `Ki` of block `test` must be finite, not -inf"),
+            ("Kd = \"inf\"\nsample_time = 0.001", "parameter `Kd` of block `test` must be finite, not inf"),
+            ("Tf = -0.1", "parameter `Tf` of block `test` must be >= 0, not -0.1"),
+            ("Tf = \"inf\"", "parameter `Tf` of block `test` must be >= 0, not inf"),
+            ("Tt = -1\nKi = 1\nupper = 1", "parameter `Tt` of block `test` must be >= 0, not -1"),
+            ("offset = -1\nsample_time = 0.001", "parameter `offset` of block `test` must be >= 0, not -1"),
+            ("integral0 = \"inf\"", "parameter `integral0` of block `test` must be finite, not inf"),
+            ("b = \"inf\"", "parameter `b` of block `test` must be finite, not inf"),
+            ("c = \"-inf\"", "parameter `c` of block `test` must be finite, not -inf"),
+        ] {
+            let e = build_error(&TYPE, params);
+            assert!(e.contains(refused), "{params}: {e}");
+        }
+        // Limits may be infinite (none), Kp and Ki of either sign, and Tt = 0 written is
+        // the same as left out (derived from the gains).
+        let _ = build(&TYPE, "Kp = -2\nKi = -4\nupper = \"inf\"\nlower = \"-inf\"");
+        let _ = build(&TYPE, "Kp = 1\nKi = 4\nupper = 1\nTt = 0");
+        let _ = build(&TYPE, "Kd = 1\nN = \"inf\"\nsample_time = 0.001");
         // Discrete derivative without filter is a backward difference.
         let _ = build(&TYPE, "Kd = 1\nTf = 0\nsample_time = 0.001");
     }

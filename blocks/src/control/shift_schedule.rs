@@ -4,8 +4,8 @@
 use blocksim_engine::ports::{Input, Output, PortDecl, ZeroCrossing, ZeroCrossingDecl};
 use blocksim_engine::value::{Spanned, Value};
 use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, Direction, EventCause, EventCtx, ModelError, ModelErrorKind,
-    ParamKind, ParamSpec,
+    Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, Direction, EventCause, EventCtx, ModelError,
+    ModelErrorKind, ParamKind, ParamSpec,
 };
 
 pub const SPEC: BlockSpec = BlockSpec {
@@ -37,7 +37,8 @@ Example (4 speeds, seed 000's AMT):
             "throttle_points",
             ParamKind::List(Some(Dim::DIMENSIONLESS)),
             "throttle breakpoints theta_j (0..1), strictly increasing, at least one",
-        ),
+        )
+        .bounded(Bound::Finite),
         ParamSpec::required(
             "upshift",
             ParamKind::Structured,
@@ -53,9 +54,11 @@ Example (4 speeds, seed 000's AMT):
             "hysteresis",
             ParamKind::Scalar(Some(Dim::SPEED)),
             "0 m/s",
-            "speed band between the up and down lines (m/s), >= 0; > 0 without a downshift table",
-        ),
-        ParamSpec::optional("initial_gear", ParamKind::Integer, "1", "gear before the first event, 1..n"),
+            "speed band between the up and down lines (m/s); > 0 without a downshift table",
+        )
+        .bounded(Bound::NonNegative),
+        ParamSpec::optional("initial_gear", ParamKind::Integer, "1", "gear before the first event, at most n")
+            .bounded(Bound::AtLeast(1.0)),
     ],
     inputs: &[
         PortDecl::input("speed", "vehicle speed v").dim(Dim::SPEED),
@@ -143,9 +146,6 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     if throttle_points.is_empty() {
         return Err(ctx.error("throttle_points", "at least one throttle breakpoint is needed"));
     }
-    if throttle_points.iter().any(|t| !t.is_finite()) {
-        return Err(ctx.error("throttle_points", "throttle breakpoints must be finite"));
-    }
     if let Some(i) = (1..throttle_points.len()).find(|&i| throttle_points[i] <= throttle_points[i - 1]) {
         return Err(ctx.error("throttle_points", format!("throttle_points must be strictly increasing (at {i})")));
     }
@@ -158,9 +158,6 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
         return Err(ctx.error("upshift", "at least one upshift line (two gears) is needed"));
     }
     let hysteresis = ctx.scalar("hysteresis")?;
-    if !(hysteresis.is_finite() && hysteresis >= 0.0) {
-        return Err(ctx.error("hysteresis", format!("the hysteresis must be a finite speed >= 0, found {hysteresis}")));
-    }
     let down_rows = match ctx.structured("downshift")? {
         Some(v) => {
             let rows = speed_rows(ctx, "downshift", v, columns)?;
@@ -203,7 +200,8 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     }
     let gears = up_rows.len() + 1;
     let initial = ctx.integer("initial_gear")?;
-    if initial < 1 || initial > gears as i64 {
+    // >= 1 is the bound; the top gear depends on the tables.
+    if initial > gears as i64 {
         return Err(ctx.error("initial_gear", format!("the initial gear must be 1..{gears}, found {initial}")));
     }
     Ok(Box::new(ShiftSchedule {
@@ -348,5 +346,18 @@ mod tests {
         assert!(build_error(&TYPE, "throttle_points = [0]\nupshift = []\nhysteresis = 1").contains("at least one"));
         assert!(build_error(&TYPE, "throttle_points = [0]\nupshift = [4]\ndownshift = [3, 2]\nhysteresis = 1")
             .contains("one per gear pair"));
+    }
+
+    #[test]
+    fn bounds_refuse_values_where_written() {
+        let e = build_error(&TYPE, "throttle_points = [0, \"inf\"]\nupshift = [[4, 8]]\nhysteresis = 1");
+        assert!(
+            e.contains("every element of parameter `throttle_points` of block `test` must be finite, not inf"),
+            "{e}"
+        );
+        let e = build_error(&TYPE, "throttle_points = [0]\nupshift = [4]\nhysteresis = -1");
+        assert!(e.contains("parameter `hysteresis` of block `test` must be >= 0, not -1"), "{e}");
+        let e = build_error(&TYPE, "throttle_points = [0]\nupshift = [4]\nhysteresis = 1\ninitial_gear = 0");
+        assert!(e.contains("parameter `initial_gear` of block `test` must be >= 1, not 0"), "{e}");
     }
 }

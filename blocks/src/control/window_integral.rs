@@ -5,7 +5,7 @@
 use super::{EdgeDetector, TRIGGER_CHOICES};
 use blocksim_engine::ports::{Input, Output, PortDecl, ZeroCrossing};
 use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Direction, EventCtx, ModelError, ParamKind, ParamSpec,
+    Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Direction, EventCtx, ModelError, ParamKind, ParamSpec,
 };
 
 pub const SPEC: BlockSpec = BlockSpec {
@@ -41,8 +41,9 @@ before the first) and windows (the number of closed windows).
             "start_threshold",
             ParamKind::Scalar(None),
             "0.5",
-            "level of the `start` input for rising / falling / either (its unit); finite",
-        ),
+            "level of the `start` input for rising / falling / either (its unit)",
+        )
+        .bounded(Bound::Finite),
         ParamSpec::optional(
             "stop",
             ParamKind::Text { choices: TRIGGER_CHOICES },
@@ -53,8 +54,9 @@ before the first) and windows (the number of closed windows).
             "stop_threshold",
             ParamKind::Scalar(None),
             "0.5",
-            "level of the `stop` input for rising / falling / either (its unit); finite",
-        ),
+            "level of the `stop` input for rising / falling / either (its unit)",
+        )
+        .bounded(Bound::Finite),
     ],
     inputs: &[
         PortDecl::input("in", "the integrand (a power, for an energy)"),
@@ -246,7 +248,9 @@ mod tests {
     #[test]
     fn rejects_bad_thresholds_and_triggers() {
         let e = build_error(&TYPE, "start_threshold = \"inf\"");
-        assert!(e.contains("must be finite"), "{e}");
+        assert!(e.contains("parameter `start_threshold` of block `test` must be finite, not inf"), "{e}");
+        let e = build_error(&TYPE, "stop_threshold = \"-inf\"");
+        assert!(e.contains("parameter `stop_threshold` of block `test` must be finite, not -inf"), "{e}");
         let e = build_error(&TYPE, "stop = \"sideways\"");
         assert!(e.contains("`stop`") && e.contains("sideways"), "{e}");
     }

@@ -3,7 +3,8 @@
 use super::LastCrossing;
 use blocksim_engine::ports::{Input, Output, PortDecl, ZeroCrossing};
 use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Direction, EventCtx, ModelError, ParamKind, ParamSpec, Port, Ports,
+    Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Direction, EventCtx, ModelError, ParamKind, ParamSpec, Port,
+    Ports,
 };
 
 /// Upper bound on `inputs`, so a typo cannot allocate millions of ports.
@@ -30,12 +31,8 @@ pub const SPEC: BlockSpec = BlockSpec {
             ParamKind::Text { choices: &["and", "or", "xor", "not", "nand", "nor"] },
             "the logical operator",
         ),
-        ParamSpec::optional(
-            "inputs",
-            ParamKind::Integer,
-            "2",
-            "number of inputs, 1..1024; not takes exactly 1 (its default)",
-        ),
+        ParamSpec::optional("inputs", ParamKind::Integer, "2", "number of inputs; not takes exactly 1 (its default)")
+            .bounded(Bound::Between(1.0, MAX_INPUTS as f64)),
     ],
     inputs: &[PortDecl::input("in1..inN", "boolean inputs, nonzero = true (`in` when N = 1)").feedthrough()],
     outputs: &[PortDecl::output("out", "1 if the operator holds, else 0")],
@@ -81,9 +78,6 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     let n = if op == Op::Not && !ctx.is_set("inputs") { 1 } else { ctx.integer("inputs")? };
     if op == Op::Not && n != 1 {
         return Err(ctx.error("inputs", format!("`not` takes exactly 1 input, not {n}")));
-    }
-    if !(1..=MAX_INPUTS).contains(&n) {
-        return Err(ctx.error("inputs", format!("the number of inputs must be 1 to {MAX_INPUTS}, found {n}")));
     }
     let latched = vec![false; n as usize];
     let result = evaluate(op, &latched);
@@ -253,8 +247,10 @@ mod tests {
             e.message.clone()
         };
         assert!(err("operator = \"not\"\ninputs = 2").contains("exactly 1"));
-        assert!(err("operator = \"and\"\ninputs = 0").contains("1 to 1024"));
-        assert!(err("operator = \"or\"\ninputs = 100000").contains("1 to 1024"));
+        let e = err("operator = \"and\"\ninputs = 0");
+        assert!(e.contains("parameter `inputs` of block `test` must be in [1, 1024], not 0"), "{e}");
+        let e = err("operator = \"or\"\ninputs = 100000");
+        assert!(e.contains("parameter `inputs` of block `test` must be in [1, 1024], not 100000"), "{e}");
         assert!(!err("operator = \"or\"\ninputs = 1.5").is_empty());
         assert!(!err("operator = \"implies\"").is_empty());
     }

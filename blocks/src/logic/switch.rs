@@ -3,7 +3,7 @@
 use super::LastCrossing;
 use blocksim_engine::ports::{Input, Output, PortDecl, ZeroCrossing, ZeroCrossingDecl};
 use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Direction, EventCtx, ModelError, ParamKind, ParamSpec,
+    Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Direction, EventCtx, ModelError, ParamKind, ParamSpec,
 };
 
 pub const SPEC: BlockSpec = BlockSpec {
@@ -28,12 +28,8 @@ pub const SPEC: BlockSpec = BlockSpec {
             ">=",
             "condition on the control that selects in1",
         ),
-        ParamSpec::optional(
-            "threshold",
-            ParamKind::Scalar(None),
-            "0",
-            "threshold for >= and >, finite (unit of the control)",
-        ),
+        ParamSpec::optional("threshold", ParamKind::Scalar(None), "0", "threshold for >= and > (unit of the control)")
+            .bounded(Bound::Finite),
     ],
     inputs: &[
         PortDecl::input("in1", "passed while the condition holds").feedthrough(),
@@ -84,9 +80,6 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
         return Err(
             ctx.error("threshold", "criterion \"!=0\" does not use a threshold; remove it or use \">=\" / \">\"")
         );
-    }
-    if !threshold.is_finite() {
-        return Err(ctx.error("threshold", "the threshold must be finite"));
     }
     Ok(Box::new(Switch { criterion, threshold, pass_in1: false, crossing: LastCrossing::default() }))
 }
@@ -215,6 +208,6 @@ mod tests {
         };
         assert!(e.message.contains("does not use a threshold"), "{}", e.message);
         let Err(e) = build_block(&TYPE, "threshold = \"-inf\"") else { panic!("accepted an infinite threshold") };
-        assert!(e.message.contains("finite"), "{}", e.message);
+        assert!(e.message.contains("parameter `threshold` of block `test` must be finite, not -inf"), "{}", e.message);
     }
 }
