@@ -293,6 +293,13 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
                 .with_help("set Tt, e.g. Tt = \"0.1 s\""));
         }
     }
+    // Without integral action and without a given Tt there is nothing to wind up and no
+    // time constant to unwind it with (back-calculation would divide by Tt = 0).
+    let anti_windup = if anti_windup == AntiWindup::BackCalculation && tt == 0.0 && ki == 0.0 {
+        AntiWindup::None
+    } else {
+        anti_windup
+    };
     let integral0 = ctx.scalar("integral0")?;
     let (b, c) = (ctx.scalar("b")?, ctx.scalar("c")?);
     let law = Law { kp, ki, kd, tf, b, c, upper, lower, anti_windup, tt };
@@ -676,6 +683,17 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn a_limited_controller_without_integral_action_has_no_windup_to_unwind() {
+        // Ki = 0 and Tt left out: back-calculation has no Tt (it used to give dI/dt = -inf).
+        let mut b = build(&TYPE, "Kp = 1\nupper = 1");
+        let mut x = vec![0.0; b.num_states()];
+        let u = [2.0, 0.0, 0.0, 0.0, 0.0];
+        assert_eq!(settle(b.as_mut(), 0.0, &mut x, &u), ["at upper limit"]);
+        assert_eq!(outputs(&SPEC, b.as_ref(), 0.0, &x, &u)[0], 1.0);
+        assert!(deriv(b.as_ref(), &x, &u).iter().all(|d| *d == 0.0), "{:?}", deriv(b.as_ref(), &x, &u));
     }
 
     #[test]
