@@ -413,7 +413,10 @@ fn an_invalid_value_derived_from_a_set_names_the_set_and_the_chain() {
     let out = blocksim(&["check", amt4.to_str().unwrap(), "--set", "m_vehicle=1800 kg"]);
     let err = stderr(&out);
     assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(err.contains("amt4.toml:") && err.contains("wheel inertia"), "{err}");
+    assert!(
+        err.contains("amt4.toml:") && err.contains("parameter `J_wheel` of block `vehicle` must be >= 0, not -29"),
+        "{err}"
+    );
     assert!(
         err.contains("`J_wheel` = -29") && err.contains("derives from `m_vehicle`, set by --set m_vehicle=1800 kg"),
         "{err}"

@@ -2,9 +2,9 @@
 //! inertia it drives (seed 003, eq. 3, 5-6).
 
 use blocksim_engine::ports::{Input, Output, PortDecl};
-use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Partials};
-
-use super::{finite, non_negative, positive};
+use blocksim_engine::{
+    Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Partials,
+};
 
 /// V*s/rad and N*m/A: the same SI dimension (kg*m^2/(s^2*A)), as they must be for a
 /// motor that converts power without loss.
@@ -35,41 +35,50 @@ pub const SPEC: BlockSpec = BlockSpec {
             "L",
             ParamKind::Scalar(Some(Dim::INDUCTANCE)),
             "0.4 mH",
-            "armature inductance L_m (H); > 0 (seed 003 table)",
-        ),
+            "armature inductance L_m (H); seed 003 table",
+        )
+        .bounded(Bound::Positive),
         ParamSpec::optional(
             "R",
             ParamKind::Scalar(Some(Dim::RESISTANCE)),
             "0.9 Ohm",
-            "armature resistance R_m (Ohm); > 0 (seed 003 table)",
-        ),
+            "armature resistance R_m (Ohm); seed 003 table",
+        )
+        .bounded(Bound::Positive),
         ParamSpec::optional(
             "ke",
             ParamKind::Scalar(Some(MOTOR_CONSTANT)),
             "0.016 V*s/rad",
-            "back-emf constant k_e (V*s/rad); >= 0 (seed 003 table)",
-        ),
+            "back-emf constant k_e (V*s/rad); seed 003 table",
+        )
+        .bounded(Bound::NonNegative),
         ParamSpec::optional(
             "kt",
             ParamKind::Scalar(Some(MOTOR_CONSTANT)),
             "0.016 N*m/A",
-            "torque constant k_t (N*m/A); >= 0 (seed 003 table)",
-        ),
+            "torque constant k_t (N*m/A); seed 003 table",
+        )
+        .bounded(Bound::NonNegative),
         ParamSpec::optional(
             "J",
             ParamKind::Scalar(Some(Dim::INERTIA)),
             "4e-5 kg*m^2",
-            "inertia on the motor shaft, J_a* of eq. 4 (kg*m^2); > 0 (seed 003 table)",
-        ),
+            "inertia on the motor shaft, J_a* of eq. 4 (kg*m^2); seed 003 table",
+        )
+        .bounded(Bound::Positive),
         ParamSpec::optional(
             "b",
             ParamKind::Scalar(Some(Dim::TORSIONAL_DAMPING)),
             "0 N*m*s/rad",
-            "viscous bearing damping (N*m*s/rad); >= 0; the seed puts all friction in LuGre's T_f*",
-        ),
-        ParamSpec::optional("i0", ParamKind::Scalar(Some(Dim::CURRENT)), "0 A", "initial current (A)"),
-        ParamSpec::optional("w0", ParamKind::Scalar(Some(Dim::ANGULAR_SPEED)), "0 rad/s", "initial speed (rad/s)"),
-        ParamSpec::optional("theta0", ParamKind::Scalar(Some(Dim::ANGLE)), "0 rad", "initial angle (rad)"),
+            "viscous bearing damping (N*m*s/rad); the seed puts all friction in LuGre's T_f*",
+        )
+        .bounded(Bound::NonNegative),
+        ParamSpec::optional("i0", ParamKind::Scalar(Some(Dim::CURRENT)), "0 A", "initial current (A)")
+            .bounded(Bound::Finite),
+        ParamSpec::optional("w0", ParamKind::Scalar(Some(Dim::ANGULAR_SPEED)), "0 rad/s", "initial speed (rad/s)")
+            .bounded(Bound::Finite),
+        ParamSpec::optional("theta0", ParamKind::Scalar(Some(Dim::ANGLE)), "0 rad", "initial angle (rad)")
+            .bounded(Bound::Finite),
     ],
     inputs: &[
         PortDecl::input("voltage", "terminal voltage u_m").dim(Dim::VOLTAGE),
@@ -115,17 +124,13 @@ struct DcMotor {
 
 fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     Ok(Box::new(DcMotor {
-        inductance: positive(ctx, "L", "the inductance")?,
-        resistance: positive(ctx, "R", "the resistance")?,
-        back_emf_constant: non_negative(ctx, "ke", "the back-emf constant")?,
-        torque_constant: non_negative(ctx, "kt", "the torque constant")?,
-        inertia: positive(ctx, "J", "the inertia")?,
-        damping: non_negative(ctx, "b", "the damping")?,
-        initial: [
-            finite(ctx, "i0", "the initial current")?,
-            finite(ctx, "w0", "the initial speed")?,
-            finite(ctx, "theta0", "the initial angle")?,
-        ],
+        inductance: ctx.scalar("L")?,
+        resistance: ctx.scalar("R")?,
+        back_emf_constant: ctx.scalar("ke")?,
+        torque_constant: ctx.scalar("kt")?,
+        inertia: ctx.scalar("J")?,
+        damping: ctx.scalar("b")?,
+        initial: [ctx.scalar("i0")?, ctx.scalar("w0")?, ctx.scalar("theta0")?],
     }))
 }
 
@@ -278,5 +283,26 @@ mod tests {
         }
         let Err(e) = build_block(&TYPE, "ke = \"0.016 N*m\"") else { panic!("accepted a torque for ke") };
         assert_eq!(e.kind, ModelErrorKind::Dimension);
+    }
+
+    #[test]
+    fn bounded_parameters_are_refused_where_written() {
+        // The bounds of the spec, checked before the constructor, at the value's place.
+        for (params, message, line) in [
+            ("L = \"0.4 mH\"\nR = \"-0.9 Ohm\"", "parameter `R` of block `test` must be > 0, not -0.9", 2),
+            ("b = \"-1 N*m*s/rad\"", "parameter `b` of block `test` must be >= 0, not -1", 1),
+            (
+                "J = \"4e-5 kg*m^2\"\n\ntheta0 = \"inf\"",
+                "parameter `theta0` of block `test` must be finite, not inf",
+                3,
+            ),
+        ] {
+            let Err(e) = build_block(&TYPE, params) else { panic!("accepted {params}") };
+            assert_eq!(e.kind, ModelErrorKind::BadValue, "{params}");
+            assert!(e.message.contains(message), "{params}: {}", e.message);
+            assert!(e.label.starts_with("outside "), "{params}: label {}", e.label);
+            let at = e.location.clone().unwrap_or_default();
+            assert!(at.starts_with(&format!("<test>:{line}:")), "{params}: at {at}");
+        }
     }
 }

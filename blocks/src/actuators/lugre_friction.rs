@@ -2,9 +2,9 @@
 //! eq. 7, after Canudas de Wit et al. 1995).
 
 use blocksim_engine::ports::{Input, Output, PortDecl};
-use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Partials};
-
-use super::{finite, non_negative, positive};
+use blocksim_engine::{
+    Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Partials,
+};
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "lugre_friction",
@@ -31,39 +31,46 @@ pub const SPEC: BlockSpec = BlockSpec {
             "Fc",
             ParamKind::Scalar(Some(Dim::TORQUE)),
             "0.002 N*m",
-            "Coulomb friction torque f_Coulomb (N*m); > 0 (assumed: not in the seed)",
-        ),
+            "Coulomb friction torque f_Coulomb (N*m); assumed: not in the seed",
+        )
+        .bounded(Bound::Positive),
         ParamSpec::optional(
             "Fs",
             ParamKind::Scalar(Some(Dim::TORQUE)),
             "0.003 N*m",
             "static (breakaway) friction torque f_static (N*m); >= Fc (assumed)",
-        ),
+        )
+        .bounded(Bound::Positive),
         ParamSpec::optional(
             "vs",
             ParamKind::Scalar(Some(Dim::ANGULAR_SPEED)),
             "2 rad/s",
-            "Stribeck speed w_s (rad/s); > 0 (assumed)",
-        ),
+            "Stribeck speed w_s (rad/s); assumed",
+        )
+        .bounded(Bound::Positive),
         ParamSpec::optional(
             "sigma0",
             ParamKind::Scalar(Some(Dim::TORSIONAL_STIFFNESS)),
             "1.5 N*m/rad",
-            "bristle stiffness sigma_0 (N*m/rad); > 0 (assumed)",
-        ),
+            "bristle stiffness sigma_0 (N*m/rad); assumed",
+        )
+        .bounded(Bound::Positive),
         ParamSpec::optional(
             "sigma1",
             ParamKind::Scalar(Some(Dim::TORSIONAL_DAMPING)),
             "0.005 N*m*s/rad",
-            "bristle damping sigma_1 (N*m*s/rad); >= 0 (assumed)",
-        ),
+            "bristle damping sigma_1 (N*m*s/rad); assumed",
+        )
+        .bounded(Bound::NonNegative),
         ParamSpec::optional(
             "sigma2",
             ParamKind::Scalar(Some(Dim::TORSIONAL_DAMPING)),
             "1e-5 N*m*s/rad",
-            "viscous friction sigma_2 (N*m*s/rad); >= 0 (assumed)",
-        ),
-        ParamSpec::optional("z0", ParamKind::Scalar(Some(Dim::ANGLE)), "0 rad", "initial bristle deflection (rad)"),
+            "viscous friction sigma_2 (N*m*s/rad); assumed",
+        )
+        .bounded(Bound::NonNegative),
+        ParamSpec::optional("z0", ParamKind::Scalar(Some(Dim::ANGLE)), "0 rad", "initial bristle deflection (rad)")
+            .bounded(Bound::Finite),
     ],
     inputs: &[PortDecl::input("speed", "relative speed of the rubbing surfaces w")
         .dim(Dim::ANGULAR_SPEED)
@@ -94,8 +101,8 @@ struct LugreFriction {
 }
 
 fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
-    let coulomb = positive(ctx, "Fc", "the Coulomb friction")?;
-    let fs = positive(ctx, "Fs", "the static friction")?;
+    let coulomb = ctx.scalar("Fc")?;
+    let fs = ctx.scalar("Fs")?;
     if fs < coulomb {
         return Err(
             ctx.error("Fs", format!("the static friction Fs = {fs} is below the Coulomb friction Fc = {coulomb}"))
@@ -104,11 +111,11 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     Ok(Box::new(LugreFriction {
         coulomb,
         stribeck_rise: fs - coulomb,
-        stribeck_speed: positive(ctx, "vs", "the Stribeck speed")?,
-        stiffness: positive(ctx, "sigma0", "the bristle stiffness")?,
-        bristle_damping: non_negative(ctx, "sigma1", "the bristle damping")?,
-        viscous: non_negative(ctx, "sigma2", "the viscous friction")?,
-        z0: finite(ctx, "z0", "the initial deflection")?,
+        stribeck_speed: ctx.scalar("vs")?,
+        stiffness: ctx.scalar("sigma0")?,
+        bristle_damping: ctx.scalar("sigma1")?,
+        viscous: ctx.scalar("sigma2")?,
+        z0: ctx.scalar("z0")?,
     }))
 }
 

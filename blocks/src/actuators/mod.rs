@@ -7,7 +7,7 @@
 //! motor (eq. 1-4, 8); `lugre_friction` maps the motor speed to the friction torque T_f*
 //! (eq. 7). A `sum` of the two torques drives the motor's `load_torque` input.
 
-use blocksim_engine::{BlockType, BuildCtx, ModelError};
+use blocksim_engine::BlockType;
 
 pub mod dc_motor;
 pub mod lugre_friction;
@@ -15,30 +15,3 @@ pub mod self_energizing_actuator;
 
 /// The electro-mechanical actuator block types, in reference order.
 pub const TYPES: &[BlockType] = &[dc_motor::TYPE, lugre_friction::TYPE, self_energizing_actuator::TYPE];
-
-/// A parameter that must be finite and strictly positive (a resistance, an inertia).
-pub(crate) fn positive(ctx: &BuildCtx, name: &str, what: &str) -> Result<f64, ModelError> {
-    let v = ctx.scalar(name)?;
-    if !(v.is_finite() && v > 0.0) {
-        return Err(ctx.error(name, format!("{what} `{name}` must be finite and greater than zero, found {v}")));
-    }
-    Ok(v)
-}
-
-/// A parameter that must be finite and not negative (a damping that may be left out).
-pub(crate) fn non_negative(ctx: &BuildCtx, name: &str, what: &str) -> Result<f64, ModelError> {
-    let v = ctx.scalar(name)?;
-    if !(v.is_finite() && v >= 0.0) {
-        return Err(ctx.error(name, format!("{what} `{name}` must be finite and not negative, found {v}")));
-    }
-    Ok(v)
-}
-
-/// A parameter that must be finite (an initial state).
-pub(crate) fn finite(ctx: &BuildCtx, name: &str, what: &str) -> Result<f64, ModelError> {
-    let v = ctx.scalar(name)?;
-    if !v.is_finite() {
-        return Err(ctx.error(name, format!("{what} `{name}` must be finite, found {v}")));
-    }
-    Ok(v)
-}

@@ -4,11 +4,9 @@
 
 use blocksim_engine::ports::{Input, Output, PortDecl, ZeroCrossing, ZeroCrossingDecl};
 use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, Direction, EventCause, EventCtx, ModelError, ParamKind, ParamSpec,
-    Partials,
+    Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, Direction, EventCause, EventCtx, ModelError, ParamKind,
+    ParamSpec, Partials,
 };
-
-use super::{non_negative, positive};
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "self_energizing_actuator",
@@ -56,47 +54,54 @@ pub const SPEC: BlockSpec = BlockSpec {
             "rp",
             ParamKind::Scalar(Some(Dim::LENGTH)),
             "0.095 m",
-            "pinion position from the centre r_p (m); > 0 (seed 003 table)",
-        ),
+            "pinion position from the centre r_p (m); seed 003 table",
+        )
+        .bounded(Bound::Positive),
         ParamSpec::optional(
             "Rc",
             ParamKind::Scalar(Some(Dim::LENGTH)),
             "0.095 m",
-            "effective clutch friction radius R_c (m); > 0 (seed 003 table)",
-        ),
+            "effective clutch friction radius R_c (m); seed 003 table",
+        )
+        .bounded(Bound::Positive),
         ParamSpec::optional(
             "N_ae",
             ParamKind::Scalar(Some(Dim::DIMENSIONLESS)),
             "944",
-            "effective gear ratio motor / pressure plate N_ae; > 0 (seed 003 table)",
-        ),
+            "effective gear ratio motor / pressure plate N_ae (seed 003 table)",
+        )
+        .bounded(Bound::Positive),
         ParamSpec::optional(
             "mu",
             ParamKind::Scalar(Some(Dim::DIMENSIONLESS)),
             "0.35",
-            "clutch friction coefficient; > 0 (seed 003, eq. 16)",
-        ),
+            "clutch friction coefficient, nonzero (seed 003, eq. 16)",
+        )
+        .bounded(Bound::NonNegative),
         ParamSpec::optional(
             "k_contact",
             ParamKind::Scalar(Some(Dim::STIFFNESS)),
             "5e6 N/m",
-            "axial stiffness of the clutch in contact (cushion spring), dF_n/dx (N/m); > 0 \
-             (assumed: the seed uses a calibrated table it does not give)",
-        ),
+            "axial stiffness of the clutch in contact (cushion spring), dF_n/dx (N/m); \
+             assumed: the seed uses a calibrated table it does not give",
+        )
+        .bounded(Bound::Positive),
         ParamSpec::optional(
             "gap",
             ParamKind::Scalar(Some(Dim::LENGTH)),
             "0.5 mm",
-            "axial clearance from the pressure plate at theta_m = 0 to the kiss point (m); >= 0 (assumed)",
-        ),
+            "axial clearance from the pressure plate at theta_m = 0 to the kiss point (m); assumed",
+        )
+        .bounded(Bound::NonNegative),
         ParamSpec::optional(
             "slip_band",
             ParamKind::Scalar(Some(Dim::ANGULAR_SPEED)),
             "1e-3 rad/s",
-            "slip speeds within +-slip_band count as no slip (s = 0); >= 0. Far below the slip of a \
+            "slip speeds within +-slip_band count as no slip (s = 0). Far below the slip of a \
              slipping clutch, above the slip a locked clutch shows numerically (the solver's tolerance \
              lets its two sides drift apart by about 1e-6 rad/s at rtol 1e-6)",
-        ),
+        )
+        .bounded(Bound::NonNegative),
         ParamSpec::optional(
             "self_energizing",
             ParamKind::Bool,
@@ -195,10 +200,10 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
             format!("the rack angle alpha = {:.6} deg must lie strictly between 0 and 90 deg", alpha.to_degrees()),
         ));
     }
-    let rp = positive(ctx, "rp", "the pinion radius")?;
-    let rc = positive(ctx, "Rc", "the clutch radius")?;
-    let gear_ratio = positive(ctx, "N_ae", "the gear ratio")?;
-    let mu = non_negative(ctx, "mu", "the friction coefficient")?;
+    let rp = ctx.scalar("rp")?;
+    let rc = ctx.scalar("Rc")?;
+    let gear_ratio = ctx.scalar("N_ae")?;
+    let mu = ctx.scalar("mu")?;
     if mu == 0.0 {
         let why = format!("mu = 0: block `{}` actuates a clutch without friction: no clutch torque", ctx.block_name);
         return Err(ctx.error("mu", why).with_help(
@@ -210,9 +215,9 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
         lead: 2.0 * rp * alpha.tan() / gear_ratio,
         gear_ratio,
         friction_arm: mu * rc,
-        contact_stiffness: positive(ctx, "k_contact", "the contact stiffness")?,
-        gap: non_negative(ctx, "gap", "the clearance")?,
-        slip_band: non_negative(ctx, "slip_band", "the no-slip band")?,
+        contact_stiffness: ctx.scalar("k_contact")?,
+        gap: ctx.scalar("gap")?,
+        slip_band: ctx.scalar("slip_band")?,
         feedback: if ctx.boolean("self_energizing")? { 1.0 } else { 0.0 },
         in_contact: false,
         slip_sign: 0,

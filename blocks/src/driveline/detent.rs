@@ -1,7 +1,7 @@
 //! `detent`: the ball-and-spring detent that holds a synchroniser sleeve in neutral.
 
 use blocksim_engine::ports::{Input, Output, PortDecl};
-use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec};
+use blocksim_engine::{Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec};
 
 /// The detent law in words, shared with the synchroniser's description.
 pub(crate) const DETENT_LAW: &str = "Detent (seed 004, eq. 16): n_s balls, each pressed into a \
@@ -26,14 +26,17 @@ pub const SPEC: BlockSpec = BlockSpec {
     summary: "Ball-and-spring detent: restoring force against the displacement of a sleeve",
     description: DETENT_LAW,
     params: &[
-        ParamSpec::required("F_y", ParamKind::Scalar(Some(Dim::FORCE)), "spring force on each ball in the groove, > 0"),
+        ParamSpec::required("F_y", ParamKind::Scalar(Some(Dim::FORCE)), "spring force on each ball in the groove")
+            .bounded(Bound::Positive),
         ParamSpec::optional(
             "k_y",
             ParamKind::Scalar(Some(Dim::STIFFNESS)),
             "0 N/m",
-            "spring rate of each ball's spring (N/m), >= 0",
-        ),
-        ParamSpec::optional("n_s", ParamKind::Integer, "3", "number of detents in the synchroniser, >= 1"),
+            "spring rate of each ball's spring (N/m)",
+        )
+        .bounded(Bound::NonNegative),
+        ParamSpec::optional("n_s", ParamKind::Integer, "3", "number of detents in the synchroniser")
+            .bounded(Bound::AtLeast(1.0)),
         ParamSpec::optional(
             "alpha_b",
             ParamKind::Scalar(Some(Dim::ANGLE)),
@@ -44,19 +47,21 @@ pub const SPEC: BlockSpec = BlockSpec {
             "mu_b",
             ParamKind::Scalar(Some(Dim::DIMENSIONLESS)),
             "0.1",
-            "friction coefficient between the ball and the flank and bore, >= 0",
-        ),
+            "friction coefficient between the ball and the flank and bore",
+        )
+        .bounded(Bound::NonNegative),
         ParamSpec::required(
             "travel",
             ParamKind::Scalar(Some(Dim::LENGTH)),
-            "x_d: sleeve displacement at which the ball reaches the crest of the groove, > 0",
-        ),
-        ParamSpec::optional(
+            "x_d: sleeve displacement at which the ball reaches the crest of the groove",
+        )
+        .bounded(Bound::Positive),
+        ParamSpec::omittable(
             "contact",
             ParamKind::Scalar(Some(Dim::LENGTH)),
-            "0 m",
-            "x_c: width of the seated zone and of the rounded crest, 0 < x_c < x_d; 0: x_d / 20",
-        ),
+            "x_c: width of the seated zone and of the rounded crest, x_c < x_d; left out or 0: x_d / 20",
+        )
+        .bounded(Bound::NonNegative),
     ],
     inputs: &[PortDecl::input("x", "sleeve displacement from neutral").dim(Dim::LENGTH).feedthrough()],
     outputs: &[
@@ -107,21 +112,15 @@ const OWN_PARAMS: DetentParams = DetentParams {
 };
 
 impl DetentLaw {
-    /// Read and check the parameters named by `names`; a travel given as 0 takes
-    /// `default_travel_m` if that is positive.
+    /// Read and check the parameters named by `names`; a travel left out or given as 0
+    /// takes `default_travel_m`. The plain ranges are the specs' bounds (the same in
+    /// `detent` and `synchroniser`): a preload > 0 (the synchroniser reads its detent only
+    /// for a nonzero one), a rate and a friction coefficient >= 0, at least one ball, a
+    /// travel > 0 (or >= 0 with a positive default) and a contact width >= 0.
     pub(crate) fn from_params(ctx: &BuildCtx, names: &DetentParams, default_travel_m: f64) -> Result<Self, ModelError> {
         let preload_n = ctx.scalar(names.preload)?;
-        if !(preload_n > 0.0 && preload_n.is_finite()) {
-            return Err(ctx.error(names.preload, format!("the spring force must be positive, not {preload_n} N")));
-        }
         let rate_n_m = ctx.scalar(names.rate)?;
-        if !(rate_n_m >= 0.0 && rate_n_m.is_finite()) {
-            return Err(ctx.error(names.rate, format!("the spring rate must be finite and >= 0, not {rate_n_m} N/m")));
-        }
         let balls = ctx.integer(names.balls)?;
-        if balls < 1 {
-            return Err(ctx.error(names.balls, format!("a detent has at least one ball, not {balls}")));
-        }
         let angle = ctx.scalar(names.angle)?;
         if !(angle > 0.0 && angle < std::f64::consts::PI) {
             return Err(ctx.error(
@@ -130,21 +129,15 @@ impl DetentLaw {
             ));
         }
         let mu = ctx.scalar(names.mu)?;
-        if !(mu >= 0.0 && mu.is_finite()) {
-            return Err(ctx.error(names.mu, format!("the friction coefficient must be finite and >= 0, not {mu}")));
-        }
-        let mut travel_m = ctx.scalar(names.travel)?;
-        if travel_m == 0.0 && default_travel_m > 0.0 {
-            travel_m = default_travel_m;
-        }
-        if !(travel_m > 0.0 && travel_m.is_finite()) {
-            return Err(ctx.error(names.travel, format!("the detent travel must be positive, not {travel_m} m")));
-        }
-        let mut contact_m = ctx.scalar(names.contact)?;
-        if contact_m == 0.0 {
-            contact_m = travel_m / 20.0;
-        }
-        if !(contact_m > 0.0 && contact_m < travel_m) {
+        let travel_m = match ctx.optional_scalar(names.travel)? {
+            Some(travel) if travel > 0.0 => travel,
+            _ => default_travel_m,
+        };
+        let contact_m = match ctx.optional_scalar(names.contact)? {
+            Some(contact) if contact > 0.0 => contact,
+            _ => travel_m / 20.0,
+        };
+        if contact_m >= travel_m {
             return Err(ctx.error(
                 names.contact,
                 format!("the contact width must lie between 0 and the travel {travel_m} m, not {contact_m} m"),
@@ -300,10 +293,10 @@ mod tests {
         let m = message("F_y = \"100 N\"\nalpha_b = \"20 deg\"\nmu_b = 0.3\ntravel = \"2 mm\"");
         assert!(m.contains("self-locking"), "{m}");
         let m = message("F_y = \"-1 N\"\ntravel = \"2 mm\"");
-        assert!(m.contains("spring force must be positive"), "{m}");
+        assert!(m.contains("parameter `F_y` of block `test` must be > 0, not -1"), "{m}");
         let m = message("F_y = \"1 N\"\ntravel = \"2 mm\"\ncontact = \"3 mm\"");
         assert!(m.contains("contact width"), "{m}");
         let m = message("F_y = \"1 N\"\ntravel = \"2 mm\"\nn_s = 0");
-        assert!(m.contains("at least one ball"), "{m}");
+        assert!(m.contains("parameter `n_s` of block `test` must be >= 1, not 0"), "{m}");
     }
 }

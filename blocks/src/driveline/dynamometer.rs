@@ -2,7 +2,7 @@
 
 use blocksim_engine::mechanics::{FlangeDecl, Mechanics};
 use blocksim_engine::ports::{Flange, FlangeSpec, Input, Output, PortDecl};
-use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec};
+use blocksim_engine::{Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec};
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "dynamometer",
@@ -24,29 +24,33 @@ pub const SPEC: BlockSpec = BlockSpec {
         ParamSpec::required(
             "K_p",
             ParamKind::Scalar(Some(Dim::TORSIONAL_DAMPING)),
-            "proportional gain (N m per rad/s), > 0",
-        ),
+            "proportional gain (N m per rad/s)",
+        )
+        .bounded(Bound::Positive),
         ParamSpec::optional(
             "K_i",
             ParamKind::Scalar(Some(Dim::TORSIONAL_STIFFNESS)),
             "0 N*m/rad",
-            "integral gain (N m per rad of speed error integrated), >= 0",
-        ),
+            "integral gain (N m per rad of speed error integrated)",
+        )
+        .bounded(Bound::NonNegative),
         ParamSpec::optional("T_max", ParamKind::Scalar(Some(Dim::TORQUE)), "inf", "torque limit, > 0"),
-        ParamSpec::optional(
+        ParamSpec::omittable(
             "T_t",
             ParamKind::Scalar(Some(Dim::TIME)),
-            "0 s",
-            "anti-windup tracking time constant; 0: K_p / K_i",
-        ),
-        ParamSpec::optional("T0", ParamKind::Scalar(Some(Dim::TORQUE)), "0 N*m", "initial integral torque z(0)"),
-        ParamSpec::optional("J", ParamKind::Scalar(Some(Dim::INERTIA)), "0 kg*m^2", "own inertia on the flange, >= 0"),
-        ParamSpec::optional(
+            "anti-windup tracking time constant; left out or 0: K_p / K_i",
+        )
+        .bounded(Bound::NonNegative),
+        ParamSpec::optional("T0", ParamKind::Scalar(Some(Dim::TORQUE)), "0 N*m", "initial integral torque z(0)")
+            .bounded(Bound::Finite),
+        ParamSpec::optional("J", ParamKind::Scalar(Some(Dim::INERTIA)), "0 kg*m^2", "own inertia on the flange")
+            .bounded(Bound::NonNegative),
+        ParamSpec::omittable(
             "w0",
             ParamKind::Scalar(Some(Dim::ANGULAR_SPEED)),
-            "0 rad/s",
             "initial speed of the flange's shaft, if given (with J > 0 it otherwise starts at rest)",
-        ),
+        )
+        .bounded(Bound::Finite),
     ],
     inputs: &[PortDecl::input("w_ref", "speed set-point").dim(Dim::ANGULAR_SPEED).feedthrough()],
     outputs: &[
@@ -80,39 +84,20 @@ struct Dynamometer {
 
 fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     let proportional = ctx.scalar("K_p")?;
-    if !(proportional > 0.0 && proportional.is_finite()) {
-        return Err(ctx.error("K_p", format!("the proportional gain must be positive, not {proportional}")));
-    }
     let integral = ctx.scalar("K_i")?;
-    if !(integral >= 0.0 && integral.is_finite()) {
-        return Err(ctx.error("K_i", format!("the integral gain must be finite and >= 0, not {integral}")));
-    }
     let torque_limit = ctx.scalar("T_max")?;
     if torque_limit.is_nan() || torque_limit <= 0.0 {
         return Err(ctx.error("T_max", format!("the torque limit must be positive, not {torque_limit} N m")));
     }
-    let mut tracking_s = ctx.scalar("T_t")?;
-    if !(tracking_s >= 0.0 && tracking_s.is_finite()) {
-        return Err(ctx.error("T_t", format!("the tracking time constant must be finite and >= 0, not {tracking_s} s")));
-    }
+    let mut tracking_s = ctx.optional_scalar("T_t")?.unwrap_or(0.0);
     if tracking_s == 0.0 && integral > 0.0 {
         tracking_s = proportional / integral;
     }
     let initial_torque = ctx.scalar("T0")?;
-    if !initial_torque.is_finite() {
-        return Err(ctx.error("T0", "the initial torque must be finite"));
-    }
     let inertia = ctx.scalar("J")?;
-    if !(inertia >= 0.0 && inertia.is_finite()) {
-        return Err(ctx.error("J", format!("the inertia must be finite and >= 0, not {inertia}")));
-    }
-    let w0 = ctx.scalar("w0")?;
-    if !w0.is_finite() {
-        return Err(ctx.error("w0", "the initial speed must be finite"));
-    }
     let flange = FlangeDecl {
         inertia_kg_m2: inertia,
-        initial_speed_rad_s: ctx.is_set("w0").then_some(w0),
+        initial_speed_rad_s: ctx.optional_scalar("w0")?,
         ..FlangeDecl::new(FLANGE)
     };
     let mechanics = Mechanics { flanges: vec![flange], couplings: Vec::new(), same_shaft: Vec::new() };

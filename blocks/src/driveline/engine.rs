@@ -4,7 +4,7 @@
 use blocksim_engine::mechanics::{FlangeDecl, Mechanics};
 use blocksim_engine::ports::{Flange, FlangeSpec, Input, Output, PortDecl};
 use blocksim_engine::value::Value;
-use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec};
+use blocksim_engine::{Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec};
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "engine",
@@ -29,37 +29,42 @@ pub const SPEC: BlockSpec = BlockSpec {
             "map_throttle",
             ParamKind::List(Some(Dim::DIMENSIONLESS)),
             "throttle breakpoints of the map rows (0..1), strictly increasing, at least two",
-        ),
+        )
+        .bounded(Bound::Finite),
         ParamSpec::required(
             "map_speed",
             ParamKind::List(Some(Dim::ANGULAR_SPEED)),
             "speed breakpoints of the map columns, strictly increasing, at least two",
-        ),
+        )
+        .bounded(Bound::Finite),
         ParamSpec::required(
             "map_torque",
             ParamKind::Structured,
             "array of rows, one per throttle breakpoint, each an array with one torque per speed breakpoint \
              (\"1200 N*m\" or numbers in N m)",
         ),
-        ParamSpec::optional("tau", ParamKind::Scalar(Some(Dim::TIME)), "0 s", "torque lag time constant; 0: none"),
-        ParamSpec::optional("T0", ParamKind::Scalar(Some(Dim::TORQUE)), "0 N*m", "initial torque of the lag"),
+        ParamSpec::optional("tau", ParamKind::Scalar(Some(Dim::TIME)), "0 s", "torque lag time constant; 0: none")
+            .bounded(Bound::NonNegative),
+        ParamSpec::optional("T0", ParamKind::Scalar(Some(Dim::TORQUE)), "0 N*m", "initial torque of the lag")
+            .bounded(Bound::Finite),
         ParamSpec::optional(
             "idle_speed",
             ParamKind::Scalar(Some(Dim::ANGULAR_SPEED)),
             "0 rad/s",
             "idle speed the governor holds; 0: no governor",
-        ),
+        )
+        .bounded(Bound::NonNegative),
         ParamSpec::optional(
             "idle_gain",
             ParamKind::Scalar(Some(Dim::TORSIONAL_DAMPING)),
             "0 N*m*s/rad",
             "governor gain k_idle (torque per speed below idle), > 0 with an idle speed",
         ),
-        ParamSpec::optional("J", ParamKind::Scalar(Some(Dim::INERTIA)), "0 kg*m^2", "own inertia on the flange, >= 0"),
-        ParamSpec::optional(
+        ParamSpec::optional("J", ParamKind::Scalar(Some(Dim::INERTIA)), "0 kg*m^2", "own inertia on the flange")
+            .bounded(Bound::NonNegative),
+        ParamSpec::omittable(
             "w0",
             ParamKind::Scalar(Some(Dim::ANGULAR_SPEED)),
-            "0 rad/s",
             "initial speed of the flange's shaft, if given",
         ),
     ],
@@ -102,14 +107,11 @@ fn cell(bp: &[f64], u: f64) -> (usize, f64) {
     (i, ((u - bp[i]) / (bp[i + 1] - bp[i])).clamp(0.0, 1.0))
 }
 
-/// The list parameter `name` as breakpoints: at least two, finite, strictly increasing.
+/// The list parameter `name` as breakpoints: at least two (each bounded finite), strictly increasing.
 fn breakpoints(ctx: &BuildCtx, name: &str) -> Result<Vec<f64>, ModelError> {
     let bp = ctx.list(name)?;
     if bp.len() < 2 {
         return Err(ctx.error(name, format!("{name} needs at least two breakpoints, found {}", bp.len())));
-    }
-    if let Some(i) = bp.iter().position(|v| !v.is_finite()) {
-        return Err(ctx.error(name, format!("{name}[{i}] is not finite")));
     }
     if let Some(i) = (1..bp.len()).find(|&i| bp[i] <= bp[i - 1]) {
         return Err(ctx.error(
@@ -186,20 +188,9 @@ struct Engine {
 fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     let map = torque_map(ctx)?;
     let lag_s = ctx.scalar("tau")?;
-    if !(lag_s >= 0.0 && lag_s.is_finite()) {
-        return Err(ctx.error("tau", format!("the time constant must be finite and >= 0, not {lag_s} s")));
-    }
     let initial_torque_nm = ctx.scalar("T0")?;
-    if !initial_torque_nm.is_finite() {
-        return Err(ctx.error("T0", "the initial torque must be finite"));
-    }
     let idle_speed_rad_s = ctx.scalar("idle_speed")?;
     let idle_gain = ctx.scalar("idle_gain")?;
-    if !(idle_speed_rad_s >= 0.0 && idle_speed_rad_s.is_finite()) {
-        return Err(
-            ctx.error("idle_speed", format!("the idle speed must be finite and >= 0, not {idle_speed_rad_s} rad/s"))
-        );
-    }
     if idle_speed_rad_s > 0.0 && !(idle_gain > 0.0 && idle_gain.is_finite()) {
         return Err(ctx.error(
             "idle_gain",
@@ -210,13 +201,9 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
         ));
     }
     let inertia = ctx.scalar("J")?;
-    if !(inertia >= 0.0 && inertia.is_finite()) {
-        return Err(ctx.error("J", format!("the inertia must be finite and >= 0, not {inertia}")));
-    }
-    let w0 = ctx.scalar("w0")?;
     let flange = FlangeDecl {
         inertia_kg_m2: inertia,
-        initial_speed_rad_s: ctx.is_set("w0").then_some(w0),
+        initial_speed_rad_s: ctx.optional_scalar("w0")?,
         ..FlangeDecl::new(FLANGE)
     };
     let mechanics = Mechanics { flanges: vec![flange], couplings: Vec::new(), same_shaft: Vec::new() };

@@ -8,7 +8,8 @@ use blocksim_engine::ports::{
     Coupling, CouplingSpec, Flange, FlangeSpec, Input, Output, PortDecl, ZeroCrossing, ZeroCrossingDecl,
 };
 use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, Direction, EventCause, EventCtx, ModelError, ParamKind, ParamSpec,
+    Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, Direction, EventCause, EventCtx, ModelError, ParamKind,
+    ParamSpec,
 };
 
 use super::detent::{detent_force, DetentLaw, DetentParams};
@@ -56,38 +57,46 @@ pub const SPEC: BlockSpec = BlockSpec {
         + cos(alpha_b/2)), on the flank, with a linear seated zone and crest (see `detent`). Without \
         detent_F_y there is no detent.",
     params: &[
-        ParamSpec::optional("m", ParamKind::Scalar(Some(Dim::MASS)), "0.5 kg", "sleeve mass (with the fork), > 0"),
+        ParamSpec::optional("m", ParamKind::Scalar(Some(Dim::MASS)), "0.5 kg", "sleeve mass (with the fork)")
+            .bounded(Bound::Positive),
         ParamSpec::optional(
             "c",
             ParamKind::Scalar(Some(Dim::DAMPING)),
             "0 N*s/m",
-            "viscous damping of the sleeve motion, >= 0",
-        ),
+            "viscous damping of the sleeve motion",
+        )
+        .bounded(Bound::NonNegative),
         ParamSpec::required(
             "x_ring",
             ParamKind::Scalar(Some(Dim::LENGTH)),
-            "sleeve travel from neutral to the blocker ring (start of synchronisation), > 0",
-        ),
+            "sleeve travel from neutral to the blocker ring (start of synchronisation)",
+        )
+        .bounded(Bound::Positive),
         ParamSpec::required(
             "x_dog",
             ParamKind::Scalar(Some(Dim::LENGTH)),
             "sleeve travel from neutral to dog engagement (end of travel), > x_ring",
-        ),
+        )
+        .bounded(Bound::Positive),
         ParamSpec::optional(
             "mu",
             ParamKind::Scalar(Some(Dim::DIMENSIONLESS)),
             "0.09",
-            "cone friction coefficient f_s (seed 004: 0.08 to 0.1 by the oil)",
-        ),
+            "cone friction coefficient f_s (seed 004: 0.08 to 0.1 by the oil), nonzero",
+        )
+        .bounded(Bound::NonNegative),
         ParamSpec::optional(
             "alpha",
             ParamKind::Scalar(Some(Dim::ANGLE)),
             "7 deg",
             "cone angle, with tan(alpha) > mu, < 90 deg",
         ),
-        ParamSpec::optional("R", ParamKind::Scalar(Some(Dim::LENGTH)), "0 m", "effective cone radius; or give D and d"),
-        ParamSpec::optional("D", ParamKind::Scalar(Some(Dim::LENGTH)), "0 m", "outer cone diameter D_s (with d)"),
-        ParamSpec::optional("d", ParamKind::Scalar(Some(Dim::LENGTH)), "0 m", "inner cone diameter d_s (with D)"),
+        ParamSpec::omittable("R", ParamKind::Scalar(Some(Dim::LENGTH)), "effective cone radius; or give D and d")
+            .bounded(Bound::Positive),
+        ParamSpec::omittable("D", ParamKind::Scalar(Some(Dim::LENGTH)), "outer cone diameter D_s (with d)")
+            .bounded(Bound::Positive),
+        ParamSpec::omittable("d", ParamKind::Scalar(Some(Dim::LENGTH)), "inner cone diameter d_s (with D)")
+            .bounded(Bound::NonNegative),
         ParamSpec::optional(
             "pressure",
             ParamKind::Text { choices: &["uniform_pressure", "uniform_wear"] },
@@ -105,9 +114,11 @@ pub const SPEC: BlockSpec = BlockSpec {
             ParamKind::Scalar(Some(Dim::FORCE)),
             "0 N",
             "detent spring force on each ball; 0: no detent",
-        ),
-        ParamSpec::optional("detent_k_y", ParamKind::Scalar(Some(Dim::STIFFNESS)), "0 N/m", "detent spring rate"),
-        ParamSpec::optional("detent_n_s", ParamKind::Integer, "3", "number of detents"),
+        )
+        .bounded(Bound::NonNegative),
+        ParamSpec::optional("detent_k_y", ParamKind::Scalar(Some(Dim::STIFFNESS)), "0 N/m", "detent spring rate")
+            .bounded(Bound::NonNegative),
+        ParamSpec::optional("detent_n_s", ParamKind::Integer, "3", "number of detents").bounded(Bound::AtLeast(1.0)),
         ParamSpec::optional(
             "detent_alpha_b",
             ParamKind::Scalar(Some(Dim::ANGLE)),
@@ -119,19 +130,20 @@ pub const SPEC: BlockSpec = BlockSpec {
             ParamKind::Scalar(Some(Dim::DIMENSIONLESS)),
             "0.1",
             "detent ball friction coefficient",
-        ),
-        ParamSpec::optional(
+        )
+        .bounded(Bound::NonNegative),
+        ParamSpec::omittable(
             "detent_travel",
             ParamKind::Scalar(Some(Dim::LENGTH)),
-            "0 m",
-            "sleeve travel to the detent crest x_d; 0: x_ring / 2",
-        ),
-        ParamSpec::optional(
+            "sleeve travel to the detent crest x_d; left out or 0: x_ring / 2",
+        )
+        .bounded(Bound::NonNegative),
+        ParamSpec::omittable(
             "detent_contact",
             ParamKind::Scalar(Some(Dim::LENGTH)),
-            "0 m",
-            "detent seated zone and crest width x_c; 0: x_d / 20",
-        ),
+            "detent seated zone and crest width x_c, < x_d; left out or 0: x_d / 20",
+        )
+        .bounded(Bound::NonNegative),
     ],
     inputs: &[PortDecl::input("force", "actuator (fork) force on the sleeve F, positive towards gear_right")
         .dim(Dim::FORCE)
@@ -271,31 +283,18 @@ struct Synchroniser {
 
 fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     let mass_kg = ctx.scalar("m")?;
-    if !(mass_kg > 0.0 && mass_kg.is_finite()) {
-        return Err(ctx.error("m", format!("the sleeve mass must be positive, not {mass_kg} kg")));
-    }
     let damping_n_s_m = ctx.scalar("c")?;
-    if !(damping_n_s_m >= 0.0 && damping_n_s_m.is_finite()) {
-        return Err(ctx.error("c", format!("the damping must be finite and >= 0, not {damping_n_s_m} N s/m")));
-    }
     let ring_m = ctx.scalar("x_ring")?;
-    if !(ring_m > 0.0 && ring_m.is_finite()) {
-        return Err(ctx.error("x_ring", format!("the travel to the ring must be positive, not {ring_m} m")));
-    }
     let dog_m = ctx.scalar("x_dog")?;
-    if !(dog_m > ring_m && dog_m.is_finite()) {
+    if dog_m <= ring_m {
         return Err(ctx.error(
             "x_dog",
             format!("the dogs engage beyond the ring: x_dog must exceed x_ring = {ring_m} m, not {dog_m} m"),
         ));
     }
     let mu = ctx.scalar("mu")?;
-    if !(mu > 0.0 && mu.is_finite()) {
-        let why = if mu == 0.0 {
-            format!("mu = 0: block `{}` has a cone without friction, which cannot synchronise", ctx.block_name)
-        } else {
-            format!("the cone friction coefficient mu must be positive and finite, not {mu}")
-        };
+    if mu == 0.0 {
+        let why = format!("mu = 0: block `{}` has a cone without friction, which cannot synchronise", ctx.block_name);
         return Err(ctx
             .error("mu", why)
             .with_help("give the cone's friction coefficient f_s (seed 004: 0.08 to 0.1 by the oil)"));
@@ -354,26 +353,23 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
 
 /// R_e of seed 004 eq. 12 or 15, or R itself.
 fn cone_radius(ctx: &BuildCtx) -> Result<f64, ModelError> {
-    let radius = ctx.scalar("R")?;
-    let (outer, inner) = (ctx.scalar("D")?, ctx.scalar("d")?);
-    let radius_m = match (ctx.is_set("R"), ctx.is_set("D") || ctx.is_set("d")) {
-        (true, true) => return Err(ctx.error("R", "give either the cone radius R or the diameters D and d, not both")),
-        (false, false) => return Err(ctx.error("R", "the synchroniser needs its cone size: give R, or D and d")),
-        (true, false) => radius,
-        (false, true) => {
-            if !(outer > inner && inner >= 0.0 && outer.is_finite()) {
-                return Err(ctx.error("D", format!("the cone needs D > d >= 0, not D = {outer} m, d = {inner} m")));
+    let radius = ctx.optional_scalar("R")?;
+    let (outer, inner) = (ctx.optional_scalar("D")?, ctx.optional_scalar("d")?);
+    match (radius, outer.is_some() || inner.is_some()) {
+        (Some(_), true) => Err(ctx.error("R", "give either the cone radius R or the diameters D and d, not both")),
+        (None, false) => Err(ctx.error("R", "the synchroniser needs its cone size: give R, or D and d")),
+        (Some(radius), false) => Ok(radius),
+        (None, true) => {
+            let (outer, inner) = (outer.unwrap_or(0.0), inner.unwrap_or(0.0));
+            if outer <= inner {
+                return Err(ctx.error("D", format!("the cone needs D > d, not D = {outer} m, d = {inner} m")));
             }
-            match ctx.text("pressure")? {
+            Ok(match ctx.text("pressure")? {
                 "uniform_wear" => (outer + inner) / 4.0,
                 _ => (outer.powi(3) - inner.powi(3)) / (3.0 * (outer * outer - inner * inner)),
-            }
+            })
         }
-    };
-    if !(radius_m > 0.0 && radius_m.is_finite()) {
-        return Err(ctx.error("R", format!("the cone radius must be positive, not {radius_m} m")));
     }
-    Ok(radius_m)
 }
 
 fn sign_of(v: f64) -> f64 {
@@ -709,6 +705,7 @@ mod tests {
     use super::super::testing::run;
     use super::*;
     use blocksim_engine::library::build_block;
+    use blocksim_engine::ModelErrorKind;
 
     /// A shaft and one gear wheel on the right (an idler on the left), the fork force
     /// from `force`; `sync` parameters appended.
@@ -816,6 +813,52 @@ mod tests {
             "x_ring = \"2 mm\"\nx_dog = \"5 mm\"\nR = \"50 mm\"\ndetent_F_y = \"50 N\"\ndetent_alpha_b = \"10 deg\"",
         );
         assert!(m.contains("self-locking"), "{m}");
+    }
+
+    #[test]
+    fn bounded_parameters_are_refused_where_written() {
+        // The bounds of the spec, checked before the constructor, at the value's place.
+        for (params, message, line) in [
+            (
+                "x_ring = \"2 mm\"\nx_dog = \"5 mm\"\nR = \"-50 mm\"",
+                "parameter `R` of block `test` must be > 0, not -0.05",
+                3,
+            ),
+            (
+                "x_ring = \"2 mm\"\nx_dog = \"5 mm\"\nD = \"100 mm\"\nd = \"-1 mm\"",
+                "`d` of block `test` must be >= 0, not -0.001",
+                4,
+            ),
+            (
+                "x_ring = \"2 mm\"\nx_dog = \"5 mm\"\nR = \"50 mm\"\nmu = -0.1",
+                "`mu` of block `test` must be >= 0, not -0.1",
+                4,
+            ),
+            (
+                "m = \"inf\"\nx_ring = \"2 mm\"\nx_dog = \"5 mm\"\nR = \"50 mm\"",
+                "`m` of block `test` must be > 0, not inf",
+                1,
+            ),
+            (
+                "x_ring = \"2 mm\"\nx_dog = \"5 mm\"\nR = \"50 mm\"\ndetent_n_s = 0",
+                "`detent_n_s` of block `test` must be >= 1, not 0",
+                4,
+            ),
+        ] {
+            let Err(e) = build_block(&TYPE, params) else { panic!("accepted {params}") };
+            assert_eq!(e.kind, ModelErrorKind::BadValue, "{params}");
+            assert!(e.message.contains(message), "{params}: {}", e.message);
+            let at = e.location.clone().unwrap_or_default();
+            assert!(at.starts_with(&format!("<test>:{line}:")), "{params}: at {at}");
+        }
+        // A written 0 still means what the docs say: no detent, default travel and width.
+        build_block(&TYPE, "x_ring = \"2 mm\"\nx_dog = \"5 mm\"\nR = \"50 mm\"\ndetent_F_y = 0")
+            .unwrap_or_else(|e| panic!("{}", e.message));
+        build_block(
+            &TYPE,
+            "x_ring = \"2 mm\"\nx_dog = \"5 mm\"\nR = \"50 mm\"\ndetent_F_y = \"50 N\"\ndetent_travel = 0\ndetent_contact = 0",
+        )
+        .unwrap_or_else(|e| panic!("{}", e.message));
     }
 
     #[test]

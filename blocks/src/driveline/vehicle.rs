@@ -8,8 +8,8 @@ use blocksim_engine::ports::{
     Coupling, CouplingSpec, Flange, FlangeSpec, Input, Output, PortDecl, ZeroCrossing, ZeroCrossingDecl,
 };
 use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, Direction, EventCause, EventCtx, ModelError, ParamKind, ParamSpec,
-    Ports,
+    Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, Direction, EventCause, EventCtx, ModelError, ParamKind,
+    ParamSpec, Ports,
 };
 
 pub const SPEC: BlockSpec = BlockSpec {
@@ -35,29 +35,36 @@ pub const SPEC: BlockSpec = BlockSpec {
         motion; only the gradient force while stopped, where the rolling resistance is part of \
         the hold), and the power dissipated by brake, rolling resistance and drag.",
     params: &[
-        ParamSpec::required("r", ParamKind::Scalar(Some(Dim::LENGTH)), "wheel (rolling) radius, > 0"),
-        ParamSpec::required("m", ParamKind::Scalar(Some(Dim::MASS)), "vehicle mass, > 0"),
+        ParamSpec::required("r", ParamKind::Scalar(Some(Dim::LENGTH)), "wheel (rolling) radius")
+            .bounded(Bound::Positive),
+        ParamSpec::required("m", ParamKind::Scalar(Some(Dim::MASS)), "vehicle mass").bounded(Bound::Positive),
         ParamSpec::optional(
             "J_wheel",
             ParamKind::Scalar(Some(Dim::INERTIA)),
             "0 kg*m^2",
-            "inertia of the wheels and axle on the wheel shaft, >= 0",
-        ),
+            "inertia of the wheels and axle on the wheel shaft",
+        )
+        .bounded(Bound::NonNegative),
         ParamSpec::optional(
             "K_rr",
             ParamKind::Scalar(Some(Dim::DIMENSIONLESS)),
             "0.01",
             "rolling resistance coefficient",
-        ),
-        ParamSpec::optional("C_d", ParamKind::Scalar(Some(Dim::DIMENSIONLESS)), "0", "aerodynamic drag coefficient"),
-        ParamSpec::optional("A", ParamKind::Scalar(Some(Dim::AREA)), "0 m^2", "frontal area"),
-        ParamSpec::optional("rho", ParamKind::Scalar(Some(Dim::DENSITY)), "1.2 kg/m^3", "air density"),
+        )
+        .bounded(Bound::NonNegative),
+        ParamSpec::optional("C_d", ParamKind::Scalar(Some(Dim::DIMENSIONLESS)), "0", "aerodynamic drag coefficient")
+            .bounded(Bound::NonNegative),
+        ParamSpec::optional("A", ParamKind::Scalar(Some(Dim::AREA)), "0 m^2", "frontal area")
+            .bounded(Bound::NonNegative),
+        ParamSpec::optional("rho", ParamKind::Scalar(Some(Dim::DENSITY)), "1.2 kg/m^3", "air density")
+            .bounded(Bound::NonNegative),
         ParamSpec::optional(
             "g",
             ParamKind::Scalar(Some(Dim::ACCELERATION)),
             "9.81 m/s^2",
             "gravitational acceleration",
-        ),
+        )
+        .bounded(Bound::NonNegative),
         ParamSpec::optional(
             "grade",
             ParamKind::Scalar(Some(Dim::ANGLE)),
@@ -65,7 +72,7 @@ pub const SPEC: BlockSpec = BlockSpec {
             "road gradient angle theta (uphill positive), without grade_input",
         ),
         ParamSpec::optional("grade_input", ParamKind::Bool, "false", "take theta from the `grade` input"),
-        ParamSpec::optional("v0", ParamKind::Scalar(Some(Dim::SPEED)), "0 m/s", "initial vehicle speed"),
+        ParamSpec::omittable("v0", ParamKind::Scalar(Some(Dim::SPEED)), "initial vehicle speed").bounded(Bound::Finite),
     ],
     inputs: &[
         PortDecl::input("brake", "brake torque on the wheel shaft T_b, >= 0").dim(Dim::TORQUE).feedthrough(),
@@ -135,30 +142,14 @@ struct Vehicle {
 }
 
 fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
-    let positive = |name: &str, what: &str| -> Result<f64, ModelError> {
-        let v = ctx.scalar(name)?;
-        if v > 0.0 && v.is_finite() {
-            Ok(v)
-        } else {
-            Err(ctx.error(name, format!("the {what} must be positive, not {v}")))
-        }
-    };
-    let not_negative = |name: &str, what: &str| -> Result<f64, ModelError> {
-        let v = ctx.scalar(name)?;
-        if v >= 0.0 && v.is_finite() {
-            Ok(v)
-        } else {
-            Err(ctx.error(name, format!("the {what} must be finite and >= 0, not {v}")))
-        }
-    };
-    let radius_m = positive("r", "wheel radius")?;
-    let mass_kg = positive("m", "vehicle mass")?;
-    let wheel_inertia = not_negative("J_wheel", "wheel inertia")?;
-    let rolling_coefficient = not_negative("K_rr", "rolling resistance coefficient")?;
-    let drag = not_negative("C_d", "drag coefficient")?;
-    let area = not_negative("A", "frontal area")?;
-    let density = not_negative("rho", "air density")?;
-    let gravity = not_negative("g", "gravitational acceleration")?;
+    let radius_m = ctx.scalar("r")?;
+    let mass_kg = ctx.scalar("m")?;
+    let wheel_inertia = ctx.scalar("J_wheel")?;
+    let rolling_coefficient = ctx.scalar("K_rr")?;
+    let drag = ctx.scalar("C_d")?;
+    let area = ctx.scalar("A")?;
+    let density = ctx.scalar("rho")?;
+    let gravity = ctx.scalar("g")?;
     let grade_rad = ctx.scalar("grade")?;
     if grade_rad.is_nan() || grade_rad.abs() >= std::f64::consts::FRAC_PI_2 {
         return Err(ctx.error("grade", format!("the gradient angle must lie within +-90 deg, not {grade_rad} rad")));
@@ -169,15 +160,13 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
             ctx.error("grade", "with grade_input = true the gradient comes from the `grade` input: drop the parameter")
         );
     }
-    let v0 = ctx.scalar("v0")?;
-    if !v0.is_finite() {
-        return Err(ctx.error("v0", "the initial speed must be finite"));
-    }
+    let v0 = ctx.optional_scalar("v0")?;
     let wheel = FlangeDecl {
         inertia_kg_m2: mass_kg * radius_m * radius_m + wheel_inertia,
-        initial_speed_rad_s: ctx.is_set("v0").then_some(v0 / radius_m),
+        initial_speed_rad_s: v0.map(|v0| v0 / radius_m),
         ..FlangeDecl::new(WHEEL)
     };
+    let v0 = v0.unwrap_or(0.0);
     let mode = if v0 > 0.0 {
         Mode::Rolling(1.0)
     } else if v0 < 0.0 {

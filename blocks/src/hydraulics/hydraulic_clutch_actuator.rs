@@ -3,12 +3,12 @@
 
 use blocksim_engine::ports::{Input, Output, PortDecl, ZeroCrossing};
 use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, Direction, EventCause, EventCtx, ModelError, ParamKind, ParamSpec,
-    Partials,
+    Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, Direction, EventCause, EventCtx, ModelError, ParamKind,
+    ParamSpec, Partials,
 };
 
 use super::end_stops::{EndStops, STOP_ZCS};
-use super::{finite, flow_coefficient, non_negative, orifice_flow, positive};
+use super::{flow_coefficient, orifice_flow};
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "hydraulic_clutch_actuator",
@@ -36,58 +36,75 @@ pub const SPEC: BlockSpec = BlockSpec {
         spring preload holds it there.\n\
         Defaults are seed 000 Table 1. The inputs are not direct feedthrough.",
     params: &[
-        ParamSpec::optional("piston_mass", ParamKind::Scalar(Some(Dim::MASS)), "0.4 kg", "M_p, > 0"),
-        ParamSpec::optional("piston_area", ParamKind::Scalar(Some(Dim::AREA)), "0.00704 m^2", "A_p, > 0"),
-        ParamSpec::optional("damping", ParamKind::Scalar(Some(Dim::DAMPING)), "30 N*s/m", "D_p, >= 0"),
+        ParamSpec::optional("piston_mass", ParamKind::Scalar(Some(Dim::MASS)), "0.4 kg", "M_p")
+            .bounded(Bound::Positive),
+        ParamSpec::optional("piston_area", ParamKind::Scalar(Some(Dim::AREA)), "0.00704 m^2", "A_p")
+            .bounded(Bound::Positive),
+        ParamSpec::optional("damping", ParamKind::Scalar(Some(Dim::DAMPING)), "30 N*s/m", "D_p")
+            .bounded(Bound::NonNegative),
         ParamSpec::optional(
             "seal_drag_slope",
             ParamKind::Scalar(Some(Dim::AREA)),
             "0.0006 m^2",
-            "dF_drag/dP of eq. 6 (0.0006 N/Pa), >= 0",
-        ),
-        ParamSpec::optional("seal_drag_offset", ParamKind::Scalar(Some(Dim::FORCE)), "30 N", "F_drag at P = 0 (eq. 6)"),
+            "dF_drag/dP of eq. 6 (0.0006 N/Pa)",
+        )
+        .bounded(Bound::NonNegative),
+        ParamSpec::optional("seal_drag_offset", ParamKind::Scalar(Some(Dim::FORCE)), "30 N", "F_drag at P = 0 (eq. 6)")
+            .bounded(Bound::Finite),
         ParamSpec::optional(
             "seal_velocity",
             ParamKind::Scalar(Some(Dim::SPEED)),
             "1 m/s",
-            "a: piston seal damping coefficient, the speed scale of tanh(x2 / a), > 0",
-        ),
+            "a: piston seal damping coefficient, the speed scale of tanh(x2 / a)",
+        )
+        .bounded(Bound::Positive),
         ParamSpec::optional(
             "spring_stiffness",
             ParamKind::Scalar(Some(Dim::STIFFNESS)),
             "151180 N/m",
-            "K_p: return spring, >= 0",
-        ),
+            "K_p: return spring",
+        )
+        .bounded(Bound::NonNegative),
         ParamSpec::optional(
             "spring_preload_position",
             ParamKind::Scalar(Some(Dim::LENGTH)),
             "0.00357 m",
             "x_p0: spring preload as a compression (preload force K_p x_p0)",
-        ),
-        ParamSpec::optional("bulk_modulus", ParamKind::Scalar(Some(Dim::PRESSURE)), "17000 bar", "beta, > 0"),
+        )
+        .bounded(Bound::Finite),
+        ParamSpec::optional("bulk_modulus", ParamKind::Scalar(Some(Dim::PRESSURE)), "17000 bar", "beta")
+            .bounded(Bound::Positive),
         ParamSpec::optional(
             "chamber_volume",
             ParamKind::Scalar(Some(Dim::VOLUME)),
             "0.00005 m^3",
-            "V_0: chamber volume at x1 = 0, > 0",
-        ),
-        ParamSpec::optional("discharge_coefficient", ParamKind::Scalar(Some(Dim::DIMENSIONLESS)), "0.7", "C_d, > 0"),
-        ParamSpec::optional("orifice_area", ParamKind::Scalar(Some(Dim::AREA)), "3.4076e-6 m^2", "A_orifice, > 0"),
-        ParamSpec::optional("density", ParamKind::Scalar(Some(Dim::DENSITY)), "813.79 kg/m^3", "rho, > 0"),
+            "V_0: chamber volume at x1 = 0",
+        )
+        .bounded(Bound::Positive),
+        ParamSpec::optional("discharge_coefficient", ParamKind::Scalar(Some(Dim::DIMENSIONLESS)), "0.7", "C_d")
+            .bounded(Bound::Positive),
+        ParamSpec::optional("orifice_area", ParamKind::Scalar(Some(Dim::AREA)), "3.4076e-6 m^2", "A_orifice")
+            .bounded(Bound::Positive),
+        ParamSpec::optional("density", ParamKind::Scalar(Some(Dim::DENSITY)), "813.79 kg/m^3", "rho")
+            .bounded(Bound::Positive),
         ParamSpec::optional(
             "atmospheric_pressure",
             ParamKind::Scalar(Some(Dim::PRESSURE)),
             "1 bar",
             "P_atm, on the dry side of the piston",
-        ),
-        ParamSpec::optional("piston_outer_radius", ParamKind::Scalar(Some(Dim::LENGTH)), "63.9572 mm", "r_po, > r_pi"),
-        ParamSpec::optional("piston_inner_radius", ParamKind::Scalar(Some(Dim::LENGTH)), "43.0022 mm", "r_pi, >= 0"),
+        )
+        .bounded(Bound::Finite),
+        ParamSpec::optional("piston_outer_radius", ParamKind::Scalar(Some(Dim::LENGTH)), "63.9572 mm", "r_po, > r_pi")
+            .bounded(Bound::Positive),
+        ParamSpec::optional("piston_inner_radius", ParamKind::Scalar(Some(Dim::LENGTH)), "43.0022 mm", "r_pi")
+            .bounded(Bound::NonNegative),
         ParamSpec::optional(
             "fluid_start_radius",
             ParamKind::Scalar(Some(Dim::LENGTH)),
             "37.3126 mm",
-            "r_st: radius where the rotating fluid starts (eq. 8), >= 0",
-        ),
+            "r_st: radius where the rotating fluid starts (eq. 8)",
+        )
+        .bounded(Bound::NonNegative),
         ParamSpec::optional(
             "contact_position",
             ParamKind::Scalar(Some(Dim::LENGTH)),
@@ -98,20 +115,23 @@ pub const SPEC: BlockSpec = BlockSpec {
             "pack_stiffness",
             ParamKind::Scalar(Some(Dim::STIFFNESS)),
             "1e7 N/m",
-            "k_pack: stiffness of the clutch pack (plates and linings) beyond contact (not in seed 000), > 0",
-        ),
+            "k_pack: stiffness of the clutch pack (plates and linings) beyond contact (not in seed 000)",
+        )
+        .bounded(Bound::Positive),
         ParamSpec::optional(
             "transition_pressure",
             ParamKind::Scalar(Some(Dim::PRESSURE)),
             "0.01 bar",
-            "p_t: laminar region of the feed orifice, > 0",
-        ),
+            "p_t: laminar region of the feed orifice",
+        )
+        .bounded(Bound::Positive),
         ParamSpec::optional(
             "p0",
             ParamKind::Scalar(Some(Dim::PRESSURE)),
             "1 bar",
             "initial chamber pressure (the seed starts at the supply pressure u(0))",
-        ),
+        )
+        .bounded(Bound::Finite),
     ],
     inputs: &[
         PortDecl::input("p_supply", "supply pressure command u = p_s (absolute)").dim(Dim::PRESSURE),
@@ -171,11 +191,11 @@ struct ClutchActuator {
 }
 
 fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
-    let area_m2 = positive(ctx, "piston_area")?;
-    let density = positive(ctx, "density")?;
-    let r_outer = positive(ctx, "piston_outer_radius")?;
-    let r_inner = non_negative(ctx, "piston_inner_radius")?;
-    let r_start = non_negative(ctx, "fluid_start_radius")?;
+    let area_m2 = ctx.scalar("piston_area")?;
+    let density = ctx.scalar("density")?;
+    let r_outer = ctx.scalar("piston_outer_radius")?;
+    let r_inner = ctx.scalar("piston_inner_radius")?;
+    let r_start = ctx.scalar("fluid_start_radius")?;
     if r_inner >= r_outer {
         return Err(ctx.error(
             "piston_inner_radius",
@@ -191,27 +211,27 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     let bracket =
         (r_outer.powi(4) - r_inner.powi(4)) / 4.0 - r_start * r_start * (r_outer.powi(2) - r_inner.powi(2)) / 2.0;
     Ok(Box::new(ClutchActuator {
-        mass_kg: positive(ctx, "piston_mass")?,
+        mass_kg: ctx.scalar("piston_mass")?,
         area_m2,
-        damping_n_s_m: non_negative(ctx, "damping")?,
-        drag_slope_m2: non_negative(ctx, "seal_drag_slope")?,
-        drag_offset_n: finite(ctx, "seal_drag_offset")?,
-        seal_velocity_m_s: positive(ctx, "seal_velocity")?,
-        spring_n_m: non_negative(ctx, "spring_stiffness")?,
-        preload_position_m: finite(ctx, "spring_preload_position")?,
-        bulk_modulus_pa: positive(ctx, "bulk_modulus")?,
-        volume_m3: positive(ctx, "chamber_volume")?,
+        damping_n_s_m: ctx.scalar("damping")?,
+        drag_slope_m2: ctx.scalar("seal_drag_slope")?,
+        drag_offset_n: ctx.scalar("seal_drag_offset")?,
+        seal_velocity_m_s: ctx.scalar("seal_velocity")?,
+        spring_n_m: ctx.scalar("spring_stiffness")?,
+        preload_position_m: ctx.scalar("spring_preload_position")?,
+        bulk_modulus_pa: ctx.scalar("bulk_modulus")?,
+        volume_m3: ctx.scalar("chamber_volume")?,
         orifice_coefficient: flow_coefficient(
-            positive(ctx, "discharge_coefficient")?,
-            positive(ctx, "orifice_area")?,
+            ctx.scalar("discharge_coefficient")?,
+            ctx.scalar("orifice_area")?,
             density,
         ),
-        transition_pa: positive(ctx, "transition_pressure")?,
-        atmospheric_pa: finite(ctx, "atmospheric_pressure")?,
+        transition_pa: ctx.scalar("transition_pressure")?,
+        atmospheric_pa: ctx.scalar("atmospheric_pressure")?,
         centrifugal_pa_s2: std::f64::consts::PI * density / area_m2 * bracket,
         contact_m,
-        pack_n_m: positive(ctx, "pack_stiffness")?,
-        p0_pa: finite(ctx, "p0")?,
+        pack_n_m: ctx.scalar("pack_stiffness")?,
+        p0_pa: ctx.scalar("p0")?,
         stops: EndStops::new(0.0, f64::INFINITY),
         contact: false,
     }))

@@ -5,11 +5,11 @@ use std::ops::Range;
 
 use blocksim_engine::ports::{Input, Output, PortDecl, ZeroCrossing};
 use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, Direction, EventCause, EventCtx, ModelError, ParamKind, ParamSpec,
-    Partials, Ports,
+    Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, Direction, EventCause, EventCtx, ModelError, ParamKind,
+    ParamSpec, Partials, Ports,
 };
 
-use super::{finite, non_negative, numbered_like, port_count, positive};
+use super::{numbered_like, MAX_LIKE_PORTS};
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "hydraulic_volume",
@@ -33,21 +33,25 @@ pub const SPEC: BlockSpec = BlockSpec {
         ParamSpec::required(
             "volume",
             ParamKind::Scalar(Some(Dim::VOLUME)),
-            "V0: volume at x = 0 (or the constant volume without a piston), >= 0",
-        ),
+            "V0: volume at x = 0 (or the constant volume without a piston)",
+        )
+        .bounded(Bound::NonNegative),
         ParamSpec::optional(
             "dead_volume",
             ParamKind::Scalar(Some(Dim::VOLUME)),
             "0.01 cm^3",
-            "V_dead: the smallest volume the chamber can have (ports, bores), > 0",
-        ),
+            "V_dead: the smallest volume the chamber can have (ports, bores)",
+        )
+        .bounded(Bound::Positive),
         ParamSpec::optional(
             "bulk_modulus",
             ParamKind::Scalar(Some(Dim::PRESSURE)),
             "17000 bar",
-            "beta: effective bulk modulus of the fluid (seed 000 Table 1: 17000 bar), > 0",
-        ),
-        ParamSpec::optional("p0", ParamKind::Scalar(Some(Dim::PRESSURE)), "1 bar", "initial pressure, >= p_vap"),
+            "beta: effective bulk modulus of the fluid (seed 000 Table 1: 17000 bar)",
+        )
+        .bounded(Bound::Positive),
+        ParamSpec::optional("p0", ParamKind::Scalar(Some(Dim::PRESSURE)), "1 bar", "initial pressure, >= p_vap")
+            .bounded(Bound::Finite),
         ParamSpec::optional(
             "vapour_pressure",
             ParamKind::Scalar(Some(Dim::PRESSURE)),
@@ -58,20 +62,22 @@ pub const SPEC: BlockSpec = BlockSpec {
             "inflows",
             ParamKind::Integer,
             "1",
-            "number of flow inputs counted into the volume: q (one) or q1..qN; 0..256",
-        ),
+            "number of flow inputs counted into the volume: q (one) or q1..qN",
+        )
+        .bounded(Bound::Between(0.0, MAX_LIKE_PORTS as f64)),
         ParamSpec::optional(
             "outflows",
             ParamKind::Integer,
             "0",
-            "number of flow inputs counted out of the volume: qout (one) or qout1..qoutM; 0..256",
-        ),
-        ParamSpec::optional(
+            "number of flow inputs counted out of the volume: qout (one) or qout1..qoutM",
+        )
+        .bounded(Bound::Between(0.0, MAX_LIKE_PORTS as f64)),
+        ParamSpec::omittable(
             "piston_area",
             ParamKind::Scalar(Some(Dim::AREA)),
-            "0 m^2",
-            "A: when set, the volume has inputs x and v and V = V0 + A x; finite, may be negative",
-        ),
+            "A: when set, the volume has inputs x and v and V = V0 + A x; may be negative",
+        )
+        .bounded(Bound::Finite),
     ],
     // The optional piston inputs come before the numbered flows: an absent input keeps the
     // slot its declaration gives it, which only a port ahead of the patterns has.
@@ -116,10 +122,10 @@ struct HydraulicVolume {
 }
 
 fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
-    let volume_m3 = non_negative(ctx, "volume")?;
-    let dead_volume_m3 = positive(ctx, "dead_volume")?;
-    let bulk_modulus_pa = positive(ctx, "bulk_modulus")?;
-    let p0_pa = finite(ctx, "p0")?;
+    let volume_m3 = ctx.scalar("volume")?;
+    let dead_volume_m3 = ctx.scalar("dead_volume")?;
+    let bulk_modulus_pa = ctx.scalar("bulk_modulus")?;
+    let p0_pa = ctx.scalar("p0")?;
     let vapour_pa = ctx.scalar("vapour_pressure")?;
     if vapour_pa == f64::INFINITY {
         return Err(ctx.error("vapour_pressure", "the vapour pressure must be finite or -inf (no clamp)"));
@@ -127,9 +133,9 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     if p0_pa < vapour_pa {
         return Err(ctx.error("p0", format!("p0 = {p0_pa} Pa is below the vapour pressure {vapour_pa} Pa")));
     }
-    let inflows = port_count(ctx, "inflows", 0)?;
-    let outflows = port_count(ctx, "outflows", 0)?;
-    let piston_area_m2 = if ctx.is_set("piston_area") { Some(finite(ctx, "piston_area")?) } else { None };
+    let inflows = ctx.integer("inflows")? as usize;
+    let outflows = ctx.integer("outflows")? as usize;
+    let piston_area_m2 = ctx.optional_scalar("piston_area")?;
     if inflows + outflows == 0 && piston_area_m2.is_none() {
         return Err(ctx
             .error("inflows", "a volume needs at least one flow input or a piston")
@@ -416,5 +422,37 @@ mod tests {
         }
         let Err(e) = build_block(&TYPE, "volume = \"1 bar\"") else { panic!("accepted a pressure") };
         assert_eq!(e.kind, ModelErrorKind::Dimension);
+    }
+
+    #[test]
+    fn bounded_parameters_are_refused_where_written() {
+        // The bounds of the spec, checked before the constructor, at the value's place.
+        for (params, message, line) in [
+            (
+                "volume = \"1 L\"\nbulk_modulus = \"-1 bar\"",
+                "parameter `bulk_modulus` of block `test` must be > 0, not -100000",
+                2,
+            ),
+            ("volume = \"-1 L\"", "parameter `volume` of block `test` must be >= 0, not -0.001", 1),
+            (
+                "volume = \"1 L\"\noutflows = 257",
+                "parameter `outflows` of block `test` must be in [0, 256], not 257",
+                2,
+            ),
+            (
+                "volume = \"1 L\"\npiston_area = \"-inf\"",
+                "parameter `piston_area` of block `test` must be finite, not -inf",
+                2,
+            ),
+        ] {
+            let Err(e) = build_block(&TYPE, params) else { panic!("accepted {params}") };
+            assert_eq!(e.kind, ModelErrorKind::BadValue, "{params}");
+            assert!(e.message.contains(message), "{params}: {}", e.message);
+            let at = e.location.clone().unwrap_or_default();
+            assert!(at.starts_with(&format!("<test>:{line}:")), "{params}: at {at}");
+        }
+        // piston_area may be left out (no piston) or written, 0 included.
+        let b = build_block(&TYPE, "volume = \"1 L\"\ninflows = 0\npiston_area = 0").unwrap();
+        assert_eq!(b.ports(&SPEC).inputs.iter().filter(|p| p.is_connectable()).count(), 2, "x and v");
     }
 }

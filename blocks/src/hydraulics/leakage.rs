@@ -1,9 +1,11 @@
 //! `leakage`: flow through the annular clearance between a spool (or piston) and its bore.
 
 use blocksim_engine::ports::{Input, Output, PortDecl};
-use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Partials};
+use blocksim_engine::{
+    Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Partials,
+};
 
-use super::{flow_coefficient, orifice_flow, positive, Fluid, DENSITY, DISCHARGE_COEFFICIENT, TRANSITION_PRESSURE};
+use super::{flow_coefficient, orifice_flow, Fluid, DENSITY, DISCHARGE_COEFFICIENT, TRANSITION_PRESSURE};
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "leakage",
@@ -18,12 +20,14 @@ pub const SPEC: BlockSpec = BlockSpec {
         q = pi D c_r^3 / (12 mu L) dp, linear in dp.\n\
         Static, no states or events.",
     params: &[
-        ParamSpec::required("diameter", ParamKind::Scalar(Some(Dim::LENGTH)), "D: spool diameter, > 0"),
+        ParamSpec::required("diameter", ParamKind::Scalar(Some(Dim::LENGTH)), "D: spool diameter")
+            .bounded(Bound::Positive),
         ParamSpec::required(
             "radial_clearance",
             ParamKind::Scalar(Some(Dim::LENGTH)),
-            "c_r: radial clearance between spool and bore, > 0",
-        ),
+            "c_r: radial clearance between spool and bore",
+        )
+        .bounded(Bound::Positive),
         ParamSpec::optional(
             "law",
             ParamKind::Text { choices: &["orifice", "laminar"] },
@@ -34,14 +38,16 @@ pub const SPEC: BlockSpec = BlockSpec {
             "length",
             ParamKind::Scalar(Some(Dim::LENGTH)),
             "5 mm",
-            "L: sealing length of the clearance (law = laminar), > 0",
-        ),
+            "L: sealing length of the clearance (law = laminar)",
+        )
+        .bounded(Bound::Positive),
         ParamSpec::optional(
             "viscosity",
             ParamKind::Scalar(Some(Dim::VISCOSITY)),
             "0.025 Pa*s",
-            "mu: dynamic viscosity (law = laminar; ATF near 40 degC), > 0",
-        ),
+            "mu: dynamic viscosity (law = laminar; ATF near 40 degC)",
+        )
+        .bounded(Bound::Positive),
         DISCHARGE_COEFFICIENT,
         DENSITY,
         TRANSITION_PRESSURE,
@@ -74,13 +80,13 @@ struct Leakage {
 }
 
 fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
-    let diameter = positive(ctx, "diameter")?;
-    let clearance = positive(ctx, "radial_clearance")?;
+    let diameter = ctx.scalar("diameter")?;
+    let clearance = ctx.scalar("radial_clearance")?;
     let fluid = Fluid::from_ctx(ctx)?;
     let law = match ctx.text("law")? {
         "laminar" => {
-            let length = positive(ctx, "length")?;
-            let viscosity = positive(ctx, "viscosity")?;
+            let length = ctx.scalar("length")?;
+            let viscosity = ctx.scalar("viscosity")?;
             Law::Laminar {
                 conductance: std::f64::consts::PI * diameter * clearance.powi(3) / (12.0 * viscosity * length),
             }

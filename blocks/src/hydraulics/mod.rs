@@ -8,7 +8,7 @@
 //! volume pressures and the piston motions. Pressures are all absolute or all gauge, as
 //! the model chooses; the defaults (tank at 1 bar, vapour pressure 0 Pa) assume absolute.
 
-use blocksim_engine::{BlockType, BuildCtx, Dim, ModelError, ParamKind, ParamSpec, Port, PortDecl};
+use blocksim_engine::{BlockType, Bound, BuildCtx, Dim, ModelError, ParamKind, ParamSpec, Port, PortDecl};
 
 pub mod end_stops;
 pub mod hydraulic_clutch_actuator;
@@ -61,33 +61,6 @@ pub(crate) fn flow_coefficient(discharge_coefficient: f64, area_m2: f64, density
     discharge_coefficient * area_m2 * (2.0 / density_kg_m3).sqrt()
 }
 
-/// A scalar parameter that must be finite and > 0.
-pub(crate) fn positive(ctx: &BuildCtx, name: &str) -> Result<f64, ModelError> {
-    let v = ctx.scalar(name)?;
-    if !(v.is_finite() && v > 0.0) {
-        return Err(ctx.error(name, format!("`{name}` must be finite and greater than zero, not {v}")));
-    }
-    Ok(v)
-}
-
-/// A scalar parameter that must be finite and >= 0.
-pub(crate) fn non_negative(ctx: &BuildCtx, name: &str) -> Result<f64, ModelError> {
-    let v = ctx.scalar(name)?;
-    if !(v.is_finite() && v >= 0.0) {
-        return Err(ctx.error(name, format!("`{name}` must be finite and at least zero, not {v}")));
-    }
-    Ok(v)
-}
-
-/// A scalar parameter that must be finite.
-pub(crate) fn finite(ctx: &BuildCtx, name: &str) -> Result<f64, ModelError> {
-    let v = ctx.scalar(name)?;
-    if !v.is_finite() {
-        return Err(ctx.error(name, format!("`{name}` must be finite, not {v}")));
-    }
-    Ok(v)
-}
-
 /// The common fluid and restriction parameters of the orifice-type blocks.
 pub(crate) struct Fluid {
     pub discharge_coefficient: f64,
@@ -98,20 +71,11 @@ pub(crate) struct Fluid {
 impl Fluid {
     pub(crate) fn from_ctx(ctx: &BuildCtx) -> Result<Self, ModelError> {
         Ok(Fluid {
-            discharge_coefficient: positive(ctx, "discharge_coefficient")?,
-            density_kg_m3: positive(ctx, "density")?,
-            transition_pa: positive(ctx, "transition_pressure")?,
+            discharge_coefficient: ctx.scalar("discharge_coefficient")?,
+            density_kg_m3: ctx.scalar("density")?,
+            transition_pa: ctx.scalar("transition_pressure")?,
         })
     }
-}
-
-/// A count parameter of like ports, between `min` and [`MAX_LIKE_PORTS`].
-pub(crate) fn port_count(ctx: &BuildCtx, name: &str, min: i64) -> Result<usize, ModelError> {
-    let n = ctx.integer(name)?;
-    if n < min || n > MAX_LIKE_PORTS {
-        return Err(ctx.error(name, format!("`{name}` must be between {min} and {MAX_LIKE_PORTS}, not {n}")));
-    }
-    Ok(n as usize)
 }
 
 /// Names of `n` like ports: `prefix` alone for one, `prefix1..prefixN` otherwise.
@@ -135,20 +99,23 @@ pub(crate) const DISCHARGE_COEFFICIENT: ParamSpec = ParamSpec::optional(
     "discharge_coefficient",
     ParamKind::Scalar(Some(Dim::DIMENSIONLESS)),
     "0.7",
-    "Cd (seed 000 Table 1: 0.7), > 0",
-);
+    "Cd (seed 000 Table 1: 0.7)",
+)
+.bounded(Bound::Positive);
 pub(crate) const DENSITY: ParamSpec = ParamSpec::optional(
     "density",
     ParamKind::Scalar(Some(Dim::DENSITY)),
     "813.79 kg/m^3",
-    "fluid density rho (seed 000 Table 1), > 0",
-);
+    "fluid density rho (seed 000 Table 1)",
+)
+.bounded(Bound::Positive);
 pub(crate) const TRANSITION_PRESSURE: ParamSpec = ParamSpec::optional(
     "transition_pressure",
     ParamKind::Scalar(Some(Dim::PRESSURE)),
     "0.01 bar",
-    "p_t: for |dp| < p_t the flow is linear in dp (laminar region), > 0",
-);
+    "p_t: for |dp| < p_t the flow is linear in dp (laminar region)",
+)
+.bounded(Bound::Positive);
 
 #[cfg(test)]
 mod tests {

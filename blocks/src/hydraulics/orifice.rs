@@ -2,7 +2,7 @@
 
 use blocksim_engine::ports::{Input, Output, PortDecl};
 use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Partials, Ports,
+    Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Partials, Ports,
 };
 
 use super::{flow_coefficient, orifice_flow, Fluid, DENSITY, DISCHARGE_COEFFICIENT, TRANSITION_PRESSURE};
@@ -19,18 +19,18 @@ pub const SPEC: BlockSpec = BlockSpec {
         transition. A is the area parameter, pi D^2 / 4 from `diameter`, or, with \
         area_input = true, the `area` input (negative values count as 0). Static, no states or events.",
     params: &[
-        ParamSpec::optional(
+        ParamSpec::omittable(
             "area",
             ParamKind::Scalar(Some(Dim::AREA)),
-            "0 m^2",
             "A: flow area; give `area` or `diameter` (not both) unless area_input = true",
-        ),
-        ParamSpec::optional(
+        )
+        .bounded(Bound::Positive),
+        ParamSpec::omittable(
             "diameter",
             ParamKind::Scalar(Some(Dim::LENGTH)),
-            "0 m",
             "D: orifice diameter, A = pi D^2 / 4 (seed 002 eq. 3.5)",
-        ),
+        )
+        .bounded(Bound::Positive),
         ParamSpec::optional("area_input", ParamKind::Bool, "false", "take A from the `area` input instead"),
         DISCHARGE_COEFFICIENT,
         DENSITY,
@@ -60,18 +60,15 @@ struct Orifice {
     area_input: bool,
 }
 
-/// The area from `area` or `diameter`, exactly one of them set, finite and > 0.
+/// The area from `area` or `diameter`, exactly one of them set (each bounded > 0).
 pub(crate) fn area_parameter(ctx: &BuildCtx) -> Result<f64, ModelError> {
-    match (ctx.is_set("area"), ctx.is_set("diameter")) {
-        (true, true) => Err(ctx.error("diameter", "give either `area` or `diameter`, not both")),
-        (false, false) => Err(ctx
+    match (ctx.optional_scalar("area")?, ctx.optional_scalar("diameter")?) {
+        (Some(_), Some(_)) => Err(ctx.error("diameter", "give either `area` or `diameter`, not both")),
+        (None, None) => Err(ctx
             .error("area", "the orifice needs a flow area")
             .with_help("add `area = \"3.4 mm^2\"` or `diameter = \"2 mm\"`, or area_input = true")),
-        (true, false) => super::positive(ctx, "area"),
-        (false, true) => {
-            let d = super::positive(ctx, "diameter")?;
-            Ok(std::f64::consts::PI * d * d / 4.0)
-        }
+        (Some(area), None) => Ok(area),
+        (None, Some(d)) => Ok(std::f64::consts::PI * d * d / 4.0),
     }
 }
 

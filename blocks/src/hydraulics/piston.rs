@@ -3,12 +3,12 @@
 
 use blocksim_engine::ports::{Input, Output, PortDecl};
 use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, Direction, EventCtx, ModelError, ParamKind, ParamSpec, Partials,
-    Ports,
+    Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, Direction, EventCtx, ModelError, ParamKind, ParamSpec,
+    Partials, Ports,
 };
 
 use super::end_stops::EndStops;
-use super::{finite, non_negative, numbered_like, positive, MAX_LIKE_PORTS};
+use super::{numbered_like, MAX_LIKE_PORTS};
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "piston",
@@ -29,40 +29,45 @@ pub const SPEC: BlockSpec = BlockSpec {
         no modes.\n\
         Outputs are the states, so no input is direct feedthrough.",
     params: &[
-        ParamSpec::required(
-            "mass",
-            ParamKind::Scalar(Some(Dim::MASS)),
-            "m: moving mass (spool plus solenoid core), > 0",
-        ),
+        ParamSpec::required("mass", ParamKind::Scalar(Some(Dim::MASS)), "m: moving mass (spool plus solenoid core)")
+            .bounded(Bound::Positive),
         ParamSpec::required(
             "areas",
             ParamKind::List(Some(Dim::AREA)),
             "A_i: one signed area per pressure input p1..pN (`p` for one); at most 256",
-        ),
-        ParamSpec::optional("spring_stiffness", ParamKind::Scalar(Some(Dim::STIFFNESS)), "0 N/m", "k, >= 0"),
+        )
+        .bounded(Bound::Finite),
+        ParamSpec::optional("spring_stiffness", ParamKind::Scalar(Some(Dim::STIFFNESS)), "0 N/m", "k")
+            .bounded(Bound::NonNegative),
         ParamSpec::optional(
             "spring_preload",
             ParamKind::Scalar(Some(Dim::FORCE)),
             "0 N",
             "F_0: spring force at x = 0, towards -x when positive",
-        ),
-        ParamSpec::optional("damping", ParamKind::Scalar(Some(Dim::DAMPING)), "0 N*s/m", "c: viscous damping, >= 0"),
+        )
+        .bounded(Bound::Finite),
+        ParamSpec::optional("damping", ParamKind::Scalar(Some(Dim::DAMPING)), "0 N*s/m", "c: viscous damping")
+            .bounded(Bound::NonNegative),
         ParamSpec::optional(
             "friction_force",
             ParamKind::Scalar(Some(Dim::FORCE)),
             "0 N",
-            "F_c: friction against the motion at speeds well above v_c, >= 0",
-        ),
+            "F_c: friction against the motion at speeds well above v_c",
+        )
+        .bounded(Bound::NonNegative),
         ParamSpec::optional(
             "friction_velocity",
             ParamKind::Scalar(Some(Dim::SPEED)),
             "1 mm/s",
-            "v_c: speed scale of the tanh friction, > 0",
-        ),
+            "v_c: speed scale of the tanh friction",
+        )
+        .bounded(Bound::Positive),
         ParamSpec::optional("lower_stop", ParamKind::Scalar(Some(Dim::LENGTH)), "-inf", "lower end stop; -inf: none"),
         ParamSpec::optional("upper_stop", ParamKind::Scalar(Some(Dim::LENGTH)), "inf", "upper end stop; inf: none"),
-        ParamSpec::optional("x0", ParamKind::Scalar(Some(Dim::LENGTH)), "0 m", "initial position, between the stops"),
-        ParamSpec::optional("v0", ParamKind::Scalar(Some(Dim::SPEED)), "0 m/s", "initial velocity"),
+        ParamSpec::optional("x0", ParamKind::Scalar(Some(Dim::LENGTH)), "0 m", "initial position, between the stops")
+            .bounded(Bound::Finite),
+        ParamSpec::optional("v0", ParamKind::Scalar(Some(Dim::SPEED)), "0 m/s", "initial velocity")
+            .bounded(Bound::Finite),
         ParamSpec::optional(
             "external_force",
             ParamKind::Bool,
@@ -114,9 +119,6 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     if areas.is_empty() || areas.len() as i64 > MAX_LIKE_PORTS {
         return Err(ctx.error("areas", format!("`areas` needs 1 to {MAX_LIKE_PORTS} areas, found {}", areas.len())));
     }
-    if let Some(i) = areas.iter().position(|a| !a.is_finite()) {
-        return Err(ctx.error("areas", format!("areas[{i}] is not finite")));
-    }
     let lower = ctx.scalar("lower_stop")?;
     let upper = ctx.scalar("upper_stop")?;
     if lower.is_nan() || upper.is_nan() || lower == f64::INFINITY || upper == f64::NEG_INFINITY {
@@ -127,21 +129,21 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     if lower >= upper {
         return Err(ctx.error("lower_stop", format!("the lower stop {lower} m is not below the upper stop {upper} m")));
     }
-    let x0_m = finite(ctx, "x0")?;
+    let x0_m = ctx.scalar("x0")?;
     if x0_m < lower || x0_m > upper {
         return Err(ctx.error("x0", format!("x0 = {x0_m} m is outside the stops [{lower}, {upper}] m")));
     }
     Ok(Box::new(Piston {
-        mass_kg: positive(ctx, "mass")?,
+        mass_kg: ctx.scalar("mass")?,
         areas_m2: areas.to_vec(),
-        stiffness_n_m: non_negative(ctx, "spring_stiffness")?,
-        preload_n: finite(ctx, "spring_preload")?,
-        damping_n_s_m: non_negative(ctx, "damping")?,
-        friction_n: non_negative(ctx, "friction_force")?,
-        friction_velocity_m_s: positive(ctx, "friction_velocity")?,
+        stiffness_n_m: ctx.scalar("spring_stiffness")?,
+        preload_n: ctx.scalar("spring_preload")?,
+        damping_n_s_m: ctx.scalar("damping")?,
+        friction_n: ctx.scalar("friction_force")?,
+        friction_velocity_m_s: ctx.scalar("friction_velocity")?,
         external_force: ctx.boolean("external_force")?,
         x0_m,
-        v0_m_s: finite(ctx, "v0")?,
+        v0_m_s: ctx.scalar("v0")?,
         stops: EndStops::new(lower, upper),
     }))
 }

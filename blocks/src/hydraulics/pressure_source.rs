@@ -3,10 +3,8 @@
 
 use blocksim_engine::ports::{Input, Output, PortDecl};
 use blocksim_engine::{
-    Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Partials, Ports,
+    Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Partials, Ports,
 };
-
-use super::finite;
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "pressure_source",
@@ -27,8 +25,9 @@ pub const SPEC: BlockSpec = BlockSpec {
             "pressure",
             ParamKind::Scalar(Some(Dim::PRESSURE)),
             "1 bar",
-            "the constant pressure (source = constant), finite",
-        ),
+            "the constant pressure (source = constant)",
+        )
+        .bounded(Bound::Finite),
     ],
     inputs: &[PortDecl::input("p_command", "pressure to deliver (only with source = input)")
         .dim(Dim::PRESSURE)
@@ -57,7 +56,7 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
             }
             None
         }
-        _ => Some(finite(ctx, "pressure")?),
+        _ => Some(ctx.scalar("pressure")?),
     };
     Ok(Box::new(PressureSource { constant_pa }))
 }

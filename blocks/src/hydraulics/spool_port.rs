@@ -1,11 +1,11 @@
 //! `spool_port`: a valve port metered by a spool land, opening area from the spool position.
 
 use blocksim_engine::ports::{Input, Output, PortDecl};
-use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Partials};
-
-use super::{
-    finite, flow_coefficient, orifice_flow, positive, Fluid, DENSITY, DISCHARGE_COEFFICIENT, TRANSITION_PRESSURE,
+use blocksim_engine::{
+    Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Partials,
 };
+
+use super::{flow_coefficient, orifice_flow, Fluid, DENSITY, DISCHARGE_COEFFICIENT, TRANSITION_PRESSURE};
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "spool_port",
@@ -21,18 +21,21 @@ pub const SPEC: BlockSpec = BlockSpec {
         Flow: the law of `orifice` (seed 002 eq. 3.5) with area A, dp = p_a - p_b, \
         q = Cd A sqrt(2 |dp| / rho) sign(dp), linear below |dp| = p_t. Static.",
     params: &[
-        ParamSpec::required("diameter", ParamKind::Scalar(Some(Dim::LENGTH)), "D: spool land diameter, > 0"),
+        ParamSpec::required("diameter", ParamKind::Scalar(Some(Dim::LENGTH)), "D: spool land diameter")
+            .bounded(Bound::Positive),
         ParamSpec::required(
             "radial_clearance",
             ParamKind::Scalar(Some(Dim::LENGTH)),
-            "c_r: radial clearance between land and bore, > 0",
-        ),
+            "c_r: radial clearance between land and bore",
+        )
+        .bounded(Bound::Positive),
         ParamSpec::optional(
             "overlap",
             ParamKind::Scalar(Some(Dim::LENGTH)),
             "0 m",
             "spool travel (in the opening direction) before the port opens; negative: underlap",
-        ),
+        )
+        .bounded(Bound::Finite),
         ParamSpec::optional(
             "opens",
             ParamKind::Text { choices: &["positive", "negative"] },
@@ -89,9 +92,9 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
         return Err(ctx.error("max_opening", format!("`max_opening` must be greater than zero, not {max_opening_m}")));
     }
     Ok(Box::new(SpoolPort {
-        diameter_m: positive(ctx, "diameter")?,
-        clearance_m: positive(ctx, "radial_clearance")?,
-        overlap_m: finite(ctx, "overlap")?,
+        diameter_m: ctx.scalar("diameter")?,
+        clearance_m: ctx.scalar("radial_clearance")?,
+        overlap_m: ctx.scalar("overlap")?,
         opening_sign: if ctx.text("opens")? == "negative" { -1.0 } else { 1.0 },
         max_opening_m,
         unit_coefficient: flow_coefficient(fluid.discharge_coefficient, 1.0, fluid.density_kg_m3),

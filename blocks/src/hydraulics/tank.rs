@@ -1,9 +1,9 @@
 //! `tank`: the reservoir (sump) that exhaust and leakage flows return to.
 
 use blocksim_engine::ports::{Output, PortDecl};
-use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Partials};
-
-use super::finite;
+use blocksim_engine::{
+    Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Partials,
+};
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "tank",
@@ -13,12 +13,8 @@ pub const SPEC: BlockSpec = BlockSpec {
         change its pressure. The default 1 bar is atmospheric in absolute pressures (the \
         convention of seed 000, P_atm = 1 bar); write 0 Pa when the model uses gauge pressures. \
         Static, no states or events.",
-    params: &[ParamSpec::optional(
-        "pressure",
-        ParamKind::Scalar(Some(Dim::PRESSURE)),
-        "1 bar",
-        "reservoir pressure, finite",
-    )],
+    params: &[ParamSpec::optional("pressure", ParamKind::Scalar(Some(Dim::PRESSURE)), "1 bar", "reservoir pressure")
+        .bounded(Bound::Finite)],
     inputs: &[],
     outputs: &[PortDecl::output("p", "reservoir pressure").dim(Dim::PRESSURE)],
     ..BlockSpec::EMPTY
@@ -34,7 +30,7 @@ struct Tank {
 }
 
 fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
-    Ok(Box::new(Tank { pressure_pa: finite(ctx, "pressure")? }))
+    Ok(Box::new(Tank { pressure_pa: ctx.scalar("pressure")? }))
 }
 
 impl Block for Tank {
