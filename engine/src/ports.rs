@@ -171,10 +171,12 @@ impl Input {
     }
     /// Input number `index` of a block whose ports are numbered (`in1..inN`: `nth(0)` is
     /// `in1`), or that lists its own.
+    #[inline]
     pub const fn nth(index: usize) -> Input {
         Input(index)
     }
     /// Its position among the block's inputs (the column of the input partials).
+    #[inline]
     pub const fn index(self) -> usize {
         self.0
     }
@@ -186,10 +188,12 @@ impl Output {
         Output(position_of!(spec.outputs, name, "output"))
     }
     /// Output number `index` of a block whose outputs are numbered or listed by the block.
+    #[inline]
     pub const fn nth(index: usize) -> Output {
         Output(index)
     }
     /// Its position among the block's outputs (the row of the output partials).
+    #[inline]
     pub const fn index(self) -> usize {
         self.0
     }
@@ -202,10 +206,12 @@ impl ZeroCrossing {
     }
     /// Function number `index` of a block whose functions are not declared (one per
     /// transition of a state machine).
+    #[inline]
     pub const fn nth(index: usize) -> ZeroCrossing {
         ZeroCrossing(index)
     }
     /// Its position among the block's zero-crossing functions.
+    #[inline]
     pub const fn index(self) -> usize {
         self.0
     }
@@ -243,23 +249,28 @@ impl Flange {
         }
     }
     /// Its position among the block's flanges (the index a coupling row's terms take).
+    #[inline]
     pub const fn index(self) -> usize {
         self.index
     }
     /// Its declared name.
+    #[inline]
     pub const fn name(self) -> &'static str {
         self.name
     }
     /// The input that holds its shaft's angle (rad).
+    #[inline]
     pub const fn angle(self) -> Input {
         self.angle
     }
     /// The input that holds its shaft's speed (rad/s).
+    #[inline]
     pub const fn speed(self) -> Input {
         self.speed
     }
     /// The output for the torque the block applies to the flange (N m, positive
     /// accelerates it).
+    #[inline]
     pub const fn torque(self) -> Output {
         self.torque
     }
@@ -288,19 +299,23 @@ impl Coupling {
         }
     }
     /// Its position among the block's couplings.
+    #[inline]
     pub const fn index(self) -> usize {
         self.index
     }
     /// Its declared name.
+    #[inline]
     pub const fn name(self) -> &'static str {
         self.name
     }
     /// The input that holds the torque it transmits from its first flange to the others
     /// (N m; the constraint multiplier), current from stage 1 on, zero while released.
+    #[inline]
     pub const fn torque(self) -> Input {
         self.torque
     }
     /// Report its state (stage 0), from the block's current mode.
+    #[inline]
     pub fn set_state(self, y: &mut [f64], state: CouplingState) {
         let base = self.state.0;
         y[base] = if state.engaged { 1.0 } else { 0.0 };
@@ -315,22 +330,26 @@ macro_rules! index_slice_by {
     ($handle:ty) => {
         impl Index<$handle> for [f64] {
             type Output = f64;
+            #[inline]
             fn index(&self, at: $handle) -> &f64 {
                 &self[at.0]
             }
         }
         impl IndexMut<$handle> for [f64] {
+            #[inline]
             fn index_mut(&mut self, at: $handle) -> &mut f64 {
                 &mut self[at.0]
             }
         }
         impl Index<$handle> for Vec<f64> {
             type Output = f64;
+            #[inline]
             fn index(&self, at: $handle) -> &f64 {
                 &self[at.0]
             }
         }
         impl IndexMut<$handle> for Vec<f64> {
+            #[inline]
             fn index_mut(&mut self, at: $handle) -> &mut f64 {
                 &mut self[at.0]
             }
