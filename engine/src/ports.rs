@@ -79,7 +79,9 @@ impl PortDecl {
         self.stage = stage;
         self
     }
-    /// The same input, which an instance may leave out.
+    /// The same input, which an instance may leave out. Its slot is its position in the
+    /// declaration, so it must come before a numbered pattern (`in1..inN`), whose length
+    /// varies.
     pub const fn optional(mut self) -> Self {
         self.optional = true;
         self
