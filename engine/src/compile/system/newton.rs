@@ -210,3 +210,75 @@ impl System {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `x_k^2 + coupling x_0 x_1 = target_k` (the coupling only with two unknowns).
+    struct Squares {
+        x: Vec<f64>,
+        target: Vec<f64>,
+        coupling: f64,
+    }
+
+    impl AlgebraicProblem for Squares {
+        fn len(&self) -> usize {
+            self.x.len()
+        }
+        fn unknown(&self, k: usize) -> f64 {
+            self.x[k]
+        }
+        fn set_unknown(&mut self, k: usize, value: f64) {
+            self.x[k] = value;
+        }
+        fn residuals(&mut self, r: &mut [f64]) {
+            let cross = if self.x.len() > 1 { self.coupling * self.x[0] * self.x[1] } else { 0.0 };
+            for k in 0..self.x.len() {
+                r[k] = self.x[k] * self.x[k] + cross - self.target[k];
+            }
+        }
+    }
+
+    #[test]
+    fn converges_quadratically_to_the_root_from_the_last_solution() {
+        // x0^2 + x0 x1 = 6, x1^2 + x0 x1 = 3: x = (2, 1).
+        let mut p = Squares { x: vec![1.5, 1.5], target: vec![6.0, 3.0], coupling: 1.0 };
+        let mut newton = Newton::new(2);
+        assert_eq!(newton.solve(&mut p), Ok(()));
+        assert!((p.x[0] - 2.0).abs() < 1e-11 && (p.x[1] - 1.0).abs() < 1e-11, "{:?}", p.x);
+    }
+
+    /// A residual of 1 whatever the unknown: its Jacobian is exactly zero.
+    struct Unreachable(f64);
+
+    impl AlgebraicProblem for Unreachable {
+        fn len(&self) -> usize {
+            1
+        }
+        fn unknown(&self, _k: usize) -> f64 {
+            self.0
+        }
+        fn set_unknown(&mut self, _k: usize, value: f64) {
+            self.0 = value;
+        }
+        fn residuals(&mut self, r: &mut [f64]) {
+            r[0] = 1.0;
+        }
+    }
+
+    #[test]
+    fn a_singular_jacobian_fails_with_the_residual_where_it_stopped() {
+        let mut p = Unreachable(0.25);
+        assert_eq!(Newton::new(1).solve(&mut p), Err(1.0));
+        assert_eq!(p.0, 0.25, "the unknown is left where it was");
+    }
+
+    #[test]
+    fn no_root_runs_out_of_iterations() {
+        // x^2 = -1 from x = 0.5: Newton wanders on the real line and never converges.
+        let mut p = Squares { x: vec![0.5], target: vec![-1.0], coupling: 0.0 };
+        let residual = Newton::new(1).solve(&mut p).expect_err("x^2 = -1 has no real root");
+        assert!(residual >= 1.0, "|x^2 + 1| >= 1 everywhere, not {residual}");
+    }
+}
