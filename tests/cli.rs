@@ -251,6 +251,22 @@ fn check_blocks_graph_and_compare() {
     let out = blocksim(&["blocks", "saturatoin"]);
     assert_eq!(out.status.code(), Some(2));
     assert!(stderr(&out).contains("did you mean `saturation`?"));
+    // One declaration: each port with its unit, stage and feedthrough, the flanges, the
+    // zero crossings by name and direction, parameter bounds; never an internal port.
+    let out = blocksim(&["blocks", "dry_clutch"]);
+    let text = stdout(&out);
+    for line in [
+        "normal_force   force [N], feedthrough",
+        "torque         torque [N*m], stage 1",
+        "flange_b       driven side",
+        "lock-up        w_a = w_b while locked",
+        "breakaway      falling: locked: the static capacity falls below the transmitted torque",
+        "mu_s           dimensionless [1]; >= 0; optional",
+        "n              integer; >= 1; default 2",
+    ] {
+        assert!(text.contains(line), "missing `{line}` in:\n{text}");
+    }
+    assert!(!text.contains('@'), "{text}");
 
     let out = blocksim(&["graph", p, "--format", "dot"]);
     let dot = stdout(&out);
