@@ -26,6 +26,8 @@ Events: each entry of `events` is a zero-crossing function `when` with a directi
 (\"rising\", \"falling\" or \"both\"); when it crosses, the assignments in `set` are
 evaluated with the values just before the event and then applied together, to states
 (a reset) or discrete variables (which only events change).
+The event log names event i's function `event<i>` (`event0` first), as the message
+\"event i (...)\" it logs.
 Example (bouncing ball):
   states = { x = 10.0, v = 0.0 }
   derivatives = { x = \"v\", v = \"-g\" }
@@ -577,6 +579,11 @@ impl Block for Equations {
         self.events[index].direction
     }
 
+    /// Events have no names in the model: `event<index>`, as the message logged.
+    fn zero_crossing_name(&self, index: usize) -> Option<String> {
+        (index < self.events.len()).then(|| format!("event{index}"))
+    }
+
     fn zero_crossings(&self, ctx: &Ctx, z: &mut [f64]) {
         let banks = [ctx.x, ctx.u, &self.discrete[..]];
         for (zi, e) in z.iter_mut().zip(&self.events) {
@@ -670,6 +677,8 @@ events = [{ when = "x", direction = "falling", set = { v = "-e*v", n = "n + 1" }
         );
         assert_eq!(b.num_zero_crossings(), 1);
         assert_eq!(b.zero_crossing_direction(0), Direction::Falling);
+        assert_eq!(b.zero_crossing_name(0).as_deref(), Some("event0"));
+        assert_eq!(b.zero_crossing_name(1), None);
         let mut x = [0.0, -3.0];
         let mut msgs = Vec::new();
         let mut ev = EventCtx::new(
@@ -689,6 +698,20 @@ events = [{ when = "x", direction = "falling", set = { v = "-e*v", n = "n + 1" }
         b.outputs(&Ctx { t: 0.3, x: &x, u: &[] }, &mut y);
         assert_eq!(y[1], 1.0);
         assert!(msgs[0].contains("n = 1"), "{msgs:?}");
+    }
+
+    #[test]
+    fn events_are_named_by_index() {
+        let b = built(
+            r#"
+states = { x = 1.0 }
+derivatives = { x = "-1" }
+events = [{ when = "x - 0.5", direction = "falling" }, { when = "x", direction = "rising" }]
+"#,
+        );
+        let names: Vec<_> = (0..b.num_zero_crossings()).map(|i| b.zero_crossing_name(i).unwrap()).collect();
+        assert_eq!(names, ["event0", "event1"]);
+        assert_eq!(b.zero_crossing_direction(1), Direction::Rising, "the same order as the functions");
     }
 
     #[test]

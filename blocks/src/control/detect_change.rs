@@ -96,6 +96,10 @@ impl Block for DetectChange {
         self.edge.direction()
     }
 
+    fn zero_crossing_name(&self, index: usize) -> Option<String> {
+        (index == ZC_EDGE.index() && self.edge.has_zero_crossing()).then(|| "edge".to_string())
+    }
+
     fn zero_crossings(&self, ctx: &Ctx, z: &mut [f64]) {
         if self.edge.has_zero_crossing() {
             z[ZC_EDGE] = self.edge.zero_crossing(ctx.u[IN]);
@@ -155,6 +159,7 @@ mod tests {
         let mut b = build(&TYPE, "trigger = \"rising\"\nwidth = \"1 ms\"");
         assert_eq!(b.num_zero_crossings(), 1);
         assert_eq!(b.zero_crossing_direction(0), Direction::Rising);
+        assert_eq!(b.zero_crossing_name(ZC_EDGE.index()).as_deref(), Some("edge"));
         settle(b.as_mut(), 0.0, &mut [], &[0.0]);
         let rising = EventCause::ZeroCrossing { index: ZC_EDGE, direction: Direction::Rising };
         assert_eq!(event(b.as_mut(), 0.5, rising, &mut [], &[0.5]).len(), 1);

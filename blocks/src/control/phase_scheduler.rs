@@ -127,6 +127,10 @@ impl Block for PhaseScheduler {
         self.edge.direction()
     }
 
+    fn zero_crossing_name(&self, index: usize) -> Option<String> {
+        (index == ZC_TRIGGER.index() && self.edge.has_zero_crossing()).then(|| "trigger".to_string())
+    }
+
     fn zero_crossings(&self, ctx: &Ctx, z: &mut [f64]) {
         if self.edge.has_zero_crossing() {
             z[ZC_TRIGGER] = self.edge.zero_crossing(ctx.u[TRIGGER]);
@@ -222,6 +226,8 @@ mod tests {
     fn located_trigger_crossing() {
         let mut b = build(&TYPE, "boundaries = [0.5]\ntrigger = \"falling\"\nthreshold = 2");
         assert_eq!(b.zero_crossing_direction(0), Direction::Falling);
+        assert_eq!(b.num_zero_crossings(), 1);
+        assert_eq!(b.zero_crossing_name(ZC_TRIGGER.index()).as_deref(), Some("trigger"));
         let mut z = [f64::NAN];
         b.zero_crossings(&Ctx { t: 0.0, x: &[], u: &[3.0] }, &mut z);
         assert_eq!(z[0], 1.0);

@@ -541,6 +541,16 @@ impl Block for Pid {
         Direction::Both
     }
 
+    fn zero_crossing_name(&self, index: usize) -> Option<String> {
+        let name = match ZeroCrossing::nth(index) {
+            i if self.inputs.tracking && i == self.track_zc() => "track_enable",
+            ZC_UPPER if self.law.limited() => "upper_limit",
+            ZC_LOWER if self.law.limited() => "lower_limit",
+            _ => return None,
+        };
+        Some(name.to_string())
+    }
+
     fn zero_crossings(&self, ctx: &Ctx, z: &mut [f64]) {
         if self.law.limited() {
             let v = self.unlimited(ctx.x, ctx.u);
@@ -701,6 +711,9 @@ mod tests {
         let mut b = build(&TYPE, "Kp = 1\nKi = 4\nupper = 1\nlower = -1");
         assert!(b.has_modes());
         assert_eq!(b.num_zero_crossings(), 2);
+        let names: Vec<_> = (0..2).map(|i| b.zero_crossing_name(i).unwrap()).collect();
+        assert_eq!(names, ["upper_limit", "lower_limit"]);
+        assert_eq!(b.zero_crossing_name(ZC_UPPER.index()).as_deref(), Some("upper_limit"));
         let mut x = [0.5];
         let u = [2.0, 0.0];
         // v = 2 + 0.5 = 2.5 > 1: free until the event says otherwise.
@@ -740,6 +753,7 @@ mod tests {
         assert_eq!(connectable, ["setpoint", "measurement", "track", "track_enable"]);
         assert_eq!(ports.inputs[FEEDFORWARD.index()].role, PortRole::Absent);
         assert_eq!(b.num_zero_crossings(), 1);
+        assert_eq!(b.zero_crossing_name(0).as_deref(), Some("track_enable"), "no limits: tracking's is the only one");
         let mut x = [0.0, 0.2];
         assert!(settle(b.as_mut(), 0.0, &mut x, &[1.0, 0.5, 0.0, 7.0, 0.0]).is_empty());
         assert_eq!(settle(b.as_mut(), 1.0, &mut x, &[1.0, 0.5, 0.0, 7.0, 1.0]), ["tracking"]);
@@ -757,6 +771,8 @@ mod tests {
     fn tracking_from_the_start_then_saturated_release() {
         let mut b = build(&TYPE, "Kp = 1\nKi = 2\nupper = 5\ntracking = true");
         assert_eq!(b.num_zero_crossings(), 3, "two limits, then track_enable");
+        let names: Vec<_> = (0..3).map(|i| b.zero_crossing_name(i).unwrap()).collect();
+        assert_eq!(names, ["upper_limit", "lower_limit", "track_enable"]);
         let mut x = [0.0];
         assert_eq!(settle(b.as_mut(), 0.0, &mut x, &[1.0, 0.0, 0.0, 9.0, 1.0]), ["tracking"], "enabled at the start");
         let tracking = outputs(&SPEC, b.as_ref(), 0.0, &x, &[1.0, 0.0, 0.0, 9.0, 1.0])[0];

@@ -33,6 +33,9 @@ signal) are a step +-1 that only event iteration sees (use them for signals that
 events). A rising crossing fires the transition at the located time, even if the loop stopped
 exactly on the root of a strict comparison; event iteration (ModeCheck) fires conditions that
 become true by jumps at events and at the start.
+The event log names a transition's function after its states (`opening_to_synchronising`),
+with `a_or_b` for a list of `from` states and `any` for \"*\" (`any_to_opening`); transitions
+between the same states are numbered in the order written (`a_to_b_1`, `a_to_b_2`).
 from: a state name, an array of names, or \"*\" (every state except `to`; to re-enter a state,
 restarting `elapsed`, list it explicitly). Outputs: port `state` (index of the current state in
 `states`, the first is 0), port `elapsed`, and one port per entry of `outputs`, each giving a
@@ -108,6 +111,8 @@ struct Transition {
     /// comparison: the zero-crossing function.
     guard: CompiledExpr,
     text: String,
+    /// The name of its zero-crossing function, for the event log: `from_to_to`.
+    name: String,
 }
 
 #[derive(Clone)]
@@ -293,23 +298,48 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
             let to = state_index(ctx, &states, field("to")?, "to")?;
             let from_v = field("from")?;
             let mut from = vec![false; states.len()];
-            match &from_v.value {
+            // The source as the model names it: the state, the states joined by `_or_`,
+            // `any` for "*".
+            let source = match &from_v.value {
                 Value::String(s) if s == "*" => {
                     from.iter_mut().enumerate().for_each(|(i, f)| *f = i != to);
+                    "any".to_string()
                 }
                 Value::Array(list) => {
+                    let mut listed = Vec::with_capacity(list.len());
                     for s in list {
-                        from[state_index(ctx, &states, s, "from")?] = true;
+                        let i = state_index(ctx, &states, s, "from")?;
+                        from[i] = true;
+                        listed.push(states[i].as_str());
+                    }
+                    if listed.is_empty() {
+                        "none".to_string()
+                    } else {
+                        listed.join("_or_")
                     }
                 }
-                _ => from[state_index(ctx, &states, from_v, "from")?] = true,
-            }
+                _ => {
+                    let i = state_index(ctx, &states, from_v, "from")?;
+                    from[i] = true;
+                    states[i].clone()
+                }
+            };
+            let name = format!("{source}_to_{}", states[to]);
             let when_v = field("when")?;
             let parsed = parse(when_v, "`when`")?;
             let when = compile(&parsed, when_v)?;
             let guard = compile(&guard(&parsed), when_v)?;
             let text = expression_text(ctx, when_v, "`when`")?;
-            transitions.push(Transition { from, to, when, guard, text });
+            transitions.push(Transition { from, to, when, guard, text, name });
+        }
+    }
+    // Transitions between the same states (with different conditions) are told apart by
+    // their number among them, in the order written: a_to_b_1, a_to_b_2.
+    let names: Vec<String> = transitions.iter().map(|tr| tr.name.clone()).collect();
+    for (k, tr) in transitions.iter_mut().enumerate() {
+        if names.iter().filter(|n| **n == names[k]).count() > 1 {
+            let nth = names[..=k].iter().filter(|n| **n == names[k]).count();
+            tr.name = format!("{}_{nth}", names[k]);
         }
     }
 
@@ -419,6 +449,10 @@ impl Block for StateMachine {
         Direction::Rising
     }
 
+    fn zero_crossing_name(&self, index: usize) -> Option<String> {
+        self.transitions.get(index).map(|tr| tr.name.clone())
+    }
+
     /// Transitions that do not leave the current state are held at -1: they cannot fire.
     fn zero_crossings(&self, ctx: &Ctx, z: &mut [f64]) {
         let elapsed = self.elapsed(ctx.t);
@@ -483,6 +517,11 @@ outputs = { clutch = { engaged = 1, opening = 0, synchronising = 0, closing = "m
         assert_eq!(dims, [Some(Dim::DIMENSIONLESS), Some(Dim::TIME), None]);
         assert!(ports.inputs.iter().all(|p| !p.feedthrough), "outputs read no input");
         assert_eq!(b.num_zero_crossings(), 4);
+        let names: Vec<_> = (0..4).map(|k| b.zero_crossing_name(k).unwrap()).collect();
+        assert_eq!(
+            names,
+            ["any_to_opening", "opening_to_synchronising", "synchronising_to_closing", "closing_to_engaged"]
+        );
         assert!(settle(b.as_mut(), 0.0, &mut [], &[0.0, 0.0]).is_empty());
         assert_eq!(outputs(&SPEC, b.as_ref(), 0.5, &[], &[0.0, 0.0]), [0.0, 0.5, 1.0]);
         // Request pulse at 1 s.
@@ -523,6 +562,29 @@ transitions = [
         assert_eq!(zero_crossings(&SPEC, b.as_ref(), 0.0, &[], &[3.0, 1.0]), [-1.0, -1.0]);
         assert_eq!(zero_crossings(&SPEC, b.as_ref(), 0.0, &[], &[5.0, 1.0]), [-3.0, -1.0]);
         assert_eq!(b.zero_crossing_direction(0), Direction::Rising);
+        assert_eq!(b.zero_crossing_name(0).as_deref(), Some("s0_to_s1"));
+        assert_eq!(b.zero_crossing_name(1).as_deref(), Some("s1_to_s0"));
+    }
+
+    #[test]
+    fn transitions_are_named_after_their_states() {
+        let b = build(
+            &TYPE,
+            r#"
+inputs = ["a"]
+states = ["idle", "run", "stop"]
+transitions = [
+  { from = ["idle", "stop"], to = "run", when = "a > 1" },
+  { from = "run", to = "stop", when = "a < 0" },
+  { from = "*", to = "idle", when = "a > 5" },
+  { from = "run", to = "stop", when = "elapsed > 2 s" },
+  { from = [], to = "stop", when = "a > 9" },
+]
+"#,
+        );
+        let names: Vec<_> = (0..5).map(|k| b.zero_crossing_name(k).unwrap()).collect();
+        assert_eq!(names, ["idle_or_stop_to_run", "run_to_stop_1", "any_to_idle", "run_to_stop_2", "none_to_stop"]);
+        assert_eq!(b.zero_crossing_name(5), None);
     }
 
     #[test]

@@ -140,6 +140,17 @@ impl Block for WindowIntegral {
         }
     }
 
+    fn zero_crossing_name(&self, index: usize) -> Option<String> {
+        let name = if self.start.has_zero_crossing() && index == START_ZC.index() {
+            "start"
+        } else if self.stop.has_zero_crossing() && index == self.stop_index().index() {
+            "stop"
+        } else {
+            return None;
+        };
+        Some(name.to_string())
+    }
+
     fn zero_crossings(&self, ctx: &Ctx, z: &mut [f64]) {
         if self.start.has_zero_crossing() {
             z[START_ZC] = self.start.zero_crossing(ctx.u[IN_START]);
@@ -198,6 +209,9 @@ mod tests {
     #[test]
     fn integrates_from_a_start_edge_to_a_stop_edge() {
         let mut b = build(&TYPE, "start_threshold = 2.5\nstop_threshold = 1.5");
+        assert_eq!(b.num_zero_crossings(), 2);
+        let names: Vec<_> = (0..2).map(|i| b.zero_crossing_name(i).unwrap()).collect();
+        assert_eq!(names, ["start", "stop"]);
         let mut x = [0.0];
         assert!(event(b.as_mut(), 0.0, EventCause::ModeCheck, &mut x, &[5.0, 0.0, 0.0]).is_empty(), "levels recorded");
         let mut dx = [f64::NAN];
@@ -243,6 +257,7 @@ mod tests {
         assert_eq!(x[0], 0.0, "and a new window opened");
         assert_eq!(outputs(&SPEC, b.as_ref(), 3.0, &x, &[1.0, 4.0, 1.0]), [0.0, 1.0]);
         assert_eq!(b.num_zero_crossings(), 1, "change has no zero crossing; the stop's is index 0");
+        assert_eq!(b.zero_crossing_name(0).as_deref(), Some("stop"));
     }
 
     #[test]

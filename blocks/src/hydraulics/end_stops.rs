@@ -8,9 +8,9 @@
 //! crosses zero away from it: falling at the upper stop, rising at the lower one.
 //!
 //! The stops' four functions exist only when the mass has a finite stop, so the number of
-//! a block's functions depends on its parameters: it answers `num_zero_crossings` and
-//! `zero_crossing_direction` itself (with the stops' functions first) instead of declaring
-//! them in its spec.
+//! a block's functions depends on its parameters: it answers `num_zero_crossings`,
+//! `zero_crossing_direction` and `zero_crossing_name` itself (with the stops' functions
+//! first) instead of declaring them in its spec.
 
 use blocksim_engine::ports::ZeroCrossing;
 use blocksim_engine::{Direction, EventCause, EventCtx};
@@ -29,6 +29,9 @@ pub(crate) const ZC_REACH_LOWER: ZeroCrossing = ZeroCrossing::nth(1);
 pub(crate) const ZC_LEAVE_UPPER: ZeroCrossing = ZeroCrossing::nth(2);
 pub(crate) const ZC_LEAVE_LOWER: ZeroCrossing = ZeroCrossing::nth(3);
 pub(crate) const STOP_ZCS: usize = 4;
+/// Names of the stops' functions above, by index, for the event log (as the integrator's
+/// limits).
+const STOP_ZC_NAMES: [&str; STOP_ZCS] = ["reach_upper", "reach_lower", "leave_upper", "leave_lower"];
 
 /// How far a mass is set off a stop it leaves: 1e-9 of the stop's distance from 0, at
 /// least 1e-12 m (the stop at 0 of a clutch piston); far below any modelled compliance.
@@ -72,6 +75,11 @@ impl EndStops {
             ZC_REACH_UPPER | ZC_LEAVE_LOWER => Direction::Rising,
             _ => Direction::Falling,
         }
+    }
+
+    /// The name of function `index` (one of the stops'), for the event log.
+    pub(crate) fn name(index: usize) -> Option<String> {
+        STOP_ZC_NAMES.get(index).map(|name| name.to_string())
     }
 
     /// Writes the four functions; those of other modes are held at a constant of the
@@ -207,6 +215,17 @@ mod tests {
         assert_eq!(msgs, ["left stop"]);
         assert!(x[0] < 0.01 && x[0] > 0.01 - 1e-10, "set just off the stop, so reaching it again is a sign change");
         assert!(s.free());
+    }
+
+    #[test]
+    fn names_by_index() {
+        let names: Vec<_> = (0..STOP_ZCS).map(|i| EndStops::name(i).unwrap()).collect();
+        assert_eq!(names, ["reach_upper", "reach_lower", "leave_upper", "leave_lower"]);
+        assert_eq!(EndStops::name(ZC_REACH_UPPER.index()).as_deref(), Some("reach_upper"));
+        assert_eq!(EndStops::name(ZC_REACH_LOWER.index()).as_deref(), Some("reach_lower"));
+        assert_eq!(EndStops::name(ZC_LEAVE_UPPER.index()).as_deref(), Some("leave_upper"));
+        assert_eq!(EndStops::name(ZC_LEAVE_LOWER.index()).as_deref(), Some("leave_lower"));
+        assert_eq!(EndStops::name(STOP_ZCS), None);
     }
 
     #[test]

@@ -341,6 +341,14 @@ impl Block for ClutchActuator {
         }
     }
 
+    fn zero_crossing_name(&self, index: usize) -> Option<String> {
+        if index == ZC_CONTACT.index() {
+            Some("contact".to_string())
+        } else {
+            EndStops::name(index)
+        }
+    }
+
     fn zero_crossings(&self, ctx: &Ctx, z: &mut [f64]) {
         self.stops.zero_crossings(ctx.x[S_X], self.force_at_rest(ctx.x, ctx.u), z);
         if self.contact_m.is_finite() {
@@ -442,6 +450,9 @@ mod tests {
         // Released at 2 bar: A_p (2e5 - 1e5) = 704 N > K_p x_p0 = 539.7 N.
         assert_eq!(b.num_zero_crossings(), 5);
         assert_eq!(b.zero_crossing_direction(ZC_CONTACT.index()), Direction::Both);
+        let names: Vec<_> = (0..5).map(|i| b.zero_crossing_name(i).unwrap()).collect();
+        assert_eq!(names, ["reach_upper", "reach_lower", "leave_upper", "leave_lower", "contact"]);
+        assert_eq!(b.zero_crossing_name(ZC_LEAVE_LOWER.index()).as_deref(), Some("leave_lower"));
         let mut z = [0.0; 5];
         b.zero_crossings(&Ctx { t: 0.0, x: &[0.0, 0.0, 2e5], u: &[2e5, 0.0] }, &mut z);
         assert!((z[ZC_LEAVE_LOWER] - (704.0 - 151180.0 * 0.00357)).abs() < 1e-6, "{z:?}");

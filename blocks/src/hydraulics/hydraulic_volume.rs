@@ -106,6 +106,8 @@ const P: Output = Output::named(&SPEC, "p");
 /// number depends on the parameters and the spec declares none).
 const ZC_CAVITATES: ZeroCrossing = ZeroCrossing::nth(0);
 const ZC_REFILLS: ZeroCrossing = ZeroCrossing::nth(1);
+/// Names of the functions above, by index, for the event log.
+const ZC_NAMES: [&str; 2] = ["cavitation", "refill"];
 
 #[derive(Clone)]
 struct HydraulicVolume {
@@ -260,6 +262,10 @@ impl Block for HydraulicVolume {
         }
     }
 
+    fn zero_crossing_name(&self, index: usize) -> Option<String> {
+        ZC_NAMES.get(index).map(|name| name.to_string())
+    }
+
     fn zero_crossings(&self, ctx: &Ctx, z: &mut [f64]) {
         if self.has_vapour_clamp() {
             z[ZC_CAVITATES] = if self.clamped { 1.0 } else { ctx.x[0] - self.vapour_pa };
@@ -379,6 +385,10 @@ mod tests {
         assert_eq!(b.num_zero_crossings(), 2);
         assert_eq!(b.zero_crossing_direction(ZC_CAVITATES.index()), Direction::Falling);
         assert_eq!(b.zero_crossing_direction(ZC_REFILLS.index()), Direction::Rising);
+        let names: Vec<_> = (0..2).map(|i| b.zero_crossing_name(i).unwrap()).collect();
+        assert_eq!(names, ["cavitation", "refill"]);
+        assert_eq!(b.zero_crossing_name(ZC_CAVITATES.index()).as_deref(), Some("cavitation"));
+        assert_eq!(b.zero_crossing_name(ZC_REFILLS.index()).as_deref(), Some("refill"));
         // Inputs (x, v, q): no piston, so x and v are absent and read 0.
         let drain = [0.0, 0.0, -1e-4];
         let mut z = [0.0; 2];

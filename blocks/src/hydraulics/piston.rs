@@ -234,6 +234,10 @@ impl Block for Piston {
         EndStops::direction(index)
     }
 
+    fn zero_crossing_name(&self, index: usize) -> Option<String> {
+        EndStops::name(index)
+    }
+
     fn zero_crossings(&self, ctx: &Ctx, z: &mut [f64]) {
         if self.stops.limited() {
             self.stops.zero_crossings(ctx.x[S_X], self.force(ctx.x[S_X], 0.0, ctx.u), z);
@@ -301,6 +305,9 @@ mod tests {
     fn stop_holds_until_the_force_reverses() {
         let mut b = build(SPOOL);
         assert_eq!(b.num_zero_crossings(), 4);
+        let names: Vec<_> = (0..4).map(|i| b.zero_crossing_name(i).unwrap()).collect();
+        assert_eq!(names, ["reach_upper", "reach_lower", "leave_upper", "leave_lower"]);
+        assert_eq!(b.zero_crossing_name(ZC_LEAVE_UPPER.index()).as_deref(), Some("leave_upper"));
         let u = [20.0, 1e5, 1e5];
         let mut msgs = Vec::new();
         let mut x = [1e-3 + 1e-12, 0.2];

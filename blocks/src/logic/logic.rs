@@ -121,6 +121,12 @@ impl Block for Logic {
         Direction::Both
     }
 
+    /// Function i is input i: named as its port.
+    fn zero_crossing_name(&self, index: usize) -> Option<String> {
+        let n = self.latched.len();
+        (index < n).then(|| if n == 1 { "in".to_string() } else { format!("in{}", index + 1) })
+    }
+
     fn zero_crossings(&self, ctx: &Ctx, z: &mut [f64]) {
         z.copy_from_slice(&ctx.u[..z.len()]);
     }
@@ -215,6 +221,12 @@ mod tests {
         assert!(b.has_modes());
         assert_eq!(b.num_zero_crossings(), 2);
         assert_eq!(b.zero_crossing_direction(1), Direction::Both);
+        let names: Vec<_> = (0..2).map(|i| b.zero_crossing_name(i).unwrap()).collect();
+        assert_eq!(names, ["in1", "in2"], "as the ports");
+        let three = build("operator = \"xor\"\ninputs = 3");
+        let names: Vec<_> = (0..3).map(|i| three.zero_crossing_name(i).unwrap()).collect();
+        assert_eq!(names, ["in1", "in2", "in3"]);
+        assert_eq!(build("operator = \"not\"").zero_crossing_name(0).as_deref(), Some("in"));
         let mut z = [f64::NAN; 2];
         b.zero_crossings(&Ctx { t: 0.0, x: &[], u: &[0.5, -0.25] }, &mut z);
         assert_eq!(z, [0.5, -0.25]);
