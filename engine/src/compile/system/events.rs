@@ -42,7 +42,7 @@ impl System {
         }
     }
 
-    /// Block `b`'s next time event after `t` ([`Block::next_time_event`]).
+    /// Block `b`'s next time event after `t` ([`Block::next_time_event`](crate::Block::next_time_event)).
     pub fn next_time_event(&self, b: usize, t: f64) -> Option<f64> {
         self.blocks[b].next_time_event(t)
     }

@@ -71,7 +71,8 @@ pub struct TornInput {
 /// `source - guess` to zero on the torn connections.
 #[derive(Debug, Clone)]
 pub struct LoopInfo {
-    /// Positions of the loop's block evaluations in [`System::order`].
+    /// Positions of the loop's block evaluations in the evaluation order
+    /// ([`SystemReport::evaluation_order`]).
     pub range: Range<usize>,
     /// The torn connections: one Newton unknown each.
     pub torn: Vec<TornInput>,
