@@ -28,6 +28,10 @@ pub enum ParamKind {
     },
     /// An array of scalars of one dimension (`None`: any).
     List(Option<Dim>),
+    /// An array of equally long rows of scalars (a map over two breakpoint lists), of
+    /// one dimension: this one, or with `None` the dimension of its first entry. Read as
+    /// a [`Matrix`](crate::build::Matrix).
+    Table(Option<Dim>),
     /// A structured value (arrays of arrays, tables of expressions, ...) that the block
     /// interprets itself through [`crate::build::BuildCtx`].
     Structured,

@@ -31,8 +31,31 @@ pub enum ParamValue {
     Text(String),
     /// Each element in SI units, dimension checked.
     List(Vec<f64>),
+    /// Rows of equal length, each entry in SI units of one dimension.
+    Table(Matrix),
     /// As written, for the block to interpret.
     Structured(Spanned<Value>),
+}
+
+/// A `Table` parameter as read: rows of equal length, in SI units, of one dimension.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Matrix {
+    /// Number of rows (>= 1).
+    pub rows: usize,
+    /// Number of entries in each row (>= 1).
+    pub cols: usize,
+    /// Row-major, `rows x cols`.
+    pub values: Vec<f64>,
+    /// Dimension of the entries: the kind's, or that of the first quantity written
+    /// (`None` if all are plain numbers).
+    pub dim: Option<Dim>,
+}
+
+impl Matrix {
+    /// Entry (row, col).
+    pub fn at(&self, row: usize, col: usize) -> f64 {
+        self.values[row * self.cols + col]
+    }
 }
 
 #[derive(Debug, Clone)]
@@ -205,6 +228,7 @@ impl<'a> BuildCtx<'a> {
             ParamValue::Scalar(x) => p.bound.admits(*x),
             ParamValue::Integer(i) => p.bound.admits(*i as f64),
             ParamValue::List(xs) => xs.iter().all(|x| p.bound.admits(*x)),
+            ParamValue::Table(m) => m.values.iter().all(|x| p.bound.admits(*x)),
             _ => true,
         }
     }
@@ -214,13 +238,15 @@ impl<'a> BuildCtx<'a> {
         let outside = match value {
             ParamValue::Scalar(x) => (!p.bound.admits(*x)).then_some(*x),
             ParamValue::Integer(i) => (!p.bound.admits(*i as f64)).then_some(*i as f64),
-            ParamValue::List(xs) => xs.iter().copied().find(|x| !p.bound.admits(*x)),
+            ParamValue::List(xs) | ParamValue::Table(Matrix { values: xs, .. }) => {
+                xs.iter().copied().find(|x| !p.bound.admits(*x))
+            }
             _ => None,
         };
         let (Some(x), Some(bound)) = (outside, p.bound.text()) else {
             return Ok(());
         };
-        let what = if matches!(value, ParamValue::List(_)) { "every element of" } else { "" };
+        let what = if matches!(value, ParamValue::List(_) | ParamValue::Table(_)) { "every element of" } else { "" };
         Err(self
             .error_at(
                 ModelErrorKind::BadValue,
@@ -302,6 +328,7 @@ impl<'a> BuildCtx<'a> {
                 }
                 _ => return Err(wrong("an array")),
             },
+            ParamKind::Table(dim) => ParamValue::Table(self.read_table(name, dim, v)?),
             ParamKind::Structured => ParamValue::Structured(v.clone()),
         })
     }
@@ -331,8 +358,54 @@ impl<'a> BuildCtx<'a> {
                     inner.split(',').filter(|s| !s.trim().is_empty()).map(|s| s.trim().parse::<f64>()).collect();
                 ParamValue::List(items.map_err(|_| internal(default.into()))?)
             }
+            ParamKind::Table(_) => return Err(internal("a table parameter has no default".into())),
             ParamKind::Structured => ParamValue::Text(default.to_string()),
         })
+    }
+
+    /// Rows of equal length from `v`, each entry of dimension `dim` (or of the first
+    /// entry's), with an error at the row or entry that is not.
+    fn read_table(&self, name: &str, dim: Option<Dim>, v: &Spanned<Value>) -> Result<Matrix, ModelError> {
+        let not_rows = |what: &str, span: Span| {
+            self.error_at(
+                ModelErrorKind::BadValue,
+                span,
+                format!("{} must be an array of rows such as [[1, 2], [3, 4]]; {what}", self.subject(name)),
+            )
+        };
+        let Value::Array(rows) = &v.value else {
+            return Err(not_rows(&format!("this is {}", v.value.kind()), v.span));
+        };
+        if rows.is_empty() {
+            return Err(not_rows("it has none", v.span));
+        }
+        let mut matrix = Matrix { rows: rows.len(), cols: 0, values: Vec::new(), dim };
+        for (i, row) in rows.iter().enumerate() {
+            let Value::Array(entries) = &row.value else {
+                return Err(not_rows(&format!("row {i} is {}", row.value.kind()), row.span));
+            };
+            if i == 0 {
+                matrix.cols = entries.len();
+                if entries.is_empty() {
+                    return Err(not_rows("row 0 is empty", row.span));
+                }
+            } else if entries.len() != matrix.cols {
+                return Err(self.error_at(
+                    ModelErrorKind::BadValue,
+                    row.span,
+                    format!("row {i} of `{name}` has {} values, row 0 has {}", entries.len(), matrix.cols),
+                ));
+            }
+            for entry in entries {
+                // Plain numbers are SI values of whatever dimension the table has; the
+                // first quantity written fixes it when the kind does not.
+                matrix.values.push(self.eval_scalar(entry, matrix.dim)?);
+                if matrix.dim.is_none() {
+                    matrix.dim = self.eval_quantity(entry)?.dim;
+                }
+            }
+        }
+        Ok(matrix)
     }
 
     /// Evaluate a number, a quantity string (`"800 rpm"`) or an expression over the
@@ -461,6 +534,14 @@ impl<'a> BuildCtx<'a> {
     pub fn list(&self, name: &str) -> Result<&[f64], ModelError> {
         match &self.get(name)?.value {
             ParamValue::List(x) => Ok(x),
+            _ => Err(self.type_error(name)),
+        }
+    }
+
+    /// A `Table` parameter.
+    pub fn table(&self, name: &str) -> Result<&Matrix, ModelError> {
+        match &self.get(name)?.value {
+            ParamValue::Table(x) => Ok(x),
             _ => Err(self.type_error(name)),
         }
     }

@@ -18,6 +18,10 @@ fn kind_text(kind: ParamKind) -> String {
         }
         ParamKind::List(Some(d)) => format!("array of {} [{}]", d.name().unwrap_or("quantity"), d.si_unit()),
         ParamKind::List(None) => "array of numbers".into(),
+        ParamKind::Table(Some(d)) => {
+            format!("table (array of rows) of {} [{}]", d.name().unwrap_or("quantity"), d.si_unit())
+        }
+        ParamKind::Table(None) => "table (array of rows) of one dimension".into(),
         ParamKind::Structured => "structured (see description)".into(),
     }
 }

@@ -3,8 +3,9 @@
 
 use blocksim_engine::mechanics::{FlangeDecl, Mechanics};
 use blocksim_engine::ports::{Flange, FlangeSpec, Input, Output, PortDecl};
-use blocksim_engine::value::Value;
 use blocksim_engine::{Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec};
+
+use crate::lookup::lookup_2d::Map;
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "engine",
@@ -39,10 +40,10 @@ pub const SPEC: BlockSpec = BlockSpec {
         .bounded(Bound::Finite),
         ParamSpec::required(
             "map_torque",
-            ParamKind::Structured,
-            "array of rows, one per throttle breakpoint, each an array with one torque per speed breakpoint \
-             (\"1200 N*m\" or numbers in N m)",
-        ),
+            ParamKind::Table(Some(Dim::TORQUE)),
+            "one row per throttle breakpoint, each with one torque per speed breakpoint (\"1200 N*m\" or numbers in N m)",
+        )
+        .bounded(Bound::Finite),
         ParamSpec::optional("tau", ParamKind::Scalar(Some(Dim::TIME)), "0 s", "torque lag time constant; 0: none")
             .bounded(Bound::NonNegative),
         ParamSpec::optional("T0", ParamKind::Scalar(Some(Dim::TORQUE)), "0 N*m", "initial torque of the lag")
@@ -107,65 +108,10 @@ fn cell(bp: &[f64], u: f64) -> (usize, f64) {
     (i, ((u - bp[i]) / (bp[i + 1] - bp[i])).clamp(0.0, 1.0))
 }
 
-/// The list parameter `name` as breakpoints: at least two (each bounded finite), strictly increasing.
-fn breakpoints(ctx: &BuildCtx, name: &str) -> Result<Vec<f64>, ModelError> {
-    let bp = ctx.list(name)?;
-    if bp.len() < 2 {
-        return Err(ctx.error(name, format!("{name} needs at least two breakpoints, found {}", bp.len())));
-    }
-    if let Some(i) = (1..bp.len()).find(|&i| bp[i] <= bp[i - 1]) {
-        return Err(ctx.error(
-            name,
-            format!("{name} must be strictly increasing: {name}[{i}] = {} follows {}", bp[i], bp[i - 1]),
-        ));
-    }
-    Ok(bp.to_vec())
-}
-
-/// The map from the parameters (the `lookup_2d` table format; its parser is private to
-/// that block, so the small piece needed is here).
+/// The map from the parameters, read as `lookup_2d` reads its table.
 fn torque_map(ctx: &BuildCtx) -> Result<TorqueMap, ModelError> {
-    let throttle = breakpoints(ctx, "map_throttle")?;
-    let speed = breakpoints(ctx, "map_speed")?;
-    let Some(t) = ctx.structured("map_torque")? else {
-        return Err(ctx.error("map_torque", "map_torque is required"));
-    };
-    let Value::Array(rows) = &t.value else {
-        return Err(ctx.error("map_torque", format!("map_torque must be an array of rows, not {}", t.value.kind())));
-    };
-    if rows.len() != throttle.len() {
-        return Err(ctx.error(
-            "map_torque",
-            format!("map_torque has {} rows but there are {} throttle breakpoints", rows.len(), throttle.len()),
-        ));
-    }
-    let mut torque = Vec::with_capacity(throttle.len() * speed.len());
-    for (i, row) in rows.iter().enumerate() {
-        let Value::Array(values) = &row.value else {
-            return Err(
-                ctx.error("map_torque", format!("row {i} of map_torque must be an array, not {}", row.value.kind()))
-            );
-        };
-        if values.len() != speed.len() {
-            return Err(ctx.error(
-                "map_torque",
-                format!(
-                    "row {i} of map_torque has {} values but there are {} speed breakpoints",
-                    values.len(),
-                    speed.len()
-                ),
-            ));
-        }
-        for v in values {
-            // Plain numbers are N m; quantities must be torques.
-            let value = ctx.eval_scalar(v, Some(Dim::TORQUE))?;
-            if !value.is_finite() {
-                return Err(ctx.error("map_torque", format!("row {i} of map_torque has a value that is not finite")));
-            }
-            torque.push(value);
-        }
-    }
-    Ok(TorqueMap { throttle, speed, torque })
+    let map = Map::read(ctx, ["map_throttle", "map_speed", "map_torque"])?;
+    Ok(TorqueMap { throttle: map.rows, speed: map.cols, torque: map.table })
 }
 
 const THROTTLE: Input = Input::named(&SPEC, "throttle");
@@ -319,9 +265,9 @@ mod tests {
             Err(e) => e.message.clone(),
         };
         let m = message("map_throttle = [0, 1]\nmap_speed = [0, 100]\nmap_torque = [[1, 2], [3]]");
-        assert!(m.contains("row 1 of map_torque has 1 values but there are 2 speed breakpoints"), "{m}");
+        assert!(m.contains("row 1 of `map_torque` has 1 values, row 0 has 2"), "{m}");
         let m = message("map_throttle = [0, 1]\nmap_speed = [0, 100]\nmap_torque = [[1, 2]]");
-        assert!(m.contains("2 throttle breakpoints"), "{m}");
+        assert!(m.contains("map_torque is 1 x 2, but map_throttle has 2 breakpoints and map_speed 2"), "{m}");
         let m = message("map_throttle = [1, 0]\nmap_speed = [0, 100]\nmap_torque = [[1, 2], [3, 4]]");
         assert!(m.contains("strictly increasing"), "{m}");
         let m = message(&format!("{MAP}\nidle_speed = \"80 rad/s\""));

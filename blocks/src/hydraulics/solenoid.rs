@@ -2,10 +2,11 @@
 //! over coil current and armature position.
 
 use blocksim_engine::ports::{Input, Output, PortDecl};
-use blocksim_engine::value::{Spanned, Value};
-use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Partials};
+use blocksim_engine::{
+    Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Partials,
+};
 
-use crate::lookup::lookup_2d;
+use crate::lookup::lookup_2d::{self, Map};
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "solenoid",
@@ -34,9 +35,10 @@ pub const SPEC: BlockSpec = BlockSpec {
         ),
         ParamSpec::required(
             "force_table",
-            ParamKind::Structured,
-            "array of rows, one per current breakpoint, each with one force per position breakpoint (N)",
-        ),
+            ParamKind::Table(Some(Dim::FORCE)),
+            "one row per current breakpoint, each with one force per position breakpoint",
+        )
+        .bounded(Bound::Finite),
         ParamSpec::optional(
             "extrapolation",
             ParamKind::Text { choices: &["clamp", "linear"] },
@@ -61,91 +63,17 @@ const FORCE: Output = Output::named(&SPEC, "force");
 #[derive(Clone)]
 struct Solenoid {
     /// The `lookup_2d` block that interpolates the map (current -> in1, position -> in2).
-    map: Box<dyn Block>,
+    map: lookup_2d::Lookup2d,
     currents: Vec<f64>,
     positions: Vec<f64>,
     extrapolate: bool,
 }
 
-/// This block's parameter names for those of `lookup_2d`, so that the lookup's messages
-/// speak of what the user wrote.
-const RENAMES: &[(&str, &str)] = &[
-    ("row_breakpoints", "current_breakpoints"),
-    ("column_breakpoints", "position_breakpoints"),
-    ("row breakpoints", "current breakpoints"),
-    ("column breakpoints", "position breakpoints"),
-];
-
 fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
-    let list_value = |name: &str| -> Result<Spanned<Value>, ModelError> {
-        let span = ctx.span_of(name);
-        let items = ctx.list(name)?.iter().map(|v| Spanned::new(Value::Float(*v), span)).collect();
-        Ok(Spanned::new(Value::Array(items), span))
-    };
-    let Some(table) = ctx.structured("force_table")? else {
-        return Err(ctx.error("force_table", "force_table is required"));
-    };
-    let extrapolation = ctx.text("extrapolation")?;
-    let given = vec![
-        ("row_breakpoints".to_string(), ctx.span_of("current_breakpoints"), list_value("current_breakpoints")?),
-        ("column_breakpoints".to_string(), ctx.span_of("position_breakpoints"), list_value("position_breakpoints")?),
-        ("table".to_string(), table.span, table.clone()),
-        (
-            "extrapolation".to_string(),
-            ctx.span_of("extrapolation"),
-            Spanned::new(Value::String(extrapolation.to_string()), ctx.span_of("extrapolation")),
-        ),
-    ];
-    let rename = |e: ModelError| {
-        let mut message = e
-            .message
-            .split(' ')
-            .map(|word| if word == "table" { "force_table" } else { word })
-            .collect::<Vec<_>>()
-            .join(" ");
-        for (theirs, ours) in RENAMES {
-            message = message.replace(theirs, ours);
-        }
-        let param = if message.contains("current") {
-            "current_breakpoints"
-        } else if message.contains("position") {
-            "position_breakpoints"
-        } else {
-            "force_table"
-        };
-        ctx.error_at(e.kind, ctx.span_of(param), message).with_label(format!("in block `{}`", ctx.block_name))
-    };
-    let inner = BuildCtx::new(
-        ctx.block_name,
-        lookup_2d::TYPE.spec,
-        &given,
-        ctx.sources,
-        ctx.scope,
-        ctx.base_dir,
-        ctx.block_span,
-    )
-    .map_err(rename)?;
-    let map = (lookup_2d::TYPE.build)(&inner).map_err(rename)?;
-    match map.ports(lookup_2d::TYPE.spec).outputs.first().and_then(|p| p.dim) {
-        None | Some(Dim::FORCE) => {}
-        Some(other) => {
-            return Err(ctx.error_at(
-                blocksim_engine::ModelErrorKind::Dimension,
-                table.span,
-                format!(
-                    "force_table must hold forces (N), found {} ({})",
-                    other.name().unwrap_or("a value"),
-                    other.si_unit()
-                ),
-            ));
-        }
-    }
-    Ok(Box::new(Solenoid {
-        map,
-        currents: ctx.list("current_breakpoints")?.to_vec(),
-        positions: ctx.list("position_breakpoints")?.to_vec(),
-        extrapolate: extrapolation == "linear",
-    }))
+    let map = Map::read(ctx, ["current_breakpoints", "position_breakpoints", "force_table"])?;
+    let extrapolate = ctx.text("extrapolation")? == "linear";
+    let (currents, positions) = (map.rows.clone(), map.cols.clone());
+    Ok(Box::new(Solenoid { map: lookup_2d::Lookup2d::new(map, extrapolate), currents, positions, extrapolate }))
 }
 
 impl Solenoid {
@@ -243,11 +171,7 @@ mod tests {
         assert_eq!(e.kind, ModelErrorKind::BadValue);
         assert!(e.message.contains("current_breakpoints[1] = 0 is not greater"), "{}", e.message);
         let e = err("current_breakpoints = [0, 1]\nposition_breakpoints = [0, 1]\nforce_table = [[1, 2], [3]]");
-        assert!(
-            e.message.contains("row 1 of force_table has 1 values but there are 2 position breakpoints"),
-            "{}",
-            e.message
-        );
+        assert!(e.message.contains("row 1 of `force_table` has 1 values, row 0 has 2"), "{}", e.message);
         let e =
             err("current_breakpoints = [0, 1]\nposition_breakpoints = [0, 1]\nforce_table = [[\"1 bar\", 2], [3, 4]]");
         assert_eq!(e.kind, ModelErrorKind::Dimension);

@@ -1,7 +1,6 @@
 //! `lookup_2d`: a two-dimensional table y = f(u1, u2) with bilinear interpolation.
 
 use blocksim_engine::ports::{Input, Output, PortDecl};
-use blocksim_engine::value::Value;
 use blocksim_engine::{
     Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Ports,
 };
@@ -36,10 +35,11 @@ pub const SPEC: BlockSpec = BlockSpec {
         .bounded(Bound::Finite),
         ParamSpec::required(
             "table",
-            ParamKind::Structured,
-            "array of rows, one per row breakpoint, each an array with one value per column breakpoint; \
-             numbers or quantities such as \"120 N*m\", all of one dimension",
-        ),
+            ParamKind::Table(None),
+            "one row per row breakpoint, each with one value per column breakpoint; numbers or quantities \
+             such as \"120 N*m\", all of one dimension",
+        )
+        .bounded(Bound::Finite),
         ParamSpec::optional(
             "extrapolation",
             ParamKind::Text { choices: &["clamp", "linear"] },
@@ -62,7 +62,7 @@ const IN2: Input = Input::named(&SPEC, "in2");
 const OUT: Output = Output::named(&SPEC, "out");
 
 #[derive(Clone)]
-struct Lookup2d {
+pub(crate) struct Lookup2d {
     rows: Vec<f64>,
     cols: Vec<f64>,
     /// Row-major, rows.len() x cols.len().
@@ -72,45 +72,49 @@ struct Lookup2d {
 }
 
 fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
-    let rows = breakpoints(ctx, "row_breakpoints")?;
-    let cols = breakpoints(ctx, "column_breakpoints")?;
-    let Some(t) = ctx.structured("table")? else {
-        return Err(ctx.error("table", "table is required"));
-    };
-    let Value::Array(table_rows) = &t.value else {
-        return Err(ctx.error("table", format!("table must be an array of rows, not {}", t.value.kind())));
-    };
-    if table_rows.len() != rows.len() {
-        return Err(ctx.error(
-            "table",
-            format!("table has {} rows but there are {} row breakpoints", table_rows.len(), rows.len()),
-        ));
+    let map = Map::read(ctx, ["row_breakpoints", "column_breakpoints", "table"])?;
+    Ok(Box::new(Lookup2d::new(map, ctx.text("extrapolation")? == "linear")))
+}
+
+impl Lookup2d {
+    /// The lookup of `map`, extrapolating linearly beyond its breakpoints or not.
+    pub(crate) fn new(map: Map, extrapolate: bool) -> Self {
+        Lookup2d { dim: map.dim, rows: map.rows, cols: map.cols, table: map.table, extrapolate }
     }
-    let mut table = Vec::with_capacity(rows.len() * cols.len());
-    let mut dim = None;
-    for (i, row) in table_rows.iter().enumerate() {
-        let Value::Array(values) = &row.value else {
-            return Err(ctx.error("table", format!("row {i} of table must be an array, not {}", row.value.kind())));
-        };
-        if values.len() != cols.len() {
+}
+
+/// A map over two breakpoint lists, as `lookup_2d`, `solenoid` and `engine` read it from
+/// their parameters: rows along the first list, columns along the second.
+pub(crate) struct Map {
+    pub rows: Vec<f64>,
+    pub cols: Vec<f64>,
+    /// Row-major, rows.len() x cols.len().
+    pub table: Vec<f64>,
+    pub dim: Option<Dim>,
+}
+
+impl Map {
+    /// The parameters `[rows, cols, table]` of `ctx`: two breakpoint lists and a `Table`
+    /// with one row per row breakpoint and one value per column breakpoint.
+    pub(crate) fn read(ctx: &BuildCtx, [rows, cols, table]: [&str; 3]) -> Result<Map, ModelError> {
+        let row_bp = breakpoints(ctx, rows)?;
+        let col_bp = breakpoints(ctx, cols)?;
+        let matrix = ctx.table(table)?;
+        if matrix.rows != row_bp.len() || matrix.cols != col_bp.len() {
             return Err(ctx.error(
-                "table",
-                format!("row {i} of table has {} values but there are {} column breakpoints", values.len(), cols.len()),
+                table,
+                format!(
+                    "{table} is {} x {}, but {rows} has {} breakpoints and {cols} {} (one row per {rows} breakpoint, \
+                     one value per {cols} breakpoint)",
+                    matrix.rows,
+                    matrix.cols,
+                    row_bp.len(),
+                    col_bp.len()
+                ),
             ));
         }
-        for v in values {
-            let x = ctx.eval_scalar(v, dim)?;
-            if !x.is_finite() {
-                return Err(ctx.error("table", format!("row {i} of table has a value that is not finite")));
-            }
-            if dim.is_none() {
-                dim = ctx.eval_quantity(v)?.dim;
-            }
-            table.push(x);
-        }
+        Ok(Map { rows: row_bp.to_vec(), cols: col_bp.to_vec(), table: matrix.values.clone(), dim: matrix.dim })
     }
-    let extrapolate = ctx.text("extrapolation")? == "linear";
-    Ok(Box::new(Lookup2d { rows: rows.to_vec(), cols: cols.to_vec(), table, extrapolate, dim }))
 }
 
 impl Block for Lookup2d {
@@ -193,13 +197,18 @@ mod tests {
         };
         let bp = "row_breakpoints = [0, 1, 3]\ncolumn_breakpoints = [0, 2]\n";
         let m = err(&format!("{bp}table = [[1, 2], [3, 4, 5], [6, 7]]"));
-        assert!(m.contains("row 1 of table has 3 values but there are 2 column breakpoints"), "{m}");
+        assert!(m.contains("row 1 of `table` has 3 values, row 0 has 2"), "{m}");
         let m = err(&format!("{bp}table = [[1, 2], [3, 4]]"));
-        assert!(m.contains("table has 2 rows but there are 3 row breakpoints"), "{m}");
+        assert!(m.contains("table is 2 x 2, but row_breakpoints has 3 breakpoints and column_breakpoints 2"), "{m}");
+        let m = err(&format!("{bp}table = [[1, 2, 3], [3, 4, 5], [6, 7, 8]]"));
+        assert!(m.contains("table is 3 x 3, but row_breakpoints has 3 breakpoints and column_breakpoints 2"), "{m}");
         let m = err(&format!("{bp}table = [[1, 2], 3, [6, 7]]"));
-        assert!(m.contains("row 1 of table must be an array"), "{m}");
+        assert!(
+            m.contains("`table` of block `test` must be an array of rows such as [[1, 2], [3, 4]]; row 1 is"),
+            "{m}"
+        );
         let m = err(&format!("{bp}table = 5"));
-        assert!(m.contains("table must be an array of rows"), "{m}");
+        assert!(m.contains("`table` of block `test` must be an array of rows"), "{m}");
         let m = err("row_breakpoints = [0, 1]\ncolumn_breakpoints = [2, 1]\ntable = [[1, 2], [3, 4]]");
         assert!(m.contains("column_breakpoints[1] = 1 is not greater than column_breakpoints[0] = 2"), "{m}");
         let m = err("row_breakpoints = [0, 1]\ncolumn_breakpoints = [0, \"inf\"]\ntable = [[1, 2], [3, 4]]");
@@ -208,7 +217,7 @@ mod tests {
             "{m}"
         );
         let m = err(&format!("{bp}table = [[1, 2], [3, \"inf\"], [6, 7]]"));
-        assert!(m.contains("row 1 of table has a value that is not finite"), "{m}");
+        assert!(m.contains("every element of parameter `table` of block `test` must be finite, not inf"), "{m}");
         let m = err(&format!("{bp}table = [[1, 2], [3, true], [6, 7]]"));
         assert!(!m.is_empty());
     }
