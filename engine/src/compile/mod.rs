@@ -219,7 +219,7 @@ pub fn compile(model: &FlatModel, library: &Library) -> Result<System, ModelErro
     let mut system = System::new(blocks, infos, order, loops, input_slots, n_states, n_signals + n_guess, n_zc, logged);
     system.mechanics_summary = mechanics_summary;
     system.warnings.extend(warnings);
-    system.order_mode_checks(&graph::data_flow_order(&block_connections, &system.order));
+    system.order_mode_checks(&graph::data_flow_order(&block_connections, &system.plan.order));
     Ok(system)
 }
 

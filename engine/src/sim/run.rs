@@ -901,8 +901,8 @@ impl Loop {
             sys.eval_outputs(t, &self.x);
             self.changed_blocks.clear();
             let mut stale = false;
-            for k in 0..sys.mode_blocks.len() {
-                let b = sys.mode_blocks[k];
+            for k in 0..sys.plan.mode_blocks.len() {
+                let b = sys.plan.mode_blocks[k];
                 if stale && self.changed_blocks.len() <= defaults::MAX_REEVALUATIONS_PER_ROUND {
                     sys.eval_outputs(t, &self.x);
                     stale = false;

@@ -38,7 +38,7 @@ pub struct Schedule {
 impl Schedule {
     pub fn new(sys: &System, start: f64) -> Self {
         let mut rates: Vec<Rate> = Vec::new();
-        for &b in &sys.sampled_blocks {
+        for &b in &sys.plan.sampled_blocks {
             let Some(st) = sys.info[b].sample_time else { continue };
             match rates.iter_mut().find(|r| r.sample == st) {
                 Some(r) => r.blocks.push(b),

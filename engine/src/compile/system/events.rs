@@ -50,20 +50,20 @@ impl System {
     /// At a sample hit of the blocks in `hits` (in evaluation order): latch their outputs
     /// in one ordered pass over all blocks, then advance their discrete states.
     pub fn sample_hit(&mut self, t: f64, x: &[f64], hits: &[bool]) {
-        for k in 0..self.order.len() {
-            let b = self.order[k];
+        for k in 0..self.plan.order.len() {
+            let b = self.plan.order[k];
             self.gather(b);
             let info = &self.info[b];
             let ctx = Ctx { t, x: &x[info.states.clone()], u: &self.input_buf[info.inputs.clone()] };
             let y = &mut self.signals[info.outputs.clone()];
-            if hits[b] && self.final_eval[k] {
+            if hits[b] && self.plan.final_eval[k] {
                 self.blocks[b].sample_outputs(&ctx, y);
             } else {
                 self.blocks[b].outputs(&ctx, y);
             }
         }
-        for k in 0..self.sampled_blocks.len() {
-            let b = self.sampled_blocks[k];
+        for k in 0..self.plan.sampled_blocks.len() {
+            let b = self.plan.sampled_blocks[k];
             if hits[b] {
                 self.gather(b);
                 let info = &self.info[b];
@@ -77,8 +77,8 @@ impl System {
     /// block's outputs changed.
     pub fn major_step(&mut self, t: f64, x: &[f64]) -> bool {
         let mut changed = false;
-        for k in 0..self.major_step_blocks.len() {
-            let b = self.major_step_blocks[k];
+        for k in 0..self.plan.major_step_blocks.len() {
+            let b = self.plan.major_step_blocks[k];
             self.gather(b);
             let info = &self.info[b];
             let ctx = Ctx { t, x: &x[info.states.clone()], u: &self.input_buf[info.inputs.clone()] };

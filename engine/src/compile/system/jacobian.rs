@@ -38,9 +38,9 @@ impl System {
         self.eval_outputs(t, x);
         self.analytic.signal_sens.iter_mut().for_each(|v| *v = 0.0);
         // Outputs in evaluation order: their feedthrough inputs are already known.
-        for k in 0..self.order.len() {
-            let b = self.order[k];
-            if !self.final_eval[k] {
+        for k in 0..self.plan.order.len() {
+            let b = self.plan.order[k];
+            if !self.plan.final_eval[k] {
                 continue;
             }
             if !self.block_partials(b, t, x) {
@@ -70,8 +70,8 @@ impl System {
             }
         }
         jac.fill_zero();
-        for k in 0..self.state_blocks.len() {
-            let b = self.state_blocks[k];
+        for k in 0..self.plan.state_blocks.len() {
+            let b = self.plan.state_blocks[k];
             // Again, now that every input (also non-feedthrough ones) is current.
             if !self.block_partials(b, t, x) {
                 self.analytic.available = Some(false);

@@ -12,9 +12,11 @@ use crate::source::Span;
 mod events;
 mod jacobian;
 mod newton;
+mod plan;
 
 use jacobian::{state_dependencies, AnalyticJacobian, ANALYTIC_JACOBIAN_MAX_ENTRIES};
 use newton::Newton;
+use plan::Plan;
 
 /// Where one block's pieces live in the flat buffers.
 #[derive(Debug, Clone)]
@@ -224,15 +226,10 @@ pub struct System {
     /// Per block, in the order of the blocks (the model's, then the rotational network if
     /// there is one): names, ports and where its pieces live in the buffers.
     pub(crate) info: Vec<BlockInfo>,
-    /// Evaluation order (indices into `blocks`); algebraic loops occupy ranges of it. A
-    /// block with several port stages appears once per stage.
-    pub(crate) order: Vec<usize>,
-    /// For each position in `order`: whether it is the block's last (complete) evaluation.
-    final_eval: Vec<bool>,
+    /// What is evaluated when, in which order.
+    pub(crate) plan: Plan,
     /// The algebraic loops, in evaluation order; empty for most models.
     pub(crate) loops: Vec<LoopInfo>,
-    /// For each position in `order`, the loop that starts there.
-    loop_at: Vec<Option<usize>>,
     /// Newton work space of the loops (residuals, Jacobian, step), sized for the largest.
     newton: Newton,
     /// The first loop failure since it was last taken.
@@ -260,13 +257,6 @@ pub struct System {
     pub(crate) n_zero_crossings: usize,
     /// Logged signals and their slots.
     pub(crate) logged: Vec<(SignalInfo, usize)>,
-    /// Blocks with modes, in data-flow order: the order of mode checks.
-    pub(crate) mode_blocks: Vec<usize>,
-    /// Blocks with a sample time, in evaluation order.
-    pub(crate) sampled_blocks: Vec<usize>,
-    /// Blocks with a major-step hook, in evaluation order.
-    pub(crate) major_step_blocks: Vec<usize>,
-    state_blocks: Vec<usize>,
     /// Per state: algebraic (M_ii = 0, `derivatives` gives a residual).
     pub(crate) algebraic: Vec<bool>,
     /// Which derivatives may depend on which states, from the signal graph.
@@ -286,20 +276,6 @@ impl System {
         n_zero_crossings: usize,
         logged: Vec<(SignalInfo, usize)>,
     ) -> Self {
-        // A block with several stages appears once per stage in `order`; its final
-        // evaluation (all outputs valid) is the last.
-        let mut final_eval = vec![false; order.len()];
-        let mut seen = vec![false; info.len()];
-        for k in (0..order.len()).rev() {
-            final_eval[k] = !std::mem::replace(&mut seen[order[k]], true);
-        }
-        let unique: Vec<usize> = order.iter().zip(&final_eval).filter(|(_, &f)| f).map(|(&b, _)| b).collect();
-        let select =
-            |f: &dyn Fn(&BlockInfo) -> bool| unique.iter().copied().filter(|&b| f(&info[b])).collect::<Vec<_>>();
-        let mode_blocks = select(&|b| b.has_modes);
-        let sampled_blocks = select(&|b| b.sample_time.is_some());
-        let major_step_blocks = select(&|b| b.wants_major_steps);
-        let state_blocks = select(&|b| !b.states.is_empty());
         let mut algebraic = vec![false; n_states];
         for (block, info) in blocks.iter().zip(&info) {
             for (k, a) in block.algebraic_states().into_iter().enumerate().take(info.states.len()) {
@@ -316,6 +292,7 @@ impl System {
             }
         }
         let sparsity = state_dependencies(&info, &order, &real_slots, n_states, n_signals);
+        let plan = Plan::new(&info, order, &loops);
         let partials = info.iter().map(|b| Partials::new(b.states.len(), b.inputs.len(), b.outputs.len())).collect();
         let entries = n_signals.saturating_mul(n_states);
         let analytic = AnalyticJacobian {
@@ -324,10 +301,6 @@ impl System {
             partials,
             signal_sens: if entries > ANALYTIC_JACOBIAN_MAX_ENTRIES { Vec::new() } else { vec![0.0; entries] },
         };
-        let mut loop_at = vec![None; order.len()];
-        for (l, lp) in loops.iter().enumerate() {
-            loop_at[lp.range.start] = Some(l);
-        }
         let newton = Newton::new(loops.iter().map(|l| l.torn.len()).max().unwrap_or(0));
         let indices: Vec<usize> = (0..n_states).filter(|&i| algebraic[i]).collect();
         let na = indices.len();
@@ -349,7 +322,6 @@ impl System {
         System {
             dae,
             loops,
-            loop_at,
             newton,
             loop_failure: None,
             rhs_failure: None,
@@ -362,17 +334,12 @@ impl System {
             input_buf: vec![0.0; input_slots.len()],
             blocks,
             info,
-            order,
-            final_eval,
+            plan,
             input_slots,
             signals: vec![0.0; n_signals],
             n_states,
             n_zero_crossings,
             logged,
-            mode_blocks,
-            sampled_blocks,
-            major_step_blocks,
-            state_blocks,
         }
     }
 
@@ -424,6 +391,7 @@ impl System {
         // once per stage: `name#2` is its second.
         let mut seen = vec![0usize; self.info.len()];
         let evaluation_order = self
+            .plan
             .order
             .iter()
             .map(|&b| {
@@ -484,7 +452,7 @@ impl System {
     /// Check the mode blocks in `flow` order (every block once; see
     /// [`super::graph::data_flow_order`]) instead of evaluation order.
     pub(crate) fn order_mode_checks(&mut self, flow: &[usize]) {
-        self.mode_blocks = flow.iter().copied().filter(|&b| self.info[b].has_modes).collect();
+        self.plan.order_mode_checks(&self.info, flow);
     }
 
     /// Evaluate every block's outputs at (t, x), in order, solving algebraic loops.
@@ -512,12 +480,12 @@ impl System {
 
     fn outputs_raw(&mut self, t: f64, x: &[f64]) {
         let mut k = 0;
-        while k < self.order.len() {
-            if let Some(l) = self.loop_at[k] {
+        while k < self.plan.order.len() {
+            if let Some(l) = self.plan.loop_at[k] {
                 self.solve_loop(l, t, x);
                 k = self.loops[l].range.end;
             } else {
-                self.eval_block(self.order[k], t, x);
+                self.eval_block(self.plan.order[k], t, x);
                 k += 1;
             }
         }
@@ -532,7 +500,7 @@ impl System {
 
     fn eval_range(&mut self, range: Range<usize>, t: f64, x: &[f64]) {
         for k in range {
-            self.eval_block(self.order[k], t, x);
+            self.eval_block(self.plan.order[k], t, x);
         }
     }
 
@@ -552,8 +520,8 @@ impl System {
     }
 
     fn derivatives_raw(&mut self, t: f64, x: &[f64], dx: &mut [f64]) {
-        for k in 0..self.state_blocks.len() {
-            let b = self.state_blocks[k];
+        for k in 0..self.plan.state_blocks.len() {
+            let b = self.plan.state_blocks[k];
             self.gather(b);
             let info = &self.info[b];
             let ctx = Ctx { t, x: &x[info.states.clone()], u: &self.input_buf[info.inputs.clone()] };
