@@ -364,7 +364,7 @@ impl<'a> BuildCtx<'a> {
     }
 
     /// Rows of equal length from `v`, each entry of dimension `dim` (or of the first
-    /// entry's), with an error at the row or entry that is not.
+    /// quantity's), with an error at the row or entry that is not.
     fn read_table(&self, name: &str, dim: Option<Dim>, v: &Spanned<Value>) -> Result<Matrix, ModelError> {
         let not_rows = |what: &str, span: Span| {
             self.error_at(
