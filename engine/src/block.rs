@@ -29,7 +29,7 @@ pub enum ParamKind {
     /// An array of scalars of one dimension (`None`: any).
     List(Option<Dim>),
     /// An array of equally long rows of scalars (a map over two breakpoint lists), of
-    /// one dimension: this one, or with `None` the dimension of its first entry. Read as
+    /// one dimension: this one, or with `None` that of its first quantity. Read as
     /// a [`Matrix`](crate::build::Matrix).
     Table(Option<Dim>),
     /// A structured value (arrays of arrays, tables of expressions, ...) that the block
@@ -37,8 +37,8 @@ pub enum ParamKind {
     Structured,
 }
 
-/// The values a numeric parameter (`Scalar`, `Integer`, each element of a `List`) may
-/// take; every bounded value must also be finite. Checked where the value was written,
+/// The values a numeric parameter (`Scalar`, `Integer`, each element of a `List` or a
+/// `Table`) may take; every bounded value must also be finite. Checked where the value was written,
 /// before the block's constructor sees it, and shown in the reference.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Bound {
