@@ -499,7 +499,9 @@ impl Block for Equations {
         let inputs = self.inputs.iter().zip(&self.feedthrough);
         Ports {
             inputs: inputs
-                .map(|(n, &feedthrough)| Port { feedthrough, ..Port::like(&spec.inputs[INPUT_PATTERN], n.clone()) })
+                .map(|(n, &feedthrough)| {
+                    Port::like(&spec.inputs[INPUT_PATTERN], n.clone()).with_feedthrough(feedthrough)
+                })
                 .collect(),
             outputs: self.outputs.iter().map(|(n, _)| Port::like(&spec.outputs[OUTPUT_PATTERN], n.clone())).collect(),
         }

@@ -417,6 +417,21 @@ impl Port {
             role: PortRole::Model,
         }
     }
+    /// The `n` ports of the numbered pattern `decl` declares (`in1..inN`): its prefix
+    /// alone for one port (`in`), else the prefix numbered from 1 (`in1`, `in2`, ...), each
+    /// like `decl`. A declaration that is no pattern (`in`) is its own prefix.
+    pub fn numbered(decl: &PortDecl, n: usize) -> Vec<Port> {
+        let prefix = decl.name.split_once("1..").map_or(decl.name, |(prefix, _)| prefix);
+        match n {
+            1 => vec![Port::like(decl, prefix)],
+            _ => (1..=n).map(|i| Port::like(decl, format!("{prefix}{i}"))).collect(),
+        }
+    }
+    /// The same input with direct feedthrough or not (an expression that reads it, or not).
+    pub fn with_feedthrough(mut self, feedthrough: bool) -> Self {
+        self.feedthrough = feedthrough;
+        self
+    }
     /// The same port with its SI dimension (`None`: unknown).
     pub fn with_dim(mut self, dim: Option<Dim>) -> Self {
         self.dim = dim;
@@ -501,5 +516,22 @@ impl Ports {
                 self.outputs.push(Port::output(format!("@{}.{what}", c.name)).internal());
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_numbered_pattern_names_its_ports_from_its_prefix() {
+        let decl = PortDecl::input("qout1..qoutM", "flows out").dim(Dim::FLOW).feedthrough().stage(1);
+        let names = |n| Port::numbered(&decl, n).into_iter().map(|p| p.name).collect::<Vec<_>>();
+        assert_eq!(names(1), ["qout"]);
+        assert_eq!(names(3), ["qout1", "qout2", "qout3"]);
+        assert!(names(0).is_empty());
+        assert!(Port::numbered(&decl, 2).iter().all(|p| p.dim == Some(Dim::FLOW) && p.feedthrough && p.stage == 1));
+        let plain = PortDecl::input("in", "a lone input");
+        assert_eq!(Port::numbered(&plain, 1)[0].name, "in", "no pattern: its own prefix");
     }
 }

@@ -59,25 +59,15 @@ impl LinearSystem {
     }
 }
 
-/// The `n` ports of the pattern `decl` declares: `prefix` for one, `prefix1..prefixN`
-/// otherwise.
-fn numbered(decl: &PortDecl, prefix: &str, n: usize) -> Vec<Port> {
-    if n == 1 {
-        vec![Port::like(decl, prefix)]
-    } else {
-        (1..=n).map(|i| Port::like(decl, format!("{prefix}{i}"))).collect()
-    }
-}
-
 impl Block for LinearSystem {
     /// From the first input and output `spec` declares: the pattern `in1..inM` /
     /// `out1..outP` of `state_space`, or `transfer_fcn`'s single `in` and `out`.
     fn ports(&self, spec: &BlockSpec) -> Ports {
-        let mut inputs = numbered(&spec.inputs[0], "in", self.b.ncols());
+        let mut inputs = Port::numbered(&spec.inputs[0], self.b.ncols());
         for (port, &ft) in inputs.iter_mut().zip(&self.feedthrough) {
             port.feedthrough = ft;
         }
-        Ports { inputs, outputs: numbered(&spec.outputs[0], "out", self.c.nrows()) }
+        Ports { inputs, outputs: Port::numbered(&spec.outputs[0], self.c.nrows()) }
     }
 
     fn num_states(&self) -> usize {

@@ -425,7 +425,9 @@ impl Block for StateMachine {
         let inputs = self.inputs.iter().zip(&self.feedthrough);
         Ports {
             inputs: inputs
-                .map(|(n, &feedthrough)| Port { feedthrough, ..Port::like(&spec.inputs[INPUT_PATTERN], n.clone()) })
+                .map(|(n, &feedthrough)| {
+                    Port::like(&spec.inputs[INPUT_PATTERN], n.clone()).with_feedthrough(feedthrough)
+                })
                 .collect(),
             outputs,
         }

@@ -6,10 +6,10 @@ use std::ops::Range;
 use blocksim_engine::ports::{Input, Output, PortDecl, ZeroCrossing};
 use blocksim_engine::{
     Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, Direction, EventCause, EventCtx, ModelError, ParamKind,
-    ParamSpec, Partials, Ports,
+    ParamSpec, Partials, Port, Ports,
 };
 
-use super::{numbered_like, MAX_LIKE_PORTS};
+use super::MAX_LIKE_PORTS;
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "hydraulic_volume",
@@ -199,8 +199,8 @@ impl Block for HydraulicVolume {
         let piston = self.piston_area_m2.is_some();
         let mut ports = Ports::declared(spec).without(X, piston).without(V, piston);
         ports.inputs.truncate(INFLOWS);
-        ports.inputs.extend(numbered_like(&spec.inputs[INFLOWS], self.inflows));
-        ports.inputs.extend(numbered_like(&spec.inputs[OUTFLOWS], self.outflows));
+        ports.inputs.extend(Port::numbered(&spec.inputs[INFLOWS], self.inflows));
+        ports.inputs.extend(Port::numbered(&spec.inputs[OUTFLOWS], self.outflows));
         ports
     }
 

@@ -8,7 +8,7 @@
 //! volume pressures and the piston motions. Pressures are all absolute or all gauge, as
 //! the model chooses; the defaults (tank at 1 bar, vapour pressure 0 Pa) assume absolute.
 
-use blocksim_engine::{BlockType, Bound, BuildCtx, Dim, ModelError, ParamKind, ParamSpec, Port, PortDecl};
+use blocksim_engine::{BlockType, Bound, BuildCtx, Dim, ModelError, ParamKind, ParamSpec};
 
 pub mod end_stops;
 pub mod hydraulic_clutch_actuator;
@@ -78,22 +78,6 @@ impl Fluid {
     }
 }
 
-/// Names of `n` like ports: `prefix` alone for one, `prefix1..prefixN` otherwise.
-pub(crate) fn numbered(prefix: &str, n: usize) -> Vec<String> {
-    if n == 1 {
-        vec![prefix.to_string()]
-    } else {
-        (1..=n).map(|i| format!("{prefix}{i}")).collect()
-    }
-}
-
-/// `n` ports like the declared pattern `decl` (`q1..qN`), named as [`numbered`] with the
-/// pattern's prefix (`q`).
-pub(crate) fn numbered_like(decl: &PortDecl, n: usize) -> impl Iterator<Item = Port> + '_ {
-    let prefix = decl.name.split_once("1..").map_or(decl.name, |(prefix, _)| prefix);
-    numbered(prefix, n).into_iter().map(move |name| Port::like(decl, name))
-}
-
 /// The fluid parameters of every orifice-type block, documented alike.
 pub(crate) const DISCHARGE_COEFFICIENT: ParamSpec = ParamSpec::optional(
     "discharge_coefficient",
@@ -138,17 +122,5 @@ mod tests {
         let at = orifice_flow(1e3, k, 1e3).0;
         assert!((below - at).abs() < 1e-12 * at, "continuous at the transition: {below} vs {at}");
         assert_eq!(orifice_flow(0.0, k, 1e3), (0.0, k / 1e3f64.sqrt()), "finite slope at dp = 0");
-    }
-
-    #[test]
-    fn numbered_names() {
-        assert_eq!(numbered("q", 1), ["q"]);
-        assert_eq!(numbered("q", 3), ["q1", "q2", "q3"]);
-        assert!(numbered("q", 0).is_empty());
-        let decl = PortDecl::input("qout1..qoutM", "flows out").dim(Dim::FLOW).feedthrough().stage(1);
-        let ports: Vec<Port> = numbered_like(&decl, 2).collect();
-        assert_eq!(ports.iter().map(|p| p.name.as_str()).collect::<Vec<_>>(), ["qout1", "qout2"]);
-        assert!(ports.iter().all(|p| p.dim == Some(Dim::FLOW) && p.feedthrough && p.stage == 1));
-        assert_eq!(numbered_like(&decl, 1).next().map(|p| p.name), Some("qout".to_string()));
     }
 }

@@ -4,11 +4,11 @@
 use blocksim_engine::ports::{Input, Output, PortDecl};
 use blocksim_engine::{
     Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, Direction, EventCtx, ModelError, ParamKind, ParamSpec,
-    Partials, Ports,
+    Partials, Port, Ports,
 };
 
 use super::end_stops::EndStops;
-use super::{numbered_like, MAX_LIKE_PORTS};
+use super::MAX_LIKE_PORTS;
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "piston",
@@ -171,7 +171,7 @@ impl Block for Piston {
     fn ports(&self, spec: &BlockSpec) -> Ports {
         let mut ports = Ports::declared(spec).without(FORCE, self.external_force);
         ports.inputs.truncate(PRESSURES);
-        ports.inputs.extend(numbered_like(&spec.inputs[PRESSURES], self.areas_m2.len()));
+        ports.inputs.extend(Port::numbered(&spec.inputs[PRESSURES], self.areas_m2.len()));
         ports
     }
 

@@ -100,13 +100,7 @@ fn evaluate(op: Op, inputs: &[bool]) -> bool {
 impl Block for Logic {
     fn ports(&self, spec: &BlockSpec) -> Ports {
         let n = self.latched.len();
-        let pattern = &spec.inputs[INPUT_PATTERN];
-        let inputs = if n == 1 {
-            vec![Port::like(pattern, "in")]
-        } else {
-            (1..=n).map(|i| Port::like(pattern, format!("in{i}"))).collect()
-        };
-        Ports { inputs, ..Ports::declared(spec) }
+        Ports { inputs: Port::numbered(&spec.inputs[INPUT_PATTERN], n), ..Ports::declared(spec) }
     }
 
     fn outputs(&self, _ctx: &Ctx, y: &mut [f64]) {

@@ -1,12 +1,10 @@
 //! `max`: the largest of N inputs, with the selected input held as a mode.
 
-use blocksim_engine::ports::{Input, Output, PortDecl};
+use blocksim_engine::ports::{Input, Output, Port, PortDecl};
 use blocksim_engine::{
     Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Direction, EventCause, EventCtx, ModelError, ModelErrorKind,
     ParamKind, ParamSpec, Ports,
 };
-
-use super::numbered_inputs;
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "max",
@@ -68,7 +66,7 @@ impl Select {
 
 impl Block for Select {
     fn ports(&self, spec: &BlockSpec) -> Ports {
-        Ports { inputs: numbered_inputs(&spec.inputs[0], self.n), ..Ports::declared(spec) }
+        Ports { inputs: Port::numbered(&spec.inputs[0], self.n), ..Ports::declared(spec) }
     }
 
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {

@@ -1,6 +1,6 @@
 //! Math blocks: static functions of their inputs.
 
-use blocksim_engine::{BlockType, Port, PortDecl};
+use blocksim_engine::BlockType;
 
 pub mod abs;
 pub mod dead_zone;
@@ -24,13 +24,3 @@ pub const TYPES: &[BlockType] = &[
     saturation::TYPE,
     dead_zone::TYPE,
 ];
-
-/// The `n` inputs of a block whose spec declares them as the pattern `decl` (`in1..inN`):
-/// `in` for one, `in1..inN` otherwise, each as `decl` declares it.
-fn numbered_inputs(decl: &PortDecl, n: usize) -> Vec<Port> {
-    if n == 1 {
-        vec![Port::like(decl, "in")]
-    } else {
-        (1..=n).map(|i| Port::like(decl, format!("in{i}"))).collect()
-    }
-}

@@ -1,9 +1,7 @@
 //! `sum`: add and subtract inputs, with signs given as a string.
 
-use blocksim_engine::ports::{Output, PortDecl};
+use blocksim_engine::ports::{Output, Port, PortDecl};
 use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, ModelError, ParamKind, ParamSpec, Ports};
-
-use super::numbered_inputs;
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "sum",
@@ -57,7 +55,7 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
 
 impl Block for Sum {
     fn ports(&self, spec: &BlockSpec) -> Ports {
-        Ports { inputs: numbered_inputs(&spec.inputs[0], self.signs.len()), ..Ports::declared(spec) }
+        Ports { inputs: Port::numbered(&spec.inputs[0], self.signs.len()), ..Ports::declared(spec) }
     }
 
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
