@@ -58,6 +58,18 @@ impl Matrix {
     }
 }
 
+/// The first number of `value` (a scalar, or an element of a list or table) outside
+/// `p`'s bound, if any.
+fn outside_bound(p: &ParamSpec, value: &ParamValue) -> Option<f64> {
+    let numbers: &[f64] = match value {
+        ParamValue::Scalar(x) => std::slice::from_ref(x),
+        ParamValue::Integer(i) => return (!p.bound.admits(*i as f64)).then_some(*i as f64),
+        ParamValue::List(xs) | ParamValue::Table(Matrix { values: xs, .. }) => xs,
+        _ => &[],
+    };
+    numbers.iter().copied().find(|x| !p.bound.admits(*x))
+}
+
 #[derive(Debug, Clone)]
 struct Param {
     value: ParamValue,
@@ -194,7 +206,7 @@ impl<'a> BuildCtx<'a> {
                 }
                 (None, Presence::Default(default)) => {
                     let value = ctx.convert_default(p.name, p.kind, default)?;
-                    if !ctx.within_bound(p, &value) {
+                    if outside_bound(p, &value).is_some() {
                         return Err(ctx.error_at(
                             ModelErrorKind::BadValue,
                             block_span,
@@ -223,27 +235,9 @@ impl<'a> BuildCtx<'a> {
         Ok(self)
     }
 
-    fn within_bound(&self, p: &ParamSpec, value: &ParamValue) -> bool {
-        match value {
-            ParamValue::Scalar(x) => p.bound.admits(*x),
-            ParamValue::Integer(i) => p.bound.admits(*i as f64),
-            ParamValue::List(xs) => xs.iter().all(|x| p.bound.admits(*x)),
-            ParamValue::Table(m) => m.values.iter().all(|x| p.bound.admits(*x)),
-            _ => true,
-        }
-    }
-
     /// `value`, written as `v`, within `p`'s bound; else an error there.
     fn check_bound(&self, p: &ParamSpec, value: &ParamValue, v: &Spanned<Value>) -> Result<(), ModelError> {
-        let outside = match value {
-            ParamValue::Scalar(x) => (!p.bound.admits(*x)).then_some(*x),
-            ParamValue::Integer(i) => (!p.bound.admits(*i as f64)).then_some(*i as f64),
-            ParamValue::List(xs) | ParamValue::Table(Matrix { values: xs, .. }) => {
-                xs.iter().copied().find(|x| !p.bound.admits(*x))
-            }
-            _ => None,
-        };
-        let (Some(x), Some(bound)) = (outside, p.bound.text()) else {
+        let (Some(x), Some(bound)) = (outside_bound(p, value), p.bound.text()) else {
             return Ok(());
         };
         let what = if matches!(value, ParamValue::List(_) | ParamValue::Table(_)) { "every element of" } else { "" };

@@ -107,7 +107,7 @@ pub enum SimError {
 impl SimError {
     /// The run's error for a right-hand side that failed as `failure` says, in the step
     /// from `t`.
-    fn from_rhs(failure: RhsFailure, t: f64) -> SimError {
+    pub(crate) fn from_rhs(failure: RhsFailure, t: f64) -> SimError {
         match failure {
             RhsFailure::NonFiniteOutput { t: at_s, block, port, value, why } => {
                 SimError::NonFiniteOutput { t, at_s, block, port, value, why }

@@ -567,19 +567,10 @@ impl System {
         self.blocks[b].explain_non_finite(&ctx).map(|why| format!(": {why}")).unwrap_or_default()
     }
 
-    /// Keep `failure` for the run's error; the solver gets its text.
+    /// Keep `failure` for the run's error; the solver gets the run error's text (which
+    /// names the failure's own time, not where the run stands).
     fn failed(&mut self, failure: RhsFailure) -> RhsError {
-        let message = match &failure {
-            RhsFailure::NonFiniteOutput { t, block, port, value, why } => {
-                format!("output `{block}.{port}` is {value} at t = {t} s{why}")
-            }
-            RhsFailure::NonFiniteDerivative { t, block, state, value, why } => {
-                format!("derivative of state `{state}` of block `{block}` is {value} at t = {t} s{why}")
-            }
-            RhsFailure::Loop(f) => {
-                format!("{} did not converge at t = {} s (residual {:e})", f.description, f.t, f.residual)
-            }
-        };
+        let message = crate::sim::SimError::from_rhs(failure.clone(), f64::NAN).to_string();
         self.rhs_failure = Some(failure);
         RhsError { message }
     }
