@@ -11,8 +11,12 @@ use crate::dim::Dim;
 use crate::ports::ZeroCrossing;
 pub use crate::ports::{CouplingSpec, FlangeSpec, Port, PortDecl, Ports, ZeroCrossingDecl};
 
-/// How a parameter is written in a model file and what it must evaluate to.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// How a parameter is written in a model file and what it must evaluate to. The engine
+/// reads every kind into a typed value ([`crate::build::BuildCtx`]'s getters), so a block
+/// never walks the value tree; the nested kinds (`Record`, `Records`, `Map`) declare the
+/// shape of structured parameters (an `equations` block's events, a `state_machine`'s
+/// transitions), checked as a block's own parameters are.
+#[derive(Debug, Clone, Copy)]
 pub enum ParamKind {
     /// A number, a quantity with units, or an expression over `[parameters]`, of this
     /// dimension. `None` accepts any dimension (a gain's factor, a constant's value).
@@ -32,8 +36,31 @@ pub enum ParamKind {
     /// one dimension: this one, or with `None` that of its first quantity. Read as
     /// a [`Matrix`](crate::build::Matrix).
     Table(Option<Dim>),
-    /// A structured value (arrays of arrays, tables of expressions, ...) that the block
-    /// interprets itself through [`crate::build::BuildCtx`].
+    /// A matrix whose entries may each have their own dimension (SI values): an array of
+    /// equally long rows, a flat array (one row or one column: the block decides from the
+    /// sizes it knows) or one number (1 x 1). Read as a [`Matrix`](crate::build::Matrix)
+    /// that remembers which of the three was written.
+    Matrix,
+    /// An array of distinct strings (port, state, column or signal names); one string is
+    /// an array of one. Read as `&[Spanned<String>]`.
+    Names,
+    /// One name, an array of names, or `"*"` for all of them. Read as a
+    /// [`Selection`](crate::build::Selection).
+    Selection,
+    /// A number, a quantity or an expression string that the block compiles itself, over
+    /// its own names (its states, inputs) as well as the model's `[parameters]`. Read as
+    /// an [`Expression`](crate::build::Expression).
+    Expression,
+    /// An inline table whose keys are the given spec's parameters, each checked (kind,
+    /// dimension, bound, presence) as a block's parameters are. Read as a nested
+    /// [`BuildCtx`](crate::BuildCtx).
+    Record(&'static BlockSpec),
+    /// An array of such tables, each read as a nested [`BuildCtx`](crate::BuildCtx).
+    Records(&'static BlockSpec),
+    /// A table from names (its keys, in the order written) to values of one kind. Read
+    /// as [`Entry`](crate::build::Entry)s.
+    Map(&'static ParamKind),
+    /// A value as written, for the block to interpret (being replaced by the kinds above).
     Structured,
 }
 

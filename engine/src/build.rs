@@ -3,6 +3,7 @@
 //! place in the model file where a parameter was written.
 
 use indexmap::IndexMap;
+use std::borrow::Cow;
 use std::path::{Path, PathBuf};
 
 use crate::block::{Block, BlockSpec, ParamKind, ParamSpec, Presence};
@@ -18,7 +19,7 @@ use crate::value::{Spanned, Value};
 pub type Scope = IndexMap<String, Quantity>;
 
 /// A validated parameter value, one variant per [`ParamKind`].
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone)]
 pub enum ParamValue {
     /// In SI units, dimension checked.
     Scalar(f64),
@@ -31,10 +32,100 @@ pub enum ParamValue {
     Text(String),
     /// Each element in SI units, dimension checked.
     List(Vec<f64>),
-    /// Rows of equal length, each entry in SI units of one dimension.
+    /// Rows of equal length, each entry in SI units of one dimension (a `Table`), or of
+    /// its own (a `Matrix`).
     Table(Matrix),
+    /// Distinct names, each where it was written.
+    Names(Vec<Spanned<String>>),
+    /// Some names, or all.
+    Selection(Selection),
+    /// An expression for the block to compile.
+    Expression(Expression),
+    /// A nested table, checked against its spec.
+    Record(Record),
+    /// An array of nested tables.
+    Records(Vec<Record>),
+    /// Names to values, in the order written.
+    Map(Vec<MapEntry>),
     /// As written, for the block to interpret.
     Structured(Spanned<Value>),
+}
+
+/// How a `Matrix` parameter was written, for a block that reads a flat array as a row
+/// or a column from the sizes it knows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MatrixShape {
+    /// An array of rows (`[[1, 2], [3, 4]]`), and every `Table`.
+    Rows,
+    /// A flat array (`[1, 2]`): read as one row.
+    Flat,
+    /// One number: 1 x 1.
+    Single,
+}
+
+/// A `Selection` parameter: `"*"`, or the names written.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Selection {
+    /// `"*"`: every one.
+    All,
+    /// These (one string is a list of one).
+    Names(Vec<Spanned<String>>),
+}
+
+/// An `Expression` parameter as written: its text, for the block to parse and compile
+/// over its own names, and where it stands, for errors inside it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Expression {
+    /// The expression; a number written as a number is its decimal text, `true` and
+    /// `false` are `1` and `0`.
+    pub text: String,
+    /// Where it was written (the block's table for a default).
+    pub span: Span,
+    /// Written as a string: positions in `text` are one byte after the opening quote.
+    quoted: bool,
+}
+
+impl Expression {
+    /// Where bytes `offset .. offset + len` of `text` stand in the file (the whole value
+    /// if it was not written as a string).
+    pub fn span_of(&self, offset: usize, len: usize) -> Span {
+        if self.quoted {
+            self.span.inside_string(offset, len)
+        } else {
+            self.span
+        }
+    }
+}
+
+/// A `Record` parameter (or one element of a `Records` one), checked against its spec;
+/// read it through [`BuildCtx::record`] or [`BuildCtx::records`].
+#[derive(Debug, Clone)]
+pub struct Record {
+    spec: &'static BlockSpec,
+    span: Span,
+    owner: Owner,
+    params: IndexMap<&'static str, Param>,
+}
+
+/// One `name = value` of a `Map` parameter; read it through [`BuildCtx::entries`].
+#[derive(Debug, Clone)]
+pub struct MapEntry {
+    name: String,
+    name_span: Span,
+    param: Param,
+}
+
+/// Whose parameters a [`BuildCtx`] reads, for the words of its messages.
+#[derive(Debug, Clone)]
+enum Owner {
+    /// A block's own: `` parameter `k` of block `b` ``.
+    Block,
+    /// A settings table such as `[simulation] solver`, named by its spec's `type_name`:
+    /// `` `k` in [simulation] solver ``.
+    Settings,
+    /// A record inside a block's parameter, `within` naming it (`events[1]`,
+    /// `algebraic.z`): `` `k` in `events[1]` of block `b` ``.
+    Record { within: String },
 }
 
 /// A `Table` parameter as read: rows of equal length, in SI units, of one dimension.
@@ -46,9 +137,12 @@ pub struct Matrix {
     pub cols: usize,
     /// Row-major, `rows x cols`.
     pub values: Vec<f64>,
-    /// Dimension of the entries: the kind's, or that of the first quantity written
-    /// (`None` if all are plain numbers).
+    /// Dimension of the entries of a `Table`: the kind's, or that of the first quantity
+    /// written (`None` if all are plain numbers, and for a `Matrix`, whose entries may
+    /// differ).
     pub dim: Option<Dim>,
+    /// How it was written.
+    pub shape: MatrixShape,
 }
 
 impl Matrix {
@@ -101,12 +195,13 @@ pub struct BuildCtx<'a> {
     pub scope: &'a Scope,
     /// Directory of the file the block is written in; data paths are relative to it.
     pub base_dir: &'a Path,
-    /// Span of the block's `[blocks.NAME]` table (for errors not tied to a parameter).
+    /// Span of the block's `[blocks.NAME]` table (for errors not tied to a parameter);
+    /// of the record's table, for a record's context.
     pub block_span: Span,
-    params: IndexMap<&'static str, Param>,
-    /// Reading a settings table (`[simulation]`, its `solver`), named by the spec's
-    /// `type_name`, rather than a block: only the messages differ.
-    settings: bool,
+    /// The values read, owned by a block's or a settings table's context, borrowed from
+    /// the [`Record`] by a record's.
+    params: Cow<'a, IndexMap<&'static str, Param>>,
+    owner: Owner,
 }
 
 impl<'a> BuildCtx<'a> {
@@ -129,8 +224,8 @@ impl<'a> BuildCtx<'a> {
             scope,
             base_dir,
             block_span,
-            params: IndexMap::new(),
-            settings: false,
+            params: Cow::Owned(IndexMap::new()),
+            owner: Owner::Block,
         };
         ctx.read(given)
     }
@@ -152,46 +247,62 @@ impl<'a> BuildCtx<'a> {
             scope,
             base_dir: Path::new(""),
             block_span: table_span,
-            params: IndexMap::new(),
-            settings: true,
+            params: Cow::Owned(IndexMap::new()),
+            owner: Owner::Settings,
         };
         ctx.read(given)
     }
 
-    /// How messages name parameter `key`: `` parameter `k` of block `b` `` or
-    /// `` `k` in [simulation] ``.
+    /// How messages name parameter `key`: `` parameter `k` of block `b` ``,
+    /// `` `k` in [simulation] `` or `` `k` in `events[1]` of block `b` ``.
     fn subject(&self, key: &str) -> String {
-        if self.settings {
-            format!("`{key}` in {}", self.block_name)
-        } else {
-            format!("parameter `{key}` of block `{}`", self.block_name)
+        match &self.owner {
+            Owner::Block => format!("parameter `{key}` of block `{}`", self.block_name),
+            Owner::Settings => format!("`{key}` in {}", self.block_name),
+            Owner::Record { within } => format!("`{key}` in `{within}` of block `{}`", self.block_name),
         }
     }
 
-    /// The label under an error's snippet: `in block `b`` or `in [simulation]`.
+    /// The label under an error's snippet: `in block `b``, `in [simulation]` or
+    /// `in `events[1]` of block `b``.
     fn owner_label(&self) -> String {
-        if self.settings {
-            format!("in {}", self.block_name)
-        } else {
-            format!("in block `{}`", self.block_name)
+        match &self.owner {
+            Owner::Block => format!("in block `{}`", self.block_name),
+            Owner::Settings => format!("in {}", self.block_name),
+            Owner::Record { within } => format!("in `{within}` of block `{}`", self.block_name),
+        }
+    }
+
+    /// What the table being read is called in messages about its keys.
+    fn table_name(&self) -> String {
+        match &self.owner {
+            Owner::Block => format!("block `{}` of type `{}`", self.block_name, self.spec.type_name),
+            Owner::Settings => self.block_name.to_string(),
+            Owner::Record { within } => format!("`{within}` of block `{}`", self.block_name),
         }
     }
 
     fn read(mut self, given: &[(String, Span, Spanned<Value>)]) -> Result<Self, ModelError> {
-        let (spec, sources, block_name, block_span) = (self.spec, self.sources, self.block_name, self.block_span);
+        let (spec, sources, block_span) = (self.spec, self.sources, self.block_span);
         for (name, key_span, _) in given {
             if spec.param(name).is_none() {
                 let names = spec.params.iter().map(|p| p.name);
-                let (message, elsewhere) = if self.settings {
-                    (format!("unknown key `{name}` in {block_name}"), None)
-                } else {
-                    (
-                        format!("block `{block_name}` of type `{}` has no parameter `{name}`", spec.type_name),
+                let (message, elsewhere) = match &self.owner {
+                    Owner::Block => (
+                        format!("{} has no parameter `{name}`", self.table_name()),
                         Some(format!("`blocksim blocks {}` lists its parameters", spec.type_name)),
-                    )
+                    ),
+                    _ => (
+                        format!("unknown key `{name}` in {}", self.table_name()),
+                        Some(format!(
+                            "its keys are {}",
+                            spec.params.iter().map(|p| format!("`{}`", p.name)).collect::<Vec<_>>().join(", ")
+                        )),
+                    ),
                 };
+                let label = if matches!(self.owner, Owner::Block) { "unknown parameter" } else { "unknown key" };
                 return Err(ModelError::at(ModelErrorKind::UnknownParameter, sources, *key_span, message)
-                    .with_label(if self.settings { "unknown key" } else { "unknown parameter" })
+                    .with_label(label)
                     .with_help_opt(suggestion(name, names).or(elsewhere)));
             }
         }
@@ -217,20 +328,16 @@ impl<'a> BuildCtx<'a> {
                 }
                 (None, Presence::Optional) => continue,
                 (None, Presence::Required) => {
-                    let (message, label) = if ctx.settings {
-                        (format!("{block_name} needs `{}`", p.name), "in this table")
-                    } else {
-                        (
-                            format!("block `{block_name}` of type `{}` needs parameter `{}`", spec.type_name, p.name),
-                            "in this block",
-                        )
+                    let (message, label) = match ctx.owner {
+                        Owner::Block => (format!("{} needs parameter `{}`", ctx.table_name(), p.name), "in this block"),
+                        _ => (format!("{} needs `{}`", ctx.table_name(), p.name), "in this table"),
                     };
                     return Err(ModelError::at(ModelErrorKind::MissingParameter, sources, block_span, message)
                         .with_label(label)
                         .with_help(format!("add `{} = ...` ({})", p.name, p.doc)));
                 }
             };
-            ctx.params.insert(p.name, param);
+            ctx.params.to_mut().insert(p.name, param);
         }
         Ok(self)
     }
@@ -323,8 +430,165 @@ impl<'a> BuildCtx<'a> {
                 _ => return Err(wrong("an array")),
             },
             ParamKind::Table(dim) => ParamValue::Table(self.read_table(name, dim, v)?),
+            ParamKind::Matrix => ParamValue::Table(self.read_matrix(name, v)?),
+            ParamKind::Names => ParamValue::Names(self.read_names(name, v)?),
+            ParamKind::Selection => match &v.value {
+                Value::String(s) if s == "*" => ParamValue::Selection(Selection::All),
+                _ => ParamValue::Selection(Selection::Names(self.read_names(name, v)?)),
+            },
+            ParamKind::Expression => ParamValue::Expression(match &v.value {
+                Value::String(s) => Expression { text: s.clone(), span: v.span, quoted: true },
+                Value::Integer(i) => Expression { text: i.to_string(), span: v.span, quoted: false },
+                Value::Float(f) => Expression { text: format!("{f:?}"), span: v.span, quoted: false },
+                Value::Bool(b) => Expression { text: if *b { "1" } else { "0" }.into(), span: v.span, quoted: false },
+                _ => return Err(wrong("a number or an expression string")),
+            }),
+            ParamKind::Record(spec) => ParamValue::Record(self.read_record(spec, self.within(name), v)?),
+            ParamKind::Records(spec) => match &v.value {
+                Value::Array(items) => ParamValue::Records(
+                    items
+                        .iter()
+                        .enumerate()
+                        .map(|(i, item)| self.read_record(spec, self.within(&format!("{name}[{i}]")), item))
+                        .collect::<Result<_, _>>()?,
+                ),
+                _ => return Err(wrong(&format!("an array of tables {}", example_table(spec)))),
+            },
+            ParamKind::Map(kind) => match &v.value {
+                Value::Table(table) => ParamValue::Map(
+                    table
+                        .iter()
+                        .map(|(key, (key_span, value))| {
+                            Ok(MapEntry {
+                                name: key.clone(),
+                                name_span: *key_span,
+                                param: Param {
+                                    value: self.convert(&format!("{name}.{key}"), *kind, value)?,
+                                    span: Some(value.span),
+                                },
+                            })
+                        })
+                        .collect::<Result<_, ModelError>>()?,
+                ),
+                _ => return Err(wrong("a table such as { x = ... }")),
+            },
             ParamKind::Structured => ParamValue::Structured(v.clone()),
         })
+    }
+
+    /// How a record inside parameter `path` of this context is named in messages.
+    fn within(&self, path: &str) -> String {
+        match &self.owner {
+            Owner::Record { within } => format!("{within}.{path}"),
+            _ => path.to_string(),
+        }
+    }
+
+    /// The table `v` read against `spec`, as a block's parameters are.
+    fn read_record(&self, spec: &'static BlockSpec, within: String, v: &Spanned<Value>) -> Result<Record, ModelError> {
+        let Value::Table(table) = &v.value else {
+            return Err(self.error_at(
+                ModelErrorKind::BadValue,
+                v.span,
+                format!("`{within}` must be a table {}, not {}", example_table(spec), v.value.kind()),
+            ));
+        };
+        let given: Vec<(String, Span, Spanned<Value>)> =
+            table.iter().map(|(key, (key_span, value))| (key.clone(), *key_span, value.clone())).collect();
+        // A settings table's records are settings tables themselves, named by their spec.
+        let (block_name, owner) = match self.owner {
+            Owner::Settings => (spec.type_name, Owner::Settings),
+            _ => (self.block_name, Owner::Record { within }),
+        };
+        let ctx = BuildCtx {
+            block_name,
+            spec,
+            sources: self.sources,
+            scope: self.scope,
+            base_dir: self.base_dir,
+            block_span: v.span,
+            params: Cow::Owned(IndexMap::new()),
+            owner,
+        }
+        .read(&given)?;
+        Ok(Record { spec, span: v.span, owner: ctx.owner, params: ctx.params.into_owned() })
+    }
+
+    /// Distinct strings: an array of them, or one.
+    fn read_names(&self, name: &str, v: &Spanned<Value>) -> Result<Vec<Spanned<String>>, ModelError> {
+        let items = match &v.value {
+            Value::Array(items) => items.as_slice(),
+            Value::String(_) => std::slice::from_ref(v),
+            other => {
+                return Err(self.error_at(
+                    ModelErrorKind::BadValue,
+                    v.span,
+                    format!(
+                        "{} must be an array of names such as [\"a\", \"b\"], not {}",
+                        self.subject(name),
+                        other.kind()
+                    ),
+                ))
+            }
+        };
+        let mut names: Vec<Spanned<String>> = Vec::with_capacity(items.len());
+        for item in items {
+            let Value::String(s) = &item.value else {
+                return Err(self.error_at(
+                    ModelErrorKind::BadValue,
+                    item.span,
+                    format!("the names in {} are strings, not {}", self.subject(name), item.value.kind()),
+                ));
+            };
+            if s.trim().is_empty() {
+                return Err(self.error_at(
+                    ModelErrorKind::BadValue,
+                    item.span,
+                    format!("an empty name in {}", self.subject(name)),
+                ));
+            }
+            if let Some(first) = names.iter().find(|n| n.value == *s) {
+                return Err(self.error_at(
+                    ModelErrorKind::BadValue,
+                    item.span,
+                    format!(
+                        "`{s}` is listed twice in {} (first at {})",
+                        self.subject(name),
+                        self.sources.location(first.span)
+                    ),
+                ));
+            }
+            names.push(Spanned::new(s.clone(), item.span));
+        }
+        Ok(names)
+    }
+
+    /// A matrix whose entries may differ in dimension: rows, a flat array or a number.
+    fn read_matrix(&self, name: &str, v: &Spanned<Value>) -> Result<Matrix, ModelError> {
+        match &v.value {
+            Value::Array(items) if items.iter().any(|item| matches!(item.value, Value::Array(_))) => {
+                self.read_rows(name, v, &mut |entry| self.eval_scalar(entry, None))
+            }
+            Value::Array(items) if !items.is_empty() => Ok(Matrix {
+                rows: 1,
+                cols: items.len(),
+                values: items.iter().map(|item| self.eval_scalar(item, None)).collect::<Result<_, _>>()?,
+                dim: None,
+                shape: MatrixShape::Flat,
+            }),
+            Value::Array(_) => Err(self.error_at(
+                ModelErrorKind::BadValue,
+                v.span,
+                format!("{} must have at least one entry", self.subject(name)),
+            )),
+            _ => Ok(Matrix {
+                rows: 1,
+                cols: 1,
+                values: vec![self.eval_scalar(v, None)?],
+                dim: None,
+                shape: MatrixShape::Single,
+            }),
+        }
     }
 
     fn convert_default(&self, name: &str, kind: ParamKind, default: &str) -> Result<ParamValue, ModelError> {
@@ -352,7 +616,20 @@ impl<'a> BuildCtx<'a> {
                     inner.split(',').filter(|s| !s.trim().is_empty()).map(|s| s.trim().parse::<f64>()).collect();
                 ParamValue::List(items.map_err(|_| internal(default.into()))?)
             }
-            ParamKind::Table(_) => return Err(internal("a table parameter has no default".into())),
+            ParamKind::Table(_) | ParamKind::Matrix | ParamKind::Record(_) => {
+                return Err(internal("it has no default: declare it omittable".into()))
+            }
+            // The nested kinds' defaults say "none": an empty array or table.
+            ParamKind::Names if default == "[]" => ParamValue::Names(Vec::new()),
+            ParamKind::Records(_) if default == "[]" => ParamValue::Records(Vec::new()),
+            ParamKind::Map(_) if default == "{}" => ParamValue::Map(Vec::new()),
+            ParamKind::Selection if default == "*" => ParamValue::Selection(Selection::All),
+            ParamKind::Names | ParamKind::Records(_) | ParamKind::Map(_) | ParamKind::Selection => {
+                return Err(internal(format!("`{default}`: only [], {{}} or \"*\" (a selection) are defaults")))
+            }
+            ParamKind::Expression => {
+                ParamValue::Expression(Expression { text: default.to_string(), span: self.block_span, quoted: false })
+            }
             ParamKind::Structured => ParamValue::Text(default.to_string()),
         })
     }
@@ -360,6 +637,28 @@ impl<'a> BuildCtx<'a> {
     /// Rows of equal length from `v`, each entry of dimension `dim` (or of the first
     /// quantity's), with an error at the row or entry that is not.
     fn read_table(&self, name: &str, dim: Option<Dim>, v: &Spanned<Value>) -> Result<Matrix, ModelError> {
+        let mut dim = dim;
+        let mut matrix = self.read_rows(name, v, &mut |entry| {
+            // Plain numbers are SI values of whatever dimension the table has; the first
+            // quantity written fixes it when the kind does not.
+            let x = self.eval_scalar(entry, dim)?;
+            if dim.is_none() {
+                dim = self.eval_quantity(entry)?.dim;
+            }
+            Ok(x)
+        })?;
+        matrix.dim = dim;
+        Ok(matrix)
+    }
+
+    /// Rows of equal length from `v`, each entry read by `entry`, with an error at the
+    /// row that is not one.
+    fn read_rows(
+        &self,
+        name: &str,
+        v: &Spanned<Value>,
+        entry: &mut dyn FnMut(&Spanned<Value>) -> Result<f64, ModelError>,
+    ) -> Result<Matrix, ModelError> {
         let not_rows = |what: &str, span: Span| {
             self.error_at(
                 ModelErrorKind::BadValue,
@@ -373,7 +672,7 @@ impl<'a> BuildCtx<'a> {
         if rows.is_empty() {
             return Err(not_rows("it has none", v.span));
         }
-        let mut matrix = Matrix { rows: rows.len(), cols: 0, values: Vec::new(), dim };
+        let mut matrix = Matrix { rows: rows.len(), cols: 0, values: Vec::new(), dim: None, shape: MatrixShape::Rows };
         for (i, row) in rows.iter().enumerate() {
             let Value::Array(entries) = &row.value else {
                 return Err(not_rows(&format!("row {i} is {}", row.value.kind()), row.span));
@@ -390,13 +689,8 @@ impl<'a> BuildCtx<'a> {
                     format!("row {i} of `{name}` has {} values, row 0 has {}", entries.len(), matrix.cols),
                 ));
             }
-            for entry in entries {
-                // Plain numbers are SI values of whatever dimension the table has; the
-                // first quantity written fixes it when the kind does not.
-                matrix.values.push(self.eval_scalar(entry, matrix.dim)?);
-                if matrix.dim.is_none() {
-                    matrix.dim = self.eval_quantity(entry)?.dim;
-                }
+            for e in entries {
+                matrix.values.push(entry(e)?);
             }
         }
         Ok(matrix)
@@ -532,12 +826,124 @@ impl<'a> BuildCtx<'a> {
         }
     }
 
-    /// A `Table` parameter.
+    /// A `Table` or `Matrix` parameter.
     pub fn table(&self, name: &str) -> Result<&Matrix, ModelError> {
         match &self.get(name)?.value {
             ParamValue::Table(x) => Ok(x),
             _ => Err(self.type_error(name)),
         }
+    }
+
+    /// A `Table` or `Matrix` parameter the model may leave out: `None` if it did.
+    pub fn optional_table(&self, name: &str) -> Result<Option<&Matrix>, ModelError> {
+        if self.is_omitted(name) {
+            return Ok(None);
+        }
+        self.table(name).map(Some)
+    }
+
+    /// A `Names` parameter; empty if it was left out.
+    pub fn names(&self, name: &str) -> Result<&[Spanned<String>], ModelError> {
+        if self.is_omitted(name) {
+            return Ok(&[]);
+        }
+        names_of(&self.get(name)?.value).ok_or_else(|| self.type_error(name))
+    }
+
+    /// A `Selection` parameter; `None` if it was left out.
+    pub fn selection(&self, name: &str) -> Result<Option<&Selection>, ModelError> {
+        if self.is_omitted(name) {
+            return Ok(None);
+        }
+        match &self.get(name)?.value {
+            ParamValue::Selection(x) => Ok(Some(x)),
+            _ => Err(self.type_error(name)),
+        }
+    }
+
+    /// An `Expression` parameter (given or its default).
+    pub fn expression(&self, name: &str) -> Result<&Expression, ModelError> {
+        expression_of(&self.get(name)?.value).ok_or_else(|| self.type_error(name))
+    }
+
+    /// An `Expression` parameter the model may leave out: `None` if it did.
+    pub fn optional_expression(&self, name: &str) -> Result<Option<&Expression>, ModelError> {
+        if self.is_omitted(name) {
+            return Ok(None);
+        }
+        self.expression(name).map(Some)
+    }
+
+    /// A `Record` parameter, as a context of its own (its getters read its keys, its
+    /// errors name it); `None` if it was left out.
+    pub fn record(&self, name: &str) -> Result<Option<BuildCtx<'_>>, ModelError> {
+        if self.is_omitted(name) {
+            return Ok(None);
+        }
+        match &self.get(name)?.value {
+            ParamValue::Record(record) => Ok(Some(self.view(record))),
+            _ => Err(self.type_error(name)),
+        }
+    }
+
+    /// A `Records` parameter, one context per element in the order written; empty if
+    /// it was left out.
+    pub fn records(&self, name: &str) -> Result<Vec<BuildCtx<'_>>, ModelError> {
+        if self.is_omitted(name) {
+            return Ok(Vec::new());
+        }
+        match &self.get(name)?.value {
+            ParamValue::Records(records) => Ok(records.iter().map(|r| self.view(r)).collect()),
+            _ => Err(self.type_error(name)),
+        }
+    }
+
+    /// A `Map` parameter's entries in the order written; empty if it was left out.
+    pub fn entries(&self, name: &str) -> Result<Vec<Entry<'_>>, ModelError> {
+        if self.is_omitted(name) {
+            return Ok(Vec::new());
+        }
+        let param = self.get(name)?;
+        self.entries_of(name, &param.value)
+    }
+
+    fn entries_of<'c>(&'c self, name: &str, value: &'c ParamValue) -> Result<Vec<Entry<'c>>, ModelError> {
+        match value {
+            ParamValue::Map(entries) => Ok(entries
+                .iter()
+                .map(|e| Entry {
+                    name: &e.name,
+                    name_span: e.name_span,
+                    span: e.param.span.unwrap_or(self.block_span),
+                    value: &e.param.value,
+                    ctx: self,
+                })
+                .collect()),
+            _ => Err(self.type_error(name)),
+        }
+    }
+
+    /// A record's context: this one's sources, scope and block, the record's values.
+    fn view<'c>(&'c self, record: &'c Record) -> BuildCtx<'c> {
+        BuildCtx {
+            block_name: match record.owner {
+                Owner::Settings => record.spec.type_name,
+                _ => self.block_name,
+            },
+            spec: record.spec,
+            sources: self.sources,
+            scope: self.scope,
+            base_dir: self.base_dir,
+            block_span: record.span,
+            params: Cow::Borrowed(&record.params),
+            owner: record.owner.clone(),
+        }
+    }
+
+    /// An error in `expression` at the part `error` points to (a parse or compile error
+    /// of the block's own).
+    pub fn expression_error(&self, expression: &Expression, error: expr::ExprError) -> ModelError {
+        self.error_at(error.kind, expression.span_of(error.offset, error.len), error.message).with_help_opt(error.help)
     }
 
     /// A structured parameter as written, or `None` if it was left out (whatever its
@@ -579,4 +985,86 @@ impl<'a> BuildCtx<'a> {
     pub fn error_at(&self, kind: ModelErrorKind, span: Span, message: impl Into<String>) -> ModelError {
         ModelError::at(kind, self.sources, span, message)
     }
+}
+
+/// One `name = value` of a `Map` parameter, read with the getter its value kind needs.
+pub struct Entry<'c> {
+    /// The key as written.
+    pub name: &'c str,
+    /// Where the key was written.
+    pub name_span: Span,
+    /// Where the value was written.
+    pub span: Span,
+    value: &'c ParamValue,
+    ctx: &'c BuildCtx<'c>,
+}
+
+impl<'c> Entry<'c> {
+    fn wrong_kind(&self) -> ModelError {
+        self.ctx.error_at(
+            ModelErrorKind::BadValue,
+            self.span,
+            format!("internal: entry `{}` of `{}` read as the wrong kind", self.name, self.ctx.spec.type_name),
+        )
+    }
+
+    /// The value of a `Map(Scalar)`, in SI units.
+    pub fn scalar(&self) -> Result<f64, ModelError> {
+        match self.value {
+            ParamValue::Scalar(x) => Ok(*x),
+            _ => Err(self.wrong_kind()),
+        }
+    }
+
+    /// The value of a `Map(Text)`.
+    pub fn text(&self) -> Result<&'c str, ModelError> {
+        match self.value {
+            ParamValue::Text(x) => Ok(x),
+            _ => Err(self.wrong_kind()),
+        }
+    }
+
+    /// The value of a `Map(Expression)`.
+    pub fn expression(&self) -> Result<&'c Expression, ModelError> {
+        expression_of(self.value).ok_or_else(|| self.wrong_kind())
+    }
+
+    /// The value of a `Map(Names)`.
+    pub fn names(&self) -> Result<&'c [Spanned<String>], ModelError> {
+        names_of(self.value).ok_or_else(|| self.wrong_kind())
+    }
+
+    /// The value of a `Map(Record(..))`, as a context of its own.
+    pub fn record(&self) -> Result<BuildCtx<'c>, ModelError> {
+        match self.value {
+            ParamValue::Record(record) => Ok(self.ctx.view(record)),
+            _ => Err(self.wrong_kind()),
+        }
+    }
+
+    /// The entries of a `Map(Map(..))`'s value.
+    pub fn entries(&self) -> Result<Vec<Entry<'c>>, ModelError> {
+        self.ctx.entries_of(self.name, self.value)
+    }
+}
+
+fn names_of(value: &ParamValue) -> Option<&[Spanned<String>]> {
+    match value {
+        ParamValue::Names(names) => Some(names),
+        _ => None,
+    }
+}
+
+fn expression_of(value: &ParamValue) -> Option<&Expression> {
+    match value {
+        ParamValue::Expression(x) => Some(x),
+        _ => None,
+    }
+}
+
+/// `{ when = ..., set = ... }`: a record's required keys, or its first ones, for messages.
+fn example_table(spec: &BlockSpec) -> String {
+    let required: Vec<&str> = spec.params.iter().filter(|p| p.presence == Presence::Required).map(|p| p.name).collect();
+    let keys = if required.is_empty() { spec.params.iter().take(2).map(|p| p.name).collect() } else { required };
+    format!("{{ {} }}", keys.iter().map(|k| format!("{k} = ...")).collect::<Vec<_>>().join(", "))
 }

@@ -3,7 +3,7 @@
 
 use std::fmt::Write;
 
-use crate::block::{BlockSpec, Direction, ParamKind, PortDecl, Presence};
+use crate::block::{BlockSpec, Direction, ParamKind, ParamSpec, PortDecl, Presence};
 use crate::library::Library;
 
 fn kind_text(kind: ParamKind) -> String {
@@ -22,7 +22,44 @@ fn kind_text(kind: ParamKind) -> String {
             format!("table (array of rows) of {} [{}]", d.name().unwrap_or("quantity"), d.si_unit())
         }
         ParamKind::Table(None) => "table (array of rows) of one dimension".into(),
+        ParamKind::Matrix => "matrix (array of rows, flat array or number; entries in any unit)".into(),
+        ParamKind::Names => "array of names".into(),
+        ParamKind::Selection => "a name, an array of names, or \"*\" (all)".into(),
+        ParamKind::Expression => "expression (number, quantity or string over the block's names)".into(),
+        ParamKind::Record(_) => "table with the keys below".into(),
+        ParamKind::Records(_) => "array of tables with the keys below".into(),
+        ParamKind::Map(value) => format!("table of name = {}", kind_text(*value)),
         ParamKind::Structured => "structured (see description)".into(),
+    }
+}
+
+/// The spec whose keys a nested parameter's tables have, if it has tables.
+fn record_spec(kind: ParamKind) -> Option<&'static BlockSpec> {
+    match kind {
+        ParamKind::Record(spec) | ParamKind::Records(spec) => Some(spec),
+        ParamKind::Map(value) => record_spec(*value),
+        _ => None,
+    }
+}
+
+/// Each parameter's kind, bound, presence and doc; a record's keys indented below it.
+fn render_params(s: &mut String, params: &[ParamSpec], indent: usize) {
+    let pad = " ".repeat(indent);
+    let width = 14usize.saturating_sub(indent - 4);
+    for p in params {
+        let mut default = match p.presence {
+            Presence::Default(d) => format!("default {d}"),
+            Presence::Required => "required".into(),
+            Presence::Optional => "optional".into(),
+        };
+        if let Some(bound) = p.bound.text() {
+            default = format!("{bound}; {default}");
+        }
+        let _ = writeln!(s, "{pad}{:<width$} {}; {default}", p.name, kind_text(p.kind));
+        let _ = writeln!(s, "{pad}{:<width$} {}", "", p.doc);
+        if let Some(record) = record_spec(p.kind) {
+            render_params(s, record.params, indent + 2);
+        }
     }
 }
 
@@ -90,18 +127,7 @@ pub fn render_block(spec: &BlockSpec) -> String {
     }
     if !spec.params.is_empty() {
         let _ = writeln!(s, "\n  parameters:");
-        for p in spec.params {
-            let mut default = match p.presence {
-                Presence::Default(d) => format!("default {d}"),
-                Presence::Required => "required".into(),
-                Presence::Optional => "optional".into(),
-            };
-            if let Some(bound) = p.bound.text() {
-                default = format!("{bound}; {default}");
-            }
-            let _ = writeln!(s, "    {:<14} {}; {default}", p.name, kind_text(p.kind));
-            let _ = writeln!(s, "    {:<14} {}", "", p.doc);
-        }
+        render_params(&mut s, spec.params, 4);
     }
     s
 }
@@ -129,8 +155,7 @@ pub fn render_markdown(lib: &Library) -> String {
         let _ = write!(s, "\n## `{}`\n\n```text\n{}```\n", ty.spec.type_name, render_block(ty.spec));
     }
     s.push_str("\n# Model settings\n\nThe keys of a model's `[simulation]` table, declared and checked as block parameters are.\n");
-    for spec in [&crate::model::SIMULATION, &crate::model::SOLVER, &crate::model::OUTPUT] {
-        let _ = write!(s, "\n## `{}`\n\n```text\n{}```\n", spec.type_name, render_block(spec));
-    }
+    let spec = &crate::model::SIMULATION;
+    let _ = write!(s, "\n## `{}`\n\n```text\n{}```\n", spec.type_name, render_block(spec));
     s
 }

@@ -59,8 +59,8 @@ pub const SIMULATION: BlockSpec = BlockSpec {
             .bounded(Bound::Finite),
         ParamSpec::required("stop_time", ParamKind::Scalar(Some(Dim::TIME)), "end of the run, after start_time")
             .bounded(Bound::Finite),
-        ParamSpec::omittable("solver", ParamKind::Structured, "the method and its settings: see [simulation] solver"),
-        ParamSpec::omittable("output", ParamKind::Structured, "what is logged and when: see [simulation] output"),
+        ParamSpec::omittable("solver", ParamKind::Record(&SOLVER), "the method and its settings"),
+        ParamSpec::omittable("output", ParamKind::Record(&OUTPUT), "what is logged and when"),
     ],
     ..BlockSpec::EMPTY
 };
@@ -131,43 +131,29 @@ pub const OUTPUT: BlockSpec = BlockSpec {
             "output grid spacing; left out: every accepted step",
         )
         .bounded(Bound::Positive),
-        ParamSpec::omittable("signals", ParamKind::Structured, "\"block.port\" strings to log; left out: every output"),
+        ParamSpec::omittable("signals", ParamKind::Names, "\"block.port\" strings to log; left out: every output"),
         ParamSpec::omittable(
             "groups",
-            ParamKind::Structured,
+            ParamKind::Map(&ParamKind::Names),
             "named groups of logged signals for viewers: { speeds = [\"engine.w\"] }",
         ),
     ],
     ..BlockSpec::EMPTY
 };
 
-/// `table`'s keys against `spec`, as a block's parameters.
-fn settings<'a>(
-    spec: &'static BlockSpec,
-    table: &Spanned<Value>,
-    sources: &'a SourceMap,
-    scope: &'a Scope,
-) -> Result<BuildCtx<'a>, ModelError> {
-    let Some(entries) = table.value.as_table() else {
+/// Read `[simulation]`.
+pub fn read(v: &Spanned<Value>, sources: &SourceMap, scope: &Scope) -> Result<SimulationSpec, ModelError> {
+    let Some(table) = v.value.as_table() else {
         return Err(ModelError::at(
             ModelErrorKind::BadValue,
             sources,
-            table.span,
-            format!(
-                "{} must be a table such as {{ method = \"dopri5\" }}, found {}",
-                spec.type_name,
-                table.value.kind()
-            ),
+            v.span,
+            format!("[simulation] must be a table, not {}", v.value.kind()),
         ));
     };
     let given: Vec<(String, Span, Spanned<Value>)> =
-        entries.iter().map(|(key, (key_span, value))| (key.clone(), *key_span, value.clone())).collect();
-    BuildCtx::for_settings(spec, &given, sources, scope, table.span)
-}
-
-/// Read `[simulation]`.
-pub fn read(v: &Spanned<Value>, sources: &SourceMap, scope: &Scope) -> Result<SimulationSpec, ModelError> {
-    let sim = settings(&SIMULATION, v, sources, scope)?;
+        table.iter().map(|(key, (key_span, value))| (key.clone(), *key_span, value.clone())).collect();
+    let sim = BuildCtx::for_settings(&SIMULATION, &given, sources, scope, v.span)?;
     let start_time_s = sim.scalar("start_time")?;
     let stop_time_s = sim.scalar("stop_time")?;
     if stop_time_s <= start_time_s {
@@ -175,8 +161,7 @@ pub fn read(v: &Spanned<Value>, sources: &SourceMap, scope: &Scope) -> Result<Si
     }
 
     let mut solver = SolverSpec { method: defaults::METHOD, options: SolverOptions::default(), max_step_given: false };
-    if let Some(sv) = sim.structured("solver")? {
-        let st = settings(&SOLVER, sv, sources, scope)?;
+    if let Some(st) = sim.record("solver")? {
         if st.is_set("method") {
             let name = st.text("method")?;
             solver.method = Method::from_name(name).ok_or_else(|| {
@@ -211,7 +196,7 @@ pub fn read(v: &Spanned<Value>, sources: &SourceMap, scope: &Scope) -> Result<Si
             return Err(ModelError::at(
                 ModelErrorKind::MissingParameter,
                 sources,
-                sv.span,
+                st.block_span,
                 format!("fixed-step method `{}` needs a `step`", solver.method.name()),
             )
             .with_help("e.g. solver = { method = \"rk4\", step = \"0.1 ms\" }"));
@@ -219,52 +204,14 @@ pub fn read(v: &Spanned<Value>, sources: &SourceMap, scope: &Scope) -> Result<Si
     }
 
     let mut output = OutputSpec { step_s: None, signals: None, groups: Vec::new() };
-    if let Some(ov) = sim.structured("output")? {
-        let ot = settings(&OUTPUT, ov, sources, scope)?;
+    if let Some(ot) = sim.record("output")? {
         output.step_s = ot.optional_scalar("step")?;
-        if let Some(list) = ot.structured("signals")? {
-            output.signals = Some(string_list(list, sources)?);
+        if ot.is_set("signals") {
+            output.signals = Some(ot.names("signals")?.to_vec());
         }
-        if let Some(groups) = ot.structured("groups")? {
-            let Some(gt) = groups.value.as_table() else {
-                return Err(ModelError::at(
-                    ModelErrorKind::BadValue,
-                    sources,
-                    groups.span,
-                    format!(
-                        "output groups must be a table such as {{ speeds = [\"engine.w\"] }}, found {}",
-                        groups.value.kind()
-                    ),
-                ));
-            };
-            for (name, (_, members)) in gt {
-                output.groups.push((name.clone(), string_list(members, sources)?));
-            }
+        for group in ot.entries("groups")? {
+            output.groups.push((group.name.to_string(), group.names()?.to_vec()));
         }
     }
     Ok(SimulationSpec { start_time_s, stop_time_s, solver, output, span: v.span })
-}
-
-/// An array of "block.port" strings.
-fn string_list(list: &Spanned<Value>, sources: &SourceMap) -> Result<Vec<Spanned<String>>, ModelError> {
-    let Value::Array(items) = &list.value else {
-        return Err(ModelError::at(
-            ModelErrorKind::BadValue,
-            sources,
-            list.span,
-            "expected an array of \"block.port\" strings",
-        ));
-    };
-    items
-        .iter()
-        .map(|item| match &item.value {
-            Value::String(s) => Ok(Spanned::new(s.clone(), item.span)),
-            other => Err(ModelError::at(
-                ModelErrorKind::BadValue,
-                sources,
-                item.span,
-                format!("expected a \"block.port\" string, found {}", other.kind()),
-            )),
-        })
-        .collect()
 }
