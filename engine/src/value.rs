@@ -85,6 +85,50 @@ impl Value {
     }
 }
 
+/// Values made in Rust (a [`ModelBuilder`](crate::model::ModelBuilder)'s parameters) are
+/// spanned where the builder writes them; until then their spans are empty.
+fn unspanned(value: Value) -> Spanned<Value> {
+    Spanned::new(value, Span::new(FileId(0), 0..0))
+}
+
+impl From<f64> for Value {
+    fn from(x: f64) -> Self {
+        Value::Float(x)
+    }
+}
+
+impl From<i64> for Value {
+    fn from(i: i64) -> Self {
+        Value::Integer(i)
+    }
+}
+
+impl From<bool> for Value {
+    fn from(b: bool) -> Self {
+        Value::Bool(b)
+    }
+}
+
+impl From<&str> for Value {
+    fn from(s: &str) -> Self {
+        Value::String(s.to_string())
+    }
+}
+
+impl<T: Into<Value>> From<Vec<T>> for Value {
+    fn from(items: Vec<T>) -> Self {
+        Value::Array(items.into_iter().map(|item| unspanned(item.into())).collect())
+    }
+}
+
+impl Value {
+    /// A table of these entries, in order (an inline table in a model file).
+    pub fn table<K: Into<String>, V: Into<Value>>(entries: impl IntoIterator<Item = (K, V)>) -> Self {
+        let empty = Span::new(FileId(0), 0..0);
+        Value::Table(entries.into_iter().map(|(k, v)| (k.into(), (empty, unspanned(v.into())))).collect())
+    }
+}
+
 /// Parse TOML text into a spanned value tree.
 pub fn parse_toml(file: FileId, text: &str) -> Result<Spanned<Value>, (String, Option<Span>)> {
     let raw: toml::Spanned<RawValue> = toml::from_str(text).map_err(|e| {

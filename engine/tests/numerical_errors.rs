@@ -1,11 +1,13 @@
 //! Numerical trouble stops a run with a structured error that names the time, the block
 //! and the port or state, not a message to parse: the engine's own test, with mock blocks.
 
+use blocksim_engine::model::ModelBuilder;
 use blocksim_engine::ports::{Output, PortDecl};
 use blocksim_engine::{
     Block, BlockSpec, BlockType, BuildCtx, Ctx, Library, MemorySink, ModelError, ParamKind, ParamSpec, SimError,
     Simulation,
 };
+use blocksim_solvers::Method;
 
 /// One state from x(0) = 1, output `y = x`, failing as `what` says: a NaN output from
 /// t = 1 s, a NaN derivative from t = 1 s, or `dx/dt = x^2`, whose solution has a pole at
@@ -64,12 +66,10 @@ impl Block for Trouble {
 fn run(what: &str) -> SimError {
     let mut library = Library::new();
     library.register(BlockType { spec: &SPEC, build });
-    let model = format!(
-        "[model]\nname = \"trouble\"\n[simulation]\nstop_time = \"2 s\"\nsolver = {{ method = \"dopri5\" }}\n\
-         [blocks.b]\ntype = \"trouble\"\nwhat = \"{what}\"\n"
-    );
-    let mut sim =
-        Simulation::from_text(&model, "trouble.toml", &[], &library).unwrap_or_else(|e| panic!("{}", e.render()));
+    let mut model = ModelBuilder::new("trouble");
+    model.stop_time(2.0).solver(Method::Dopri5, None);
+    model.block("b", "trouble").param("what", what);
+    let mut sim = Simulation::new(model.build(), &library).unwrap_or_else(|e| panic!("{}", e.render()));
     let mut memory = MemorySink::default();
     let result = sim.run(&mut [&mut memory]);
     assert!(!memory.rows.is_empty(), "what was computed before the failure is kept");

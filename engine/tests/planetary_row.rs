@@ -3,10 +3,12 @@
 //! through the compiler, the rotational network and the loop like any shipped block.
 
 use blocksim_engine::mechanics::{CouplingDecl, CouplingKind, CouplingState, FlangeDecl, Mechanics};
+use blocksim_engine::model::ModelBuilder;
 use blocksim_engine::ports::{Coupling, CouplingSpec, Flange, FlangeSpec, Output, PortDecl};
 use blocksim_engine::{
     Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, Library, MemorySink, ModelError, ParamKind, ParamSpec, Simulation,
 };
+use blocksim_solvers::Method;
 
 /// Sun, ring and carrier with their inertias on one block, constant torques on each, and
 /// the Willis row `w_s + k w_r - (1 + k) w_c = 0` (`k` = ring teeth / sun teeth).
@@ -82,19 +84,10 @@ impl Block for LoadedPlanetary {
 fn a_planetary_set_declared_as_one_row_runs_to_the_closed_form() {
     let mut library = Library::new();
     library.register(BlockType { spec: &SPEC, build });
-    let model = r#"
-[model]
-name = "planetary"
-[simulation]
-stop_time = "1 s"
-solver = { method = "dopri5", rtol = 1e-10, atol = 1e-10 }
-output = { step = "0.1 s" }
-[blocks.set]
-type = "loaded_planetary"
-k = 1.5
-"#;
-    let mut sim =
-        Simulation::from_text(model, "planetary.toml", &[], &library).unwrap_or_else(|e| panic!("{}", e.render()));
+    let mut model = ModelBuilder::new("planetary");
+    model.stop_time(1.0).solver(Method::Dopri5, None).tolerances(1e-10, 1e-10).output_step(0.1);
+    model.block("set", "loaded_planetary").param("k", 1.5);
+    let mut sim = Simulation::new(model.build(), &library).unwrap_or_else(|e| panic!("{}", e.render()));
     assert_eq!(sim.warnings().count(), 0, "the declared speeds keep the row");
     let mut memory = MemorySink::default();
     let result = sim.run(&mut [&mut memory]);

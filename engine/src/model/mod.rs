@@ -7,11 +7,13 @@
 //! `type` names a `.toml` file is a subsystem instance; its other keys override the
 //! subsystem's `[parameters]`. Inner blocks of instance `sync1` are named `sync1/NAME`.
 
+mod builder;
 mod connections;
 mod load;
 mod parameters;
 mod simulation;
 
+pub use builder::{BlockBuilder, ModelBuilder};
 pub use connections::{parse_connection, ConnectionText, EndpointText};
 pub(crate) use load::used_names;
 pub use load::{load_model, load_model_text, Override};
