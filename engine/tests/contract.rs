@@ -351,13 +351,25 @@ fn a_bounded_parameter_is_refused_where_it_is_written_and_an_omitted_one_is_none
 
 #[test]
 fn a_block_that_breaks_its_declaration_is_reported_as_a_library_bug() {
-    let err = compile(model(|m| drop(m.block("m", "misdeclared")))).err().expect("flange `b` is not declared");
+    let err = compile(model(|m| {
+        m.block("m", "misdeclared");
+    }))
+    .err()
+    .expect("flange `b` is not declared");
     assert!(err.message.contains("has flanges [\"b\"] but declares [\"a\"] (a library bug)"), "{}", err.message);
 
-    let err = compile(model(|m| drop(m.block("d", "drops_required")))).err().expect("`in` is not optional");
+    let err = compile(model(|m| {
+        m.block("d", "drops_required");
+    }))
+    .err()
+    .expect("`in` is not optional");
     assert!(err.message.contains("leaves out input `in`, which its spec does not declare optional"), "{}", err.message);
 
-    let err = compile(model(|m| drop(m.block("s", "sentinel")))).err().expect("the default 0 is outside > 0");
+    let err = compile(model(|m| {
+        m.block("s", "sentinel");
+    }))
+    .err()
+    .expect("the default 0 is outside > 0");
     assert!(
         err.message.contains("the default 0 of `gain` in block type `sentinel` is outside its bound"),
         "{}",
@@ -366,7 +378,9 @@ fn a_block_that_breaks_its_declaration_is_reported_as_a_library_bug() {
 }
 
 fn nested(params: impl FnOnce(BlockBuilder) -> BlockBuilder) -> Result<Simulation, ModelError> {
-    compile(model(|m| drop(params(m.block("n", "nested")))))
+    compile(model(|m| {
+        params(m.block("n", "nested"));
+    }))
 }
 
 #[test]
