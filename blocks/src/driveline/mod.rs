@@ -7,12 +7,14 @@
 use blocksim_engine::BlockType;
 
 pub mod detent;
+pub mod differential;
 pub mod dry_clutch;
 pub mod dynamometer;
 pub mod engine;
 pub mod fixed;
 pub mod gear;
 pub mod inertia;
+pub mod planetary;
 pub mod shaft;
 pub mod speed_sensor;
 pub mod speed_source;
@@ -33,6 +35,8 @@ pub const TYPES: &[BlockType] = &[
     dry_clutch::TYPE,
     gear::TYPE,
     gear::FINAL_DRIVE_TYPE,
+    planetary::TYPE,
+    differential::TYPE,
     detent::TYPE,
     synchroniser::TYPE,
     engine::TYPE,

@@ -1,0 +1,184 @@
+//! `planetary`: a simple planetary gear set (sun, ring, planet carrier), its kinematics
+//! one exact constraint of the rotational network.
+
+use blocksim_engine::mechanics::{CouplingDecl, CouplingKind, CouplingState, FlangeDecl, Mechanics};
+use blocksim_engine::ports::{Coupling, CouplingSpec, Flange, FlangeSpec, Output, PortDecl};
+use blocksim_engine::{Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec};
+
+pub const SPEC: BlockSpec = BlockSpec {
+    type_name: "planetary",
+    category: "driveline",
+    summary: "Simple planetary gear set: sun, ring and carrier joined by Willis's equation",
+    description: "Willis's equation w_s + k w_r - (1 + k) w_c = 0 with the stationary ratio \
+        k = z_ring / z_sun (the ring turns -1/k times the sun with the carrier held): one rigid \
+        coupling of the network over three flanges, not a mesh spring. Its constraint torque \
+        lambda is the torque the set takes from the sun; it takes k lambda from the ring and \
+        gives (1 + k) lambda to the carrier, so the torques split 1 : k : -(1 + k) and the \
+        ideal set neither stores nor dissipates power (lambda times the left side of Willis's \
+        equation, which is zero). Any member held (`fixed` on its flange) or two joined (a \
+        clutch between them, locking the set) gives the familiar ratios: carrier out, ring \
+        held: w_s / w_c = 1 + k; ring out, carrier held: w_s / w_r = -k; ring out, sun held: \
+        w_c / w_r = k / (1 + k). The inertias of sun, ring and carrier (planets' mass on their \
+        orbit included) may be given here or as `inertia` blocks on the flanges. Not modelled \
+        yet: the planets' own spin inertia and mesh losses.",
+    params: &[
+        ParamSpec::required("z_sun", ParamKind::Integer, "teeth on the sun gear").bounded(Bound::AtLeast(1.0)),
+        ParamSpec::required("z_ring", ParamKind::Integer, "teeth on the ring gear (more than the sun)")
+            .bounded(Bound::AtLeast(1.0)),
+        ParamSpec::optional("J_sun", ParamKind::Scalar(Some(Dim::INERTIA)), "0 kg*m^2", "inertia of the sun gear")
+            .bounded(Bound::NonNegative),
+        ParamSpec::optional("J_ring", ParamKind::Scalar(Some(Dim::INERTIA)), "0 kg*m^2", "inertia of the ring gear")
+            .bounded(Bound::NonNegative),
+        ParamSpec::optional(
+            "J_carrier",
+            ParamKind::Scalar(Some(Dim::INERTIA)),
+            "0 kg*m^2",
+            "inertia of the carrier with the planets on their orbit",
+        )
+        .bounded(Bound::NonNegative),
+    ],
+    outputs: &[
+        PortDecl::output("sun_torque", "torque the set takes from the sun, lambda").dim(Dim::TORQUE).stage(1),
+        PortDecl::output("ring_torque", "torque the set takes from the ring, k lambda").dim(Dim::TORQUE).stage(1),
+        PortDecl::output("carrier_torque", "torque the set gives the carrier, (1 + k) lambda")
+            .dim(Dim::TORQUE)
+            .stage(1),
+    ],
+    flanges: &[
+        FlangeSpec { name: "sun", doc: "sun gear shaft" },
+        FlangeSpec { name: "ring", doc: "ring gear" },
+        FlangeSpec { name: "carrier", doc: "planet carrier" },
+    ],
+    couplings: &[CouplingSpec { name: "willis", doc: "w_s + k w_r - (1 + k) w_c = 0, always" }],
+    ..BlockSpec::EMPTY
+};
+
+const SUN: Flange = Flange::named(&SPEC, "sun");
+const RING: Flange = Flange::named(&SPEC, "ring");
+const CARRIER: Flange = Flange::named(&SPEC, "carrier");
+const WILLIS: Coupling = Coupling::named(&SPEC, "willis");
+const SUN_TORQUE: Output = Output::named(&SPEC, "sun_torque");
+const RING_TORQUE: Output = Output::named(&SPEC, "ring_torque");
+const CARRIER_TORQUE: Output = Output::named(&SPEC, "carrier_torque");
+
+pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
+
+#[derive(Clone)]
+struct Planetary {
+    mechanics: Mechanics,
+    /// Stationary ratio z_ring / z_sun.
+    k: f64,
+}
+
+fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
+    let (z_sun, z_ring) = (ctx.integer("z_sun")?, ctx.integer("z_ring")?);
+    if z_ring <= z_sun {
+        return Err(ctx
+            .error("z_ring", format!("the ring must have more teeth than the sun ({z_ring} <= {z_sun})"))
+            .with_help("a simple planetary set has z_ring = z_sun + 2 z_planet"));
+    }
+    let k = z_ring as f64 / z_sun as f64;
+    let member = |flange, inertia: &str| -> Result<FlangeDecl, ModelError> {
+        Ok(FlangeDecl { inertia_kg_m2: ctx.scalar(inertia)?, ..FlangeDecl::new(flange) })
+    };
+    let mechanics = Mechanics {
+        flanges: vec![member(SUN, "J_sun")?, member(RING, "J_ring")?, member(CARRIER, "J_carrier")?],
+        couplings: vec![CouplingDecl::over_flanges(WILLIS, CouplingKind::Velocity, &[1.0, k, -(1.0 + k)])],
+        same_shaft: Vec::new(),
+    };
+    Ok(Box::new(Planetary { mechanics, k }))
+}
+
+impl Block for Planetary {
+    fn mechanics(&self) -> Option<Mechanics> {
+        Some(self.mechanics.clone())
+    }
+
+    fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
+        let lambda = ctx.u[WILLIS.torque()];
+        y[SUN_TORQUE] = lambda;
+        y[RING_TORQUE] = self.k * lambda;
+        y[CARRIER_TORQUE] = (1.0 + self.k) * lambda;
+        for member in [SUN, RING, CARRIER] {
+            y[member.torque()] = 0.0;
+        }
+        WILLIS.set_state(y, CouplingState::ENGAGED);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::testing::run;
+
+    /// 1 s of a 7 N m torque on the sun of a 30/90 set (k = 3), its other members as
+    /// `members` says (TOML blocks and connections appended).
+    fn drive_sun(members: &str, connections: &str) -> blocksim_engine::MemorySink {
+        let (mem, _) = run(&format!(
+            r#"
+            [simulation]
+            stop_time = "1 s"
+            solver = {{ method = "dopri5", rtol = 1e-10, atol = 1e-10 }}
+            output = {{ step = "0.5 s" }}
+            [blocks.set]
+            type = "planetary"
+            z_sun = 30
+            z_ring = 90
+            J_sun = "0.01 kg*m^2"
+            [blocks.drive]
+            type = "torque_source"
+            [blocks.torque]
+            type = "constant"
+            value = "7 N*m"
+            {members}
+            [connections]
+            c = ["torque.out -> drive.tau", "drive.flange -- set.sun", {connections}]
+            "#
+        ));
+        mem
+    }
+
+    fn last(mem: &blocksim_engine::MemorySink, signal: &str) -> f64 {
+        mem.rows.last().unwrap()[mem.column(signal).unwrap_or_else(|| panic!("no {signal}"))]
+    }
+
+    #[test]
+    fn ring_held_carrier_out_reduces_by_one_plus_k() {
+        let mem = drive_sun(
+            "[blocks.ground]\ntype = \"fixed\"\n[blocks.out]\ntype = \"inertia\"\nJ = \"2 kg*m^2\"\n",
+            "\"set.ring -- ground.flange\", \"set.carrier -- out.flange\"",
+        );
+        // J_c dw_c = (1 + k) T_s with the sun's inertia referred to the carrier:
+        // dw_c/dt = (1 + k) T / (J_out + (1 + k)^2 J_sun).
+        let k = 3.0;
+        let accel = (1.0 + k) * 7.0 / (2.0 + (1.0 + k) * (1.0 + k) * 0.01);
+        assert!((last(&mem, "out.w") - accel).abs() < 1e-9, "{}", last(&mem, "out.w"));
+        // The sun turns 1 + k times faster; the carrier gets (1 + k) lambda, where lambda
+        // is what is left of the drive torque after accelerating the sun.
+        let lambda = 7.0 - 0.01 * (1.0 + k) * accel;
+        assert!((last(&mem, "set.sun_torque") - lambda).abs() < 1e-9);
+        assert!((last(&mem, "set.carrier_torque") - (1.0 + k) * lambda).abs() < 1e-9);
+        // The set pulls the ring with -k lambda; the ground holds it with +k lambda.
+        assert!((last(&mem, "ground.torque") - k * lambda).abs() < 1e-9, "{}", last(&mem, "ground.torque"));
+    }
+
+    #[test]
+    fn carrier_held_ring_out_reverses_by_k() {
+        let mem = drive_sun(
+            "[blocks.ground]\ntype = \"fixed\"\n[blocks.out]\ntype = \"inertia\"\nJ = \"2 kg*m^2\"\n",
+            "\"set.carrier -- ground.flange\", \"set.ring -- out.flange\"",
+        );
+        // The ring gets -k lambda, and w_s = -k w_r: J_out dw_r = -k lambda with
+        // lambda = T - J_sun dw_s = T + k J_sun dw_r, so dw_r/dt = -k T / (J_out + k^2 J_sun).
+        let k = 3.0;
+        let accel_ring = -k * 7.0 / (2.0 + k * k * 0.01);
+        assert!((last(&mem, "out.w") - accel_ring).abs() < 1e-9, "{} vs {accel_ring}", last(&mem, "out.w"));
+    }
+
+    #[test]
+    fn teeth_that_cannot_mesh_are_refused() {
+        let lib = crate::library();
+        let model = "[simulation]\nstop_time = \"1 s\"\n[blocks.set]\ntype = \"planetary\"\nz_sun = 40\nz_ring = 40\n";
+        let err = blocksim_engine::Simulation::from_text(model, "p.toml", &[], &lib).err().expect("refused");
+        assert!(err.message.contains("the ring must have more teeth than the sun (40 <= 40)"), "{}", err.message);
+    }
+}
