@@ -1,4 +1,5 @@
-//! `dry_clutch`: a friction clutch with exact lock-up and breakaway.
+//! `dry_clutch` and `brake`: a friction clutch with exact lock-up and breakaway, between
+//! two shafts or between a shaft and the ground.
 
 use std::borrow::Cow;
 
@@ -92,7 +93,25 @@ pub const SPEC: BlockSpec = BlockSpec {
     ],
 };
 
-pub const TYPE: BlockType = BlockType { spec: &SPEC, build };
+/// The clutch with its second side the ground (a brake band or disc on a housing): the
+/// same parameters, ports, modes and events; one flange.
+pub const BRAKE_SPEC: BlockSpec = BlockSpec {
+    type_name: "brake",
+    summary: "Friction brake to ground: slipping, locked (the shaft held) or open, by normal force and slip",
+    description: "A dry_clutch whose flange_b is the ground (w_b = 0): slip speed w_rel = w of its \
+        flange, braking torque while slipping T = n mu_k R F against the slip (seed 000, eq. 4, with \
+        the housing as the other side), locked: a rigid coupling w = 0 whose constraint torque is \
+        the holding torque, with breakaway when that exceeds the static capacity n mu_s R F. \
+        Parameters, outputs, modes and events as dry_clutch's (see there: radius from D and d, \
+        mu over slip speed); `torque` is the torque the brake takes from the shaft. As the \
+        Modelica Brake with cgeo = n R and fn_max scaling its normal force.",
+    flanges: &[FlangeSpec { name: "flange", doc: "the braked shaft" }],
+    couplings: &[CouplingSpec { name: "lock-up", doc: "w = 0 while locked" }],
+    ..SPEC
+};
+
+pub const TYPE: BlockType = BlockType { spec: &SPEC, build: build_clutch };
+pub const BRAKE_TYPE: BlockType = BlockType { spec: &BRAKE_SPEC, build: build_brake };
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Mode {
@@ -108,9 +127,23 @@ const TORQUE: Output = Output::named(&SPEC, "torque");
 const MODE: Output = Output::named(&SPEC, "mode");
 const POWER_LOSS: Output = Output::named(&SPEC, "power_loss");
 const CAPACITY: Output = Output::named(&SPEC, "capacity");
-const FLANGE_A: Flange = Flange::named(&SPEC, "flange_a");
-const FLANGE_B: Flange = Flange::named(&SPEC, "flange_b");
-const LOCK_UP: Coupling = Coupling::named(&SPEC, "lock-up");
+/// The sides a clutch or a brake rubs between: the handles differ, since the network's
+/// ports follow the flanges each spec declares.
+#[derive(Debug, Clone, Copy)]
+struct Sides {
+    a: Flange,
+    /// `None` for a brake: the ground.
+    b: Option<Flange>,
+    lock_up: Coupling,
+}
+
+const CLUTCH_SIDES: Sides = Sides {
+    a: Flange::named(&SPEC, "flange_a"),
+    b: Some(Flange::named(&SPEC, "flange_b")),
+    lock_up: Coupling::named(&SPEC, "lock-up"),
+};
+const BRAKE_SIDES: Sides =
+    Sides { a: Flange::named(&BRAKE_SPEC, "flange"), b: None, lock_up: Coupling::named(&BRAKE_SPEC, "lock-up") };
 const ZC_SLIP: ZeroCrossing = ZeroCrossing::named(&SPEC, "slip");
 const ZC_BREAKAWAY: ZeroCrossing = ZeroCrossing::named(&SPEC, "breakaway");
 const ZC_FORCE: ZeroCrossing = ZeroCrossing::named(&SPEC, "normal_force");
@@ -121,6 +154,7 @@ const ZERO_SLIP_TOLERANCE: f64 = 1e-12;
 
 #[derive(Clone)]
 struct DryClutch {
+    sides: Sides,
     mechanics: Mechanics,
     mu_kinetic: f64,
     mu_static: f64,
@@ -133,7 +167,15 @@ struct DryClutch {
     released_at: f64,
 }
 
-fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
+fn build_clutch(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
+    build(ctx, CLUTCH_SIDES)
+}
+
+fn build_brake(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
+    build(ctx, BRAKE_SIDES)
+}
+
+fn build(ctx: &BuildCtx, sides: Sides) -> Result<Box<dyn Block>, ModelError> {
     let mu_kinetic = ctx.scalar("mu_k")?;
     let uses_mu_k = ctx.list("mu_table")?.is_empty();
     if mu_kinetic == 0.0 && (uses_mu_k || !ctx.is_set("mu_s")) {
@@ -195,15 +237,16 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     }
     let locked = ctx.boolean("locked")?;
     let mechanics = Mechanics {
-        flanges: vec![FlangeDecl::new(FLANGE_A), FlangeDecl::new(FLANGE_B)],
+        flanges: std::iter::once(sides.a).chain(sides.b).map(FlangeDecl::new).collect(),
         couplings: vec![CouplingDecl {
             engaged_at_start: locked,
             switchable: true,
-            ..CouplingDecl::between(LOCK_UP, CouplingKind::Velocity, FLANGE_A, Some(FLANGE_B), 1.0)
+            ..CouplingDecl::between(sides.lock_up, CouplingKind::Velocity, sides.a, sides.b, 1.0)
         }],
         same_shaft: Vec::new(),
     };
     Ok(Box::new(DryClutch {
+        sides,
         mechanics,
         mu_kinetic,
         mu_static,
@@ -226,7 +269,25 @@ fn sign_of(v: f64) -> f64 {
 
 impl DryClutch {
     fn slip(&self, u: &[f64]) -> f64 {
-        u[FLANGE_A.speed()] - u[FLANGE_B.speed()]
+        u[self.sides.a.speed()] - self.speed_b(u)
+    }
+
+    fn speed_b(&self, u: &[f64]) -> f64 {
+        self.sides.b.map_or(0.0, |b| u[b.speed()])
+    }
+
+    fn lambda(&self, u: &[f64]) -> f64 {
+        u[self.sides.lock_up.torque()]
+    }
+
+    /// The slipping mode's name: which side is faster, or which way a braked shaft turns.
+    fn slipping_text(&self, dir: f64) -> &'static str {
+        match (self.sides.b.is_some(), dir > 0.0) {
+            (true, true) => "slipping (a faster)",
+            (true, false) => "slipping (b faster)",
+            (false, true) => "slipping (turning forward)",
+            (false, false) => "slipping (turning backward)",
+        }
     }
 
     /// Kinetic friction torque magnitude at normal force `force` and slip `slip`. Not
@@ -252,12 +313,12 @@ impl DryClutch {
     fn consistent_mode(&self, t: f64, u: &[f64]) -> Mode {
         let force = u[NORMAL_FORCE];
         let slip = self.slip(u);
-        let lambda = u[LOCK_UP.torque()];
+        let lambda = self.lambda(u);
         if force <= 0.0 {
             return Mode::Open;
         }
         let zero_slip =
-            slip.abs() <= ZERO_SLIP_TOLERANCE * (1.0 + u[FLANGE_A.speed()].abs() + u[FLANGE_B.speed()].abs());
+            slip.abs() <= ZERO_SLIP_TOLERANCE * (1.0 + u[self.sides.a.speed()].abs() + self.speed_b(u).abs());
         match self.mode {
             Mode::Open if zero_slip => Mode::Locked,
             Mode::Open => Mode::Slipping(sign_of(slip)),
@@ -273,8 +334,7 @@ impl Block for DryClutch {
         Some(
             match self.mode {
                 Mode::Open => "open",
-                Mode::Slipping(dir) if dir > 0.0 => "slipping (a faster)",
-                Mode::Slipping(_) => "slipping (b faster)",
+                Mode::Slipping(dir) => self.slipping_text(dir),
                 Mode::Locked => "locked",
             }
             .into(),
@@ -294,7 +354,7 @@ impl Block for DryClutch {
                 let t = self.kinetic_torque(force, slip);
                 (dir * t, 1.0, t * dir * slip)
             }
-            Mode::Locked => (ctx.u[LOCK_UP.torque()], 2.0, 0.0),
+            Mode::Locked => (self.lambda(ctx.u), 2.0, 0.0),
         };
         y[SLIP_SPEED] = slip;
         y[TORQUE] = torque;
@@ -302,10 +362,12 @@ impl Block for DryClutch {
         y[POWER_LOSS] = loss;
         y[CAPACITY] = self.static_capacity(force.max(0.0));
         let friction = if let Mode::Slipping(_) = self.mode { torque } else { 0.0 };
-        y[FLANGE_A.torque()] = -friction;
-        y[FLANGE_B.torque()] = friction;
+        y[self.sides.a.torque()] = -friction;
+        if let Some(b) = self.sides.b {
+            y[b.torque()] = friction;
+        }
         let state = if self.mode == Mode::Locked { CouplingState::ENGAGED } else { CouplingState::RELEASED };
-        LOCK_UP.set_state(y, state);
+        self.sides.lock_up.set_state(y, state);
     }
 
     fn zero_crossings(&self, ctx: &Ctx, z: &mut [f64]) {
@@ -317,7 +379,7 @@ impl Block for DryClutch {
             _ => 1.0,
         };
         z[ZC_BREAKAWAY] = match self.mode {
-            Mode::Locked => self.static_capacity(force) - ctx.u[LOCK_UP.torque()].abs(),
+            Mode::Locked => self.static_capacity(force) - self.lambda(ctx.u).abs(),
             _ => 1.0,
         };
         z[ZC_FORCE] = force;
@@ -333,7 +395,7 @@ impl Block for DryClutch {
             EventCause::ZeroCrossing { index: ZC_SLIP, .. } if force > 0.0 => Mode::Locked,
             EventCause::ZeroCrossing { index: ZC_BREAKAWAY, .. } => {
                 self.released_at = ev.t;
-                Mode::Slipping(sign_of(ev.u[LOCK_UP.torque()]))
+                Mode::Slipping(sign_of(self.lambda(ev.u)))
             }
             EventCause::ZeroCrossing { index: ZC_FORCE, direction: Direction::Falling, .. } => Mode::Open,
             _ => {
@@ -345,7 +407,7 @@ impl Block for DryClutch {
             }
         };
         if next != self.mode {
-            let lambda = ev.u[LOCK_UP.torque()];
+            let lambda = self.lambda(ev.u);
             let message = match (self.mode, next) {
                 (_, Mode::Locked) => format!("locked (slip {:.3e} rad/s)", self.slip(ev.u)),
                 (Mode::Locked, Mode::Slipping(_)) => format!(
@@ -353,11 +415,85 @@ impl Block for DryClutch {
                     lambda.abs(),
                     self.static_capacity(force)
                 ),
-                (_, Mode::Slipping(dir)) => format!("slipping ({})", if dir > 0.0 { "a faster" } else { "b faster" }),
+                (_, Mode::Slipping(dir)) => self.slipping_text(dir).to_string(),
                 (_, Mode::Open) => "open (no normal force)".to_string(),
             };
             self.mode = next;
             ev.changed(message);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::testing::run;
+
+    /// A 2 kg m^2 flywheel braked by `brake` (F = 100 N, n = 1, mu = 0.5, R = 0.1 m: 5 N m),
+    /// `locked` at the start or not, with the blocks `extra` and connections `connections`.
+    fn braked(
+        w0: &str,
+        locked: bool,
+        extra: &str,
+        connections: &str,
+    ) -> (blocksim_engine::MemorySink, Vec<blocksim_engine::EventRecord>) {
+        run(&format!(
+            r#"
+            [simulation]
+            stop_time = "10 s"
+            solver = {{ method = "dopri5", rtol = 1e-9, atol = 1e-9 }}
+            output = {{ step = "0.5 s" }}
+            [blocks.wheel]
+            type = "inertia"
+            J = "2 kg*m^2"
+            w0 = "{w0}"
+            [blocks.brake]
+            type = "brake"
+            mu_k = 0.5
+            n = 1
+            R = "0.1 m"
+            locked = {locked}
+            [blocks.force]
+            type = "constant"
+            value = "100 N"
+            {extra}
+            [connections]
+            c = ["force.out -> brake.normal_force", "wheel.flange -- brake.flange", {connections}]
+            "#
+        ))
+    }
+
+    fn at(mem: &blocksim_engine::MemorySink, signal: &str, t: f64) -> f64 {
+        let row = mem.times.iter().rposition(|s| (s - t).abs() < 1e-9).expect("a row at t");
+        mem.rows[row][mem.column(signal).unwrap()]
+    }
+
+    #[test]
+    fn a_brake_stops_a_flywheel_exactly_and_holds_it() {
+        // 5 N m against 10 rad/s on 2 kg m^2: -2.5 rad/s^2, at rest at t = 4 s.
+        let (mem, events) = braked("10 rad/s", false, "", "");
+        let lock = events.iter().find(|e| e.block == "brake" && e.message.starts_with("locked")).expect("it locks");
+        assert!((lock.t - 4.0).abs() < 1e-9, "locks at {}", lock.t);
+        assert!((at(&mem, "wheel.w", 2.0) - 5.0).abs() < 1e-9);
+        assert_eq!(at(&mem, "wheel.w", 8.0), 0.0, "held at rest");
+        assert!((at(&mem, "brake.torque", 2.0) - 5.0).abs() < 1e-9, "slipping: the kinetic torque");
+        assert_eq!(at(&mem, "brake.mode", 8.0), 2.0);
+    }
+
+    #[test]
+    fn a_locked_brake_breaks_away_when_the_torque_exceeds_its_capacity() {
+        // Held from the start against a torque ramp of 1 N m/s: breakaway at 5 N m, t = 5 s,
+        // then 2 dw/dt = t - 5: w(10 s) = 25 / 4.
+        let (mem, events) = braked(
+            "0 rad/s",
+            true,
+            "[blocks.drive]\ntype = \"torque_source\"\n[blocks.ramp]\ntype = \"ramp\"\nslope = 1\n",
+            "\"ramp.out -> drive.tau\", \"drive.flange -- wheel.flange\"",
+        );
+        let breakaway =
+            events.iter().find(|e| e.block == "brake" && e.message.starts_with("breakaway")).expect("it breaks away");
+        assert!((breakaway.t - 5.0).abs() < 1e-9, "breaks away at {}", breakaway.t);
+        assert!((at(&mem, "brake.torque", 2.0) - 2.0).abs() < 1e-9, "holding torque = drive torque");
+        assert_eq!(at(&mem, "wheel.w", 4.5), 0.0);
+        assert!((at(&mem, "wheel.w", 10.0) - 25.0 / 4.0).abs() < 1e-6, "{}", at(&mem, "wheel.w", 10.0));
     }
 }

@@ -33,6 +33,7 @@ pub const TYPES: &[BlockType] = &[
     speed_sensor::TYPE,
     torque_sensor::TYPE,
     dry_clutch::TYPE,
+    dry_clutch::BRAKE_TYPE,
     gear::TYPE,
     gear::FINAL_DRIVE_TYPE,
     planetary::TYPE,
