@@ -10,6 +10,7 @@ mod dct;
 mod driveline;
 mod examples;
 mod hydraulics;
+mod msl;
 mod stiff;
 mod synchroniser;
 mod truck14;

@@ -1,6 +1,6 @@
 //! Sinks for blocksim runs and tools on their output: a streaming CSV writer, the
 //! comparison of two CSV results (`blocksim compare`, golden-file tests), real-time
-//! pacing, (cargo feature `rerun`) the Rerun viewer and `.rrd` recordings, and the block
+//! pacing, tube comparison in time and value (`tube`), (cargo feature `rerun`) the Rerun viewer and `.rrd` recordings, and the block
 //! diagram of a model (`blocksim graph`).
 
 pub mod compare;
@@ -10,6 +10,7 @@ pub mod events_json;
 pub mod pacing;
 #[cfg(feature = "rerun")]
 pub mod rerun_sink;
+pub mod tube;
 
 pub use compare::{compare_files, compare_tables, read_csv, Comparison, CsvTable, SignalDeviation, Tolerances};
 pub use csv_sink::CsvSink;
@@ -21,3 +22,4 @@ pub use pacing::Pacer;
 pub use rerun;
 #[cfg(feature = "rerun")]
 pub use rerun_sink::{RerunError, RerunSink, RERUN_VERSION};
+pub use tube::{Tube, TubeViolation};

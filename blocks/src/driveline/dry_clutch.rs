@@ -165,6 +165,9 @@ struct DryClutch {
     mode: Mode,
     /// When it last broke away: it does not lock again at that instant.
     released_at: f64,
+    /// When its normal force last left zero (its rising crossing): it stays closed at
+    /// that instant, though the force still reads 0 N.
+    closed_at: f64,
 }
 
 fn build_clutch(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
@@ -256,6 +259,7 @@ fn build(ctx: &BuildCtx, sides: Sides) -> Result<Box<dyn Block>, ModelError> {
         mu_table,
         mode: if locked { Mode::Locked } else { Mode::Open },
         released_at: f64::NAN,
+        closed_at: f64::NAN,
     }))
 }
 
@@ -314,7 +318,10 @@ impl DryClutch {
         let force = u[NORMAL_FORCE];
         let slip = self.slip(u);
         let lambda = self.lambda(u);
-        if force <= 0.0 {
+        // Exactly zero force opens the clutch, except at the instant its rising crossing
+        // closed it: the engine fires that crossing where the force leaves zero, while it
+        // still reads 0 N.
+        if force < 0.0 || (force == 0.0 && self.closed_at != t) {
             return Mode::Open;
         }
         let zero_slip =
@@ -398,6 +405,18 @@ impl Block for DryClutch {
                 Mode::Slipping(sign_of(self.lambda(ev.u)))
             }
             EventCause::ZeroCrossing { index: ZC_FORCE, direction: Direction::Falling, .. } => Mode::Open,
+            // The force leaves zero now (it may still read exactly 0 N): the clutch closes,
+            // slipping, or locked if its sides already turn together.
+            EventCause::ZeroCrossing { index: ZC_FORCE, direction: Direction::Rising, .. } => {
+                self.closed_at = ev.t;
+                let closing = Mode::Slipping(sign_of(self.slip(ev.u)));
+                let closed = Mode::Locked;
+                match self.mode {
+                    Mode::Open if self.slip(ev.u) == 0.0 => closed,
+                    Mode::Open => closing,
+                    mode => mode,
+                }
+            }
             _ => {
                 let next = self.consistent_mode(ev.t, ev.u);
                 if self.mode == Mode::Locked && matches!(next, Mode::Slipping(_)) {
@@ -495,5 +514,43 @@ mod tests {
         assert!((at(&mem, "brake.torque", 2.0) - 2.0).abs() < 1e-9, "holding torque = drive torque");
         assert_eq!(at(&mem, "wheel.w", 4.5), 0.0);
         assert!((at(&mem, "wheel.w", 10.0) - 25.0 / 4.0).abs() < 1e-6, "{}", at(&mem, "wheel.w", 10.0));
+    }
+
+    #[test]
+    fn a_clutch_whose_force_starts_rising_at_a_time_event_closes_there() {
+        // F = 5000 N/s (t - 0.1 s) from a ramp whose start is a time event, on two
+        // flywheels (0.2 kg m^2 at 200 rad/s, 1.5 kg m^2 at 50 rad/s): the slip falls as
+        // s0 - n mu R k (1/J1 + 1/J2) (t - t0)^2 / 2 and reaches zero at
+        // t0 + sqrt(2 s0 / (n mu R k (1/J1 + 1/J2))) = 0.520084 s.
+        let (_, events) = run(r#"
+            [simulation]
+            stop_time = "1 s"
+            solver = { method = "dopri5", rtol = 1e-10, atol = 1e-12 }
+            [blocks.engine]
+            type = "inertia"
+            J = "0.2 kg*m^2"
+            w0 = "200 rad/s"
+            [blocks.load]
+            type = "inertia"
+            J = "1.5 kg*m^2"
+            w0 = "50 rad/s"
+            [blocks.clutch]
+            type = "dry_clutch"
+            mu_k = 0.3
+            n = 2
+            R = "0.1 m"
+            [blocks.force]
+            type = "ramp"
+            slope = "5000 N/s"
+            start_time = "0.1 s"
+            [connections]
+            c = ["engine.flange -- clutch.flange_a", "clutch.flange_b -- load.flange", "force.out -> clutch.normal_force"]
+        "#);
+        let clutch =
+            |prefix: &str| events.iter().find(|e| e.block == "clutch" && e.message.starts_with(prefix)).map(|e| e.t);
+        assert_eq!(clutch("slipping"), Some(0.1), "it closes when the force leaves zero: {events:?}");
+        let exact = 0.1 + (2.0f64 * 150.0 / (2.0 * 0.3 * 0.1 * 5000.0 * (1.0 / 0.2 + 1.0 / 1.5))).sqrt();
+        let lock = clutch("locked").expect("it locks");
+        assert!((lock - exact).abs() < 1e-7, "locks at {lock}, exactly {exact}");
     }
 }

@@ -14,6 +14,7 @@ pub mod engine;
 pub mod fixed;
 pub mod gear;
 pub mod inertia;
+pub mod one_way_clutch;
 pub mod planetary;
 pub mod shaft;
 pub mod speed_sensor;
@@ -34,6 +35,7 @@ pub const TYPES: &[BlockType] = &[
     torque_sensor::TYPE,
     dry_clutch::TYPE,
     dry_clutch::BRAKE_TYPE,
+    one_way_clutch::TYPE,
     gear::TYPE,
     gear::FINAL_DRIVE_TYPE,
     planetary::TYPE,
