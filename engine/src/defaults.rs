@@ -92,8 +92,15 @@ pub const LOOK_AHEAD_STEP_FRACTION: f64 = 1e-6;
 /// search for the old side of a crossing whose step starts on its root.
 pub const LOOK_AHEAD_MIN_REL: f64 = 1e-14;
 
+/// How much a shaft without a declared initial speed weighs in the start's projection
+/// onto the engaged couplings, relative to its inertia: little enough that the declared
+/// speeds stand (to about this relative amount) wherever the couplings allow them, so a
+/// locked gear train needs only its input and output speeds; enough to keep the solve
+/// regular.
+pub const UNDECLARED_SPEED_WEIGHT: f64 = 1e-12;
+
 /// The start projects the declared initial shaft speeds onto the engaged couplings
-/// (angular momentum conserved); a declared speed it moves by more than
+/// (the declared shafts' angular momentum conserved); a declared speed it moves by more than
 /// `INITIAL_SPEED_CHANGE_REL * |declared| + INITIAL_SPEED_CHANGE_ABS_RAD_S` is reported as a
 /// changed initial condition. Speeds the couplings allow come back changed only by
 /// round-off, which grows with the spread of the inertias (1e-6 to 1e3 kg m^2 in one

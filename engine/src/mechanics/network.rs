@@ -5,7 +5,7 @@ use nalgebra::DMatrix;
 
 use super::{CouplingKind, MechanicalPorts, Mechanics};
 use crate::block::{Block, Ctx, EventCtx};
-use crate::defaults::{INITIAL_SPEED_CHANGE_ABS_RAD_S, INITIAL_SPEED_CHANGE_REL};
+use crate::defaults::{INITIAL_SPEED_CHANGE_ABS_RAD_S, INITIAL_SPEED_CHANGE_REL, UNDECLARED_SPEED_WEIGHT};
 use crate::dim::Dim;
 use crate::ports::{Port, Ports};
 use crate::Warning;
@@ -345,7 +345,18 @@ impl NetworkBuilder {
         let declared: Vec<Option<f64>> =
             net.shafts.iter().map(|s| s.initial_speed_rad_s.as_ref().map(|v| v.value)).collect();
         let mut w0: Vec<f64> = declared.iter().map(|d| d.unwrap_or(0.0)).collect();
-        net.project(&mut w0, &[])?;
+        // The declared speeds stand where the engaged couplings allow them; a shaft no
+        // block gives a speed takes the one they imply (it weighs next to nothing), so
+        // declaring the input and output speeds of a locked gear train is enough.
+        let declared_weight = |i: usize| {
+            let inertia = net.shafts[i].inertia_kg_m2;
+            if declared[i].is_some() {
+                inertia
+            } else {
+                inertia * UNDECLARED_SPEED_WEIGHT
+            }
+        };
+        net.project_weighted(&mut w0, &[], &declared_weight)?;
         let warnings = net.changed_initial_speeds(&declared, &w0);
         net.initial_speeds = w0;
         Ok(BuiltNetwork { network: net, wires, warnings })
@@ -695,13 +706,14 @@ impl RotationalNetwork {
     }
 
     /// `[J F'; G 0]` with `F` the force rows (efficiency on flange b) or, for
-    /// `kinematic`, the kinematic rows (a symmetric matrix, for projections).
-    fn kkt(&self, kinematic: bool, include: &dyn Fn(usize) -> bool) -> DMatrix<f64> {
+    /// `kinematic`, the kinematic rows (a symmetric matrix, for projections); `weight`
+    /// gives the diagonal (the inertias, but for the start's projection).
+    fn kkt(&self, kinematic: bool, include: &dyn Fn(usize) -> bool, weight: &dyn Fn(usize) -> f64) -> DMatrix<f64> {
         let n = self.shafts.len();
         let size = self.size();
         let mut k = DMatrix::zeros(size, size);
-        for (i, s) in self.shafts.iter().enumerate() {
-            k[(i, i)] = s.inertia_kg_m2;
+        for i in 0..n {
+            k[(i, i)] = weight(i);
         }
         for (j, c) in self.couplings.iter().enumerate() {
             let row = n + j;
@@ -721,7 +733,7 @@ impl RotationalNetwork {
     /// Factor the current mode.
     fn factor(&mut self) -> Result<(), NetworkError> {
         self.find_active();
-        let k = self.kkt(false, &|j| self.active[j]);
+        let k = self.kkt(false, &|j| self.active[j], &|i| self.shafts[i].inertia_kg_m2);
         let size = self.size();
         match k.try_inverse() {
             Some(inv) if inv.iter().all(|v| v.is_finite()) => {
@@ -755,15 +767,26 @@ impl RotationalNetwork {
     /// conserved, if any of them is not in `already` (active before). Returns the largest
     /// speed change.
     fn project(&self, w: &mut [f64], already: &[bool]) -> Result<f64, NetworkError> {
+        self.project_weighted(w, already, &|i| self.shafts[i].inertia_kg_m2)
+    }
+
+    /// As [`RotationalNetwork::project`], conserving `sum weight_i w_i` instead (the
+    /// closest speeds on the couplings in that weighted norm).
+    fn project_weighted(
+        &self,
+        w: &mut [f64],
+        already: &[bool],
+        weight: &dyn Fn(usize) -> f64,
+    ) -> Result<f64, NetworkError> {
         let n = self.shafts.len();
         let velocity = |j: usize| self.active[j] && self.couplings[j].kind == CouplingKind::Velocity;
         if !(0..self.couplings.len()).any(|j| velocity(j) && !already.get(j).copied().unwrap_or(false)) {
             return Ok(0.0);
         }
-        let k = self.kkt(true, &velocity);
+        let k = self.kkt(true, &velocity, weight);
         let mut rhs = nalgebra::DVector::zeros(self.size());
-        for (i, s) in self.shafts.iter().enumerate() {
-            rhs[i] = s.inertia_kg_m2 * w[i];
+        for i in 0..n {
+            rhs[i] = weight(i) * w[i];
         }
         // A massless shaft carries no momentum: keep its speed where nothing fixes it.
         let lu = k.lu();
@@ -1293,12 +1316,19 @@ mod tests {
         let [w] = &built.warnings[..] else { panic!("{:?}", built.warnings) };
         assert_eq!(w.subjects, ["j0", "j1", "c0"]);
         assert!(w.message.contains("`j0` 30 rad/s -> 36 rad/s, `j1` 30 rad/s -> 12 rad/s"), "{w}");
-        // Only one declared: it changes (3 * 30 = 10 s, s = 9) and is reported, the other
-        // follows unreported.
+        // Only one declared: it stands, and the other takes the speed the gear gives it
+        // (30 / 3), unreported: saying nothing of a shaft is no claim to contradict.
         let built = chain(&[Some(30.0), None], &[(0, Some(1), 3.0)]).unwrap();
+        assert!(built.warnings.is_empty(), "{:?}", built.warnings);
+        let mut x0 = vec![0.0; 4];
+        built.network.initial_states(&mut x0);
+        // Exact but for the undeclared shaft's weight (UNDECLARED_SPEED_WEIGHT relative).
+        assert!((x0[2] - 30.0).abs() < 1e-10 * 30.0 && (x0[3] - 10.0).abs() < 1e-10 * 10.0, "{x0:?}");
+        // Two declared on a train of three, inconsistently: the undeclared middle shaft
+        // weighs nothing in the projection, so the two declared share the correction.
+        let built = chain(&[Some(30.0), None, Some(30.0)], &[(0, Some(1), 3.0), (1, Some(2), 1.0)]).unwrap();
         let [w] = &built.warnings[..] else { panic!("{:?}", built.warnings) };
-        assert_eq!(w.subjects, ["j0", "c0"]);
-        assert!(w.message.contains("`j0` 30 rad/s -> 27 rad/s;"), "{w}");
+        assert!(w.message.contains("`j0` 30 rad/s -> 36 rad/s, `j2` 30 rad/s -> 12 rad/s"), "{w}");
         // Two groups of coupled shafts: one warning each, naming its own couplings.
         let built = chain(&[Some(5.0), Some(7.0), Some(1.0)], &[(0, None, 1.0), (1, Some(2), 1.0)]).unwrap();
         let subjects: Vec<&[String]> = built.warnings.iter().map(|w| &w.subjects[..]).collect();
