@@ -5,6 +5,7 @@ mod common;
 
 mod actuators;
 mod amt4;
+mod automatic;
 mod control;
 mod dct;
 mod driveline;

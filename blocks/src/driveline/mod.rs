@@ -16,6 +16,7 @@ pub mod gear;
 pub mod inertia;
 pub mod one_way_clutch;
 pub mod planetary;
+pub mod ravigneaux;
 pub mod shaft;
 pub mod speed_sensor;
 pub mod speed_source;
@@ -39,6 +40,8 @@ pub const TYPES: &[BlockType] = &[
     gear::TYPE,
     gear::FINAL_DRIVE_TYPE,
     planetary::TYPE,
+    planetary::DOUBLE_PINION_TYPE,
+    ravigneaux::TYPE,
     differential::TYPE,
     detent::TYPE,
     synchroniser::TYPE,

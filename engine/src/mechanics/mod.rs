@@ -128,6 +128,15 @@ impl CouplingDecl {
         CouplingDecl { name: coupling.name().into(), kind, terms, engaged_at_start: true, switchable: false }
     }
 
+    /// The declared coupling `coupling` as the row `sum c w = 0` over the given flanges and
+    /// coefficients (a Ravigneaux set's rows each name three of its four flanges); always
+    /// engaged, not switchable.
+    pub fn row(coupling: Coupling, kind: CouplingKind, terms: &[(Flange, f64)]) -> Self {
+        let terms =
+            terms.iter().map(|&(flange, coefficient)| CouplingTerm { flange: flange.index(), coefficient }).collect();
+        CouplingDecl { name: coupling.name().into(), kind, terms, engaged_at_start: true, switchable: false }
+    }
+
     /// The declared coupling `coupling` as the row `sum c_i w_i = 0` with `coefficients[i]`
     /// on flange `i` (a planetary set's `[1, k, -(1 + k)]` over sun, ring and carrier);
     /// always engaged, not switchable.

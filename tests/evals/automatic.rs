@@ -1,0 +1,97 @@
+//! The six-speed Lepelletier automatic (models/automatic6.toml) in each gear: the speed
+//! ratio from the tooth counts alone (Willis's equations of the two sets, solved by hand
+//! below), every engaged element holding within its capacity, and the output's
+//! acceleration from the inertias referred through those ratios.
+
+use crate::common::{model_path, run_model};
+
+/// Speeds of the rotating members per unit input speed in one gear.
+struct Speeds {
+    front_carrier: f64,
+    sun_small: f64,
+    sun_large: f64,
+    rear_carrier: f64,
+    ring: f64,
+}
+
+/// Willis: the front set's ring is the input and its sun held, so its carrier turns at
+/// k1 / (1 + k1); the rear set's rows are w_s - k_s w_r + (k_s - 1) w_c = 0 and
+/// w_l + k_l w_r - (1 + k_l) w_c = 0, with two of w_s, w_l, w_c fixed by the engaged
+/// elements.
+fn member_speeds(gear: i32) -> Speeds {
+    let (k1, k_s, k_l) = (71.0 / 37.0, 85.0 / 31.0, 85.0 / 38.0);
+    let front = k1 / (1.0 + k1);
+    let from_small_and_carrier = |w_s: f64, w_c: f64| {
+        let w_r = (w_s + (k_s - 1.0) * w_c) / k_s;
+        (w_s, (1.0 + k_l) * w_c - k_l * w_r, w_c, w_r)
+    };
+    let from_large_and_carrier = |w_l: f64, w_c: f64| {
+        let w_r = ((1.0 + k_l) * w_c - w_l) / k_l;
+        (k_s * w_r - (k_s - 1.0) * w_c, w_l, w_c, w_r)
+    };
+    let from_suns = |w_s: f64, w_l: f64| {
+        let w_r = (w_s + (k_s - 1.0) * w_l / (1.0 + k_l)) / (k_s - (k_s - 1.0) * k_l / (1.0 + k_l));
+        (w_s, w_l, (w_l + k_l * w_r) / (1.0 + k_l), w_r)
+    };
+    let (sun_small, sun_large, rear_carrier, ring) = match gear {
+        1 => from_small_and_carrier(front, 0.0),  // A, E
+        2 => from_suns(front, 0.0),               // A, D
+        3 => from_suns(front, front),             // A, C
+        4 => from_small_and_carrier(front, 1.0),  // A, B
+        5 => from_large_and_carrier(front, 1.0),  // B, C
+        6 => from_large_and_carrier(0.0, 1.0),    // B, D
+        -1 => from_large_and_carrier(front, 0.0), // C, E
+        _ => unreachable!("no gear {gear}"),
+    };
+    Speeds { front_carrier: front, sun_small, sun_large, rear_carrier, ring }
+}
+
+#[test]
+fn every_gear_gives_its_closed_form_ratio_and_acceleration_with_the_elements_holding() {
+    // The ZF 6HP's published ratios, to the three decimals they are printed with.
+    let published = [(1, 4.171), (2, 2.340), (3, 1.521), (4, 1.143), (5, 0.867), (6, 0.691), (-1, -3.403)];
+    for (gear, rounded) in published {
+        let speeds = member_speeds(gear);
+        let ratio = 1.0 / speeds.ring;
+        assert!((ratio - rounded).abs() < 1.5e-3, "gear {gear}: {ratio} is not the table's {rounded}");
+        let set = format!("gear={gear}");
+        let out = run_model(&model_path("models/automatic6.toml"), &[&set], None, &mut [])
+            .unwrap_or_else(|e| panic!("{}", e.render()));
+        assert!(out.result.outcome.is_ok(), "gear {gear}: {:?}", out.result.outcome);
+        assert!(out.result.events.is_empty(), "gear {gear}: no element slips: {:?}", out.result.events);
+        let (input, output) = (out.series("input.w"), out.series("output.w"));
+        for (k, (w_in, w_out)) in input.iter().zip(&output).enumerate() {
+            assert!((w_in / w_out - ratio).abs() < 1e-9 * ratio.abs(), "gear {gear}, row {k}: {}", w_in / w_out);
+        }
+
+        // One degree of freedom: the inertias referred to the output through the member
+        // speeds, J = sum J_i (w_i / w_out)^2, driven by T_e w_in / w_out + T_road.
+        let per_output = |w: f64| w / speeds.ring;
+        let output_inertia = 1500.0 * 0.3 * 0.3 / (3.2 * 3.2);
+        let inertia = 0.25 * per_output(1.0).powi(2)
+            + 0.02 * per_output(speeds.front_carrier).powi(2)
+            + 0.01 * per_output(speeds.sun_small).powi(2)
+            + 0.015 * per_output(speeds.sun_large).powi(2)
+            + 0.03 * per_output(speeds.rear_carrier).powi(2)
+            + output_inertia;
+        let acceleration = (200.0 * ratio - 60.0) / inertia;
+        let w_end = output[0] + acceleration * 2.0;
+        let last = output.len() - 1;
+        println!("gear {gear}: ratio {ratio:.6}, output {:.9} rad/s at 2 s (closed form {w_end:.9})", output[last]);
+        assert!((output[last] - w_end).abs() < 1e-8 * w_end.abs(), "gear {gear}: {} vs {w_end}", output[last]);
+
+        // The engaged elements are locked and hold within n mu R F; the others are open.
+        for element in ["clutch_A", "clutch_B", "clutch_C", "brake_D", "brake_E"] {
+            let mode = out.series(&format!("{element}.mode"));
+            let torque = out.series(&format!("{element}.torque"));
+            let capacity = out.series(&format!("{element}.capacity"));
+            if mode[last] == 2.0 {
+                let worst = torque.iter().zip(&capacity).map(|(t, c)| t.abs() / c).fold(0.0, f64::max);
+                println!("gear {gear}: {element} holds at up to {:.0} % of its capacity", 100.0 * worst);
+                assert!(worst < 1.0, "gear {gear}: {element} at {worst} of its capacity");
+            } else {
+                assert_eq!((mode[last], torque[last]), (0.0, 0.0), "gear {gear}: {element} open");
+            }
+        }
+    }
+}
