@@ -5,7 +5,6 @@ use std::path::Path;
 use blocksim_engine::error::nearest;
 use blocksim_engine::ports::PortDecl;
 use blocksim_engine::units::parse_unit;
-use blocksim_engine::value::Value;
 use blocksim_engine::{
     Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, EventCtx, ModelError, ModelErrorKind, ParamKind, ParamSpec, Port,
     Ports,
@@ -39,15 +38,15 @@ pub const SPEC: BlockSpec = BlockSpec {
         ),
         ParamSpec::optional(
             "columns",
-            ParamKind::Structured,
+            ParamKind::Names,
             "[]",
-            "array of column names to output, e.g. [\"speed_mph\"]; [] (the default) means every column except time",
+            "column names to output, e.g. [\"speed_mph\"]; [] (the default) means every column except time",
         ),
         ParamSpec::optional(
             "units",
-            ParamKind::Structured,
+            ParamKind::Map(&ParamKind::Text { choices: &[] }),
             "{}",
-            "inline table column -> unit, e.g. { time_s = \"s\", speed_mph = \"mph\" }; columns not listed are SI",
+            "unit of each column named, e.g. { time_s = \"s\", speed_mph = \"mph\" }; columns not listed are SI",
         ),
         ParamSpec::optional(
             "interpolation",
@@ -148,32 +147,13 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
         find(time_name).ok_or_else(|| unknown_column(ctx.span_of("time_column"), "time column", time_name))?
     };
 
-    let mut output_indices: Vec<usize> = Vec::new();
-    if let Some(list) = ctx.structured("columns")? {
-        let Value::Array(items) = &list.value else {
-            return Err(
-                ctx.error("columns", format!("`columns` must be an array of column names, not {}", list.value.kind()))
-            );
-        };
-        for item in items {
-            let Some(name) = item.value.as_str() else {
-                return Err(ctx.error_at(
-                    ModelErrorKind::BadValue,
-                    item.span,
-                    format!("a column name must be a string, not {}", item.value.kind()),
-                ));
-            };
-            let index = find(name).ok_or_else(|| unknown_column(item.span, "column", name))?;
-            if output_indices.contains(&index) {
-                return Err(ctx.error_at(
-                    ModelErrorKind::BadValue,
-                    item.span,
-                    format!("column `{name}` is listed twice"),
-                ));
-            }
-            output_indices.push(index);
-        }
-    }
+    // The engine has checked the names are distinct; whether they are columns only the
+    // file can say.
+    let mut output_indices = ctx
+        .names("columns")?
+        .iter()
+        .map(|name| find(&name.value).ok_or_else(|| unknown_column(name.span, "column", &name.value)))
+        .collect::<Result<Vec<_>, _>>()?;
     if output_indices.is_empty() {
         output_indices = (0..header.len()).filter(|&k| k != time_index).collect();
     }
@@ -182,30 +162,12 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     }
 
     let mut scales = vec![(1.0, None); header.len()];
-    if let Some(units) = ctx.structured("units")? {
-        let Some(table) = units.value.as_table() else {
-            return Err(ctx.error(
-                "units",
-                format!(
-                    "`units` must be an inline table such as {{ speed_mph = \"mph\" }}, not {}",
-                    units.value.kind()
-                ),
-            ));
-        };
-        for (name, (key_span, unit)) in table {
-            let index = find(name).ok_or_else(|| unknown_column(*key_span, "unit given for", name))?;
-            let Some(text) = unit.value.as_str() else {
-                return Err(ctx.error_at(
-                    ModelErrorKind::BadValue,
-                    unit.span,
-                    format!("the unit of `{name}` must be a string such as \"mph\", not {}", unit.value.kind()),
-                ));
-            };
-            let (scale, dim) = parse_unit(text).map_err(|e| {
-                ctx.error_at(e.kind, unit.span.inside_string(e.offset, e.len), e.message.clone()).with_help_opt(e.help)
-            })?;
-            scales[index] = (scale, Some(dim));
-        }
+    for unit in ctx.entries("units")? {
+        let index = find(unit.name).ok_or_else(|| unknown_column(unit.name_span, "unit given for", unit.name))?;
+        let (scale, dim) = parse_unit(unit.text()?).map_err(|e| {
+            ctx.error_at(e.kind, unit.span.inside_string(e.offset, e.len), e.message.clone()).with_help_opt(e.help)
+        })?;
+        scales[index] = (scale, Some(dim));
     }
     if let (_, Some(dim)) = scales[time_index] {
         if dim != Dim::TIME {
@@ -574,10 +536,23 @@ mod tests {
         assert_eq!(err.kind, ModelErrorKind::BadUnit);
         let err = failed(&format!("file = \"{US06}\"\nunits = {{ speed_mph = 3 }}"));
         assert_eq!(err.kind, ModelErrorKind::BadValue);
-        let err = failed(&format!("file = \"{US06}\"\ncolumns = \"speed_mph\""));
-        assert!(err.message.contains("array"), "{}", err.message);
+        assert_eq!(
+            err.to_string(),
+            "<test>:2:23: parameter `units.speed_mph` of block `test` must be a string, not an integer"
+        );
+        // One name is a list of one.
+        let b = built(&format!("file = \"{US06}\"\ncolumns = \"speed_mph\""));
+        assert_eq!(b.ports(&SPEC).outputs, vec![Port::output("speed_mph")]);
+        let err = failed(&format!("file = \"{US06}\"\ncolumns = 3"));
+        assert_eq!(
+            err.to_string(),
+            "<test>:2:11: parameter `columns` of block `test` must be an array of names such as [\"a\", \"b\"], not an integer"
+        );
         let err = failed(&format!("file = \"{US06}\"\ncolumns = [\"speed_mph\", \"speed_mph\"]"));
-        assert!(err.message.contains("twice"), "{}", err.message);
+        assert_eq!(
+            err.to_string(),
+            "<test>:2:25: `speed_mph` is listed twice in parameter `columns` of block `test` (first at <test>:2:12)"
+        );
         let err = failed(&format!("file = \"{US06}\"\ninterpolation = \"previous\"\nextrapolation = \"linear\""));
         assert!(err.message.contains("extrapolation"), "{}", err.message);
         let err = failed(&format!("file = \"{US06}\"\ninterpolation = \"cubic\""));
