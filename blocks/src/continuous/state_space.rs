@@ -1,8 +1,10 @@
 //! `state_space`: a linear time-invariant system dx/dt = A x + B u, y = C x + D u.
 
+use blocksim_engine::build::{Matrix, MatrixShape};
 use blocksim_engine::ports::{Input, PortDecl};
-use blocksim_engine::value::Value;
-use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, ModelError, ParamKind, ParamSpec, Port, Ports};
+use blocksim_engine::{
+    Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, ModelError, ParamKind, ParamSpec, Port, Ports,
+};
 use nalgebra::{DMatrix, DVector};
 
 pub const SPEC: BlockSpec = BlockSpec {
@@ -11,24 +13,24 @@ pub const SPEC: BlockSpec = BlockSpec {
     summary: "Linear time-invariant system in state-space form",
     description: "dx/dt = A x + B u, y = C x + D u, x(t0) = x0, with N states, M inputs and P outputs: \
         A is N x N, B is N x M, C is P x N, D is P x M.\n\
-        Matrices are written as arrays of rows, e.g. A = [[0, 1], [-4, -0.4]]. A flat array is \
-        accepted for a matrix that is a single row or column, read against the sizes already \
-        known (A gives N, B gives M, C gives P): B flat is a column of N entries (M = 1) when \
-        N > 1 and a row of M entries when N = 1; C flat is a row of N entries (P = 1) when N > 1 \
-        and a column of P entries when N = 1; D flat is a row when P = 1, a column when M = 1; \
-        A flat only when N = 1. A lone number is a 1 x 1 matrix. Entries are numbers or \
-        expressions over [parameters].\n\
+        Matrices are arrays of rows, e.g. A = [[0, 1], [-4, -0.4]]. A flat array is a matrix \
+        that is a single row or column, read against the sizes already known (A gives N, B gives \
+        M, C gives P): B flat is a column of N entries (M = 1) when N > 1 and a row of M entries \
+        when N = 1; C flat is a row of N entries (P = 1) when N > 1 and a column of P entries when \
+        N = 1; D flat is a row when P = 1, a column when M = 1; A flat only when N = 1.\n\
         Input j is direct feedthrough iff column j of D is non-zero. No modes or events.",
     params: &[
-        ParamSpec::required("A", ParamKind::Structured, "state matrix, N x N (1/s)"),
-        ParamSpec::required("B", ParamKind::Structured, "input matrix, N x M (state unit per input unit per second)"),
-        ParamSpec::required("C", ParamKind::Structured, "output matrix, P x N (output unit per state unit)"),
-        ParamSpec::optional(
+        ParamSpec::required("A", ParamKind::Matrix, "state matrix, N x N (1/s)").bounded(Bound::Finite),
+        ParamSpec::required("B", ParamKind::Matrix, "input matrix, N x M (state unit per input unit per second)")
+            .bounded(Bound::Finite),
+        ParamSpec::required("C", ParamKind::Matrix, "output matrix, P x N (output unit per state unit)")
+            .bounded(Bound::Finite),
+        ParamSpec::omittable(
             "D",
-            ParamKind::Structured,
-            "0",
-            "feedthrough matrix, P x M (output unit per input unit); default all zeros",
-        ),
+            ParamKind::Matrix,
+            "feedthrough matrix, P x M (output unit per input unit); left out: all zeros",
+        )
+        .bounded(Bound::Finite),
         ParamSpec::optional("x0", ParamKind::List(None), "[]", "initial state, N entries (state units); [] = zeros"),
     ],
     inputs: &[PortDecl::input("in1..inM", "u_j (`in` when M = 1); direct feedthrough iff column j of D is non-zero")],
@@ -108,19 +110,18 @@ impl Block for LinearSystem {
 }
 
 fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
-    let a = matrix(ctx, "A", Shape { rows: None, cols: None })?;
+    // The engine has read each matrix (at least one entry, rows of equal length, finite
+    // entries); its sizes against the others' are the block's to check.
+    let a = matrix(ctx, "A", ctx.table("A")?, Shape { rows: None, cols: None })?;
     let n = a.nrows();
-    if n == 0 {
-        return Err(ctx.error("A", "A is empty: the system needs at least one state (use `gain` for a static map)"));
-    }
     if a.ncols() != n {
         return Err(ctx.error("A", format!("A must be square (N x N), found {} x {}", a.nrows(), a.ncols())));
     }
-    let b = matrix(ctx, "B", Shape { rows: Some(n), cols: None })?;
-    let c = matrix(ctx, "C", Shape { rows: None, cols: Some(n) })?;
+    let b = matrix(ctx, "B", ctx.table("B")?, Shape { rows: Some(n), cols: None })?;
+    let c = matrix(ctx, "C", ctx.table("C")?, Shape { rows: None, cols: Some(n) })?;
     let (m, p) = (b.ncols(), c.nrows());
-    let d = match ctx.structured("D")? {
-        Some(_) => matrix(ctx, "D", Shape { rows: Some(p), cols: Some(m) })?,
+    let d = match ctx.optional_table("D")? {
+        Some(d) => matrix(ctx, "D", d, Shape { rows: Some(p), cols: Some(m) })?,
         None => DMatrix::zeros(p, m),
     };
     let x0 = ctx.list("x0")?;
@@ -146,39 +147,21 @@ impl Shape {
     }
 }
 
-/// Read matrix `name` (array of rows, flat vector or lone number; see the spec) and
-/// check it against `shape`.
-fn matrix(ctx: &BuildCtx, name: &str, shape: Shape) -> Result<DMatrix<f64>, ModelError> {
-    let Some(v) = ctx.structured(name)? else {
-        return Err(ctx.error(name, format!("{name} is required")));
-    };
+/// Matrix `name` as `written`, checked against `shape`: a flat array is the row or the
+/// column `shape` leaves room for (see the spec).
+fn matrix(ctx: &BuildCtx, name: &str, written: &Matrix, shape: Shape) -> Result<DMatrix<f64>, ModelError> {
     let expected = shape.describe();
-    let m = match &v.value {
-        Value::Array(items) if items.iter().any(|it| matches!(it.value, Value::Array(_))) => {
-            let mut rows = Vec::with_capacity(items.len());
-            for (i, row) in items.iter().enumerate() {
-                let Value::Array(entries) = &row.value else {
-                    return Err(ctx.error(name, format!("row {i} of {name} must be an array like the other rows")));
-                };
-                rows.push(entries.iter().map(|e| ctx.eval_scalar(e, None)).collect::<Result<Vec<_>, _>>()?);
-            }
-            let ncols = rows.first().map_or(0, Vec::len);
-            if let Some((i, r)) = rows.iter().enumerate().find(|(_, r)| r.len() != ncols) {
-                return Err(ctx.error(name, format!("row {i} of {name} has {} entries, row 0 has {ncols}", r.len())));
-            }
-            DMatrix::from_fn(rows.len(), ncols, |i, j| rows[i][j])
-        }
-        Value::Array(items) => {
-            let vals = items.iter().map(|e| ctx.eval_scalar(e, None)).collect::<Result<Vec<_>, _>>()?;
-            let k = vals.len();
-            let as_row = DMatrix::from_row_slice(1, k, &vals);
-            let as_col = DMatrix::from_column_slice(k, 1, &vals);
+    let m = match written.shape {
+        MatrixShape::Rows | MatrixShape::Single => DMatrix::from_row_slice(written.rows, written.cols, &written.values),
+        MatrixShape::Flat => {
+            let k = written.values.len();
+            let as_row = DMatrix::from_row_slice(1, k, &written.values);
+            let as_col = DMatrix::from_column_slice(k, 1, &written.values);
             match (shape.rows, shape.cols) {
-                (None, None) if k <= 1 => as_row.resize(k, k, 0.0),
+                (None, None) if k == 1 => as_row,
                 (None, None) => {
                     return Err(ctx.error(name, format!("{name} must be square: write it as an array of rows")));
                 }
-                (Some(1), None) | (None, Some(1)) if k == 1 => as_row,
                 (Some(1), None) => as_row,
                 (Some(r), None) if k == r => as_col,
                 (None, Some(1)) => as_col,
@@ -193,19 +176,10 @@ fn matrix(ctx: &BuildCtx, name: &str, shape: Shape) -> Result<DMatrix<f64>, Mode
                 }
             }
         }
-        Value::Integer(_) | Value::Float(_) | Value::String(_) => {
-            DMatrix::from_element(1, 1, ctx.eval_scalar(v, None)?)
-        }
-        other => {
-            return Err(ctx.error(name, format!("{name} must be an array of rows of numbers, not {}", other.kind())))
-        }
     };
     let fits = |want: Option<usize>, got: usize| want.is_none_or(|w| w == got);
     if !fits(shape.rows, m.nrows()) || !fits(shape.cols, m.ncols()) {
         return Err(ctx.error(name, format!("{name} must be {expected}, found {} x {}", m.nrows(), m.ncols())));
-    }
-    if m.iter().any(|v| !v.is_finite()) {
-        return Err(ctx.error(name, format!("{name} has an entry that is not finite")));
     }
     Ok(m)
 }
@@ -223,10 +197,11 @@ mod tests {
         }
     }
 
+    /// The error building from `params`, with its place: `<test>:line:column: message`.
     fn error(params: &str) -> String {
         let Err(e) = build_block(&TYPE, params) else { panic!("accepted {params}") };
         assert_eq!(e.kind, ModelErrorKind::BadValue);
-        e.message.clone()
+        e.to_string()
     }
 
     #[test]
@@ -294,17 +269,19 @@ mod tests {
         let m = error("A = [[0, 1], [0, 0]]\nB = [0, 1]\nC = [1, 0]\nD = [[1, 2]]");
         assert!(m.contains("D must be 1 x 1, found 1 x 2"), "{m}");
         let m = error("A = [[0, 1], [0]]\nB = [0, 1]\nC = [1, 0]");
-        assert!(m.contains("row 1 of A has 1 entries"), "{m}");
+        assert_eq!(m, "<test>:1:14: row 1 of `A` has 1 values, row 0 has 2");
         let m = error("A = [1, 2]\nB = [0, 1]\nC = [1, 0]");
         assert!(m.contains("A must be square"), "{m}");
         let m = error("A = [[0, 1], [0, 0]]\nB = [0, 1]\nC = [1, 0]\nx0 = [1, 2, 3]");
         assert!(m.contains("x0 must have N = 2 entries"), "{m}");
         let m = error("A = []\nB = []\nC = []");
-        assert!(m.contains("A is empty"), "{m}");
+        assert_eq!(m, "<test>:1:5: parameter `A` of block `test` must have at least one entry");
         let m = error("A = [[1, [2]], [0, 0]]\nB = [0, 1]\nC = [1, 0]");
         assert!(!m.is_empty());
         let m = error("A = { a = 1 }\nB = [0, 1]\nC = [1, 0]");
-        assert!(m.contains("A must be an array of rows"), "{m}");
+        assert_eq!(m, "<test>:1:5: expected a number or a quantity such as \"5 mm\", found a table");
+        let m = error("A = [[0, 1], [0, 0]]\nB = [0, 1]\nC = [1, 0]\nD = \"inf\"");
+        assert_eq!(m, "<test>:4:5: every element of parameter `D` of block `test` must be finite, not inf");
     }
 
     #[test]
