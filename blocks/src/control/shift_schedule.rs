@@ -1,11 +1,11 @@
 //! `shift_schedule`: the gear command from up- and down-shift lines over vehicle speed
 //! and throttle, with hysteresis.
 
+use blocksim_engine::build::Matrix;
 use blocksim_engine::ports::{Input, Output, PortDecl, ZeroCrossing, ZeroCrossingDecl};
-use blocksim_engine::value::{Spanned, Value};
 use blocksim_engine::{
-    Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, Direction, EventCause, EventCtx, ModelError,
-    ModelErrorKind, ParamKind, ParamSpec,
+    Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, Direction, EventCause, EventCtx, ModelError, ParamKind,
+    ParamSpec,
 };
 
 pub const SPEC: BlockSpec = BlockSpec {
@@ -41,15 +41,16 @@ Example (4 speeds, seed 000's AMT):
         .bounded(Bound::Finite),
         ParamSpec::required(
             "upshift",
-            ParamKind::Structured,
-            "array of n-1 rows (gear g -> g+1), each the shift speeds at the throttle breakpoints (m/s or \"km/h\")",
-        ),
-        ParamSpec::optional(
+            ParamKind::Table(Some(Dim::SPEED)),
+            "n-1 rows (gear g -> g+1), each the shift speeds at the throttle breakpoints",
+        )
+        .bounded(Bound::Finite),
+        ParamSpec::omittable(
             "downshift",
-            ParamKind::Structured,
-            "",
-            "array of n-1 rows (gear g+1 -> g), like upshift; default: the upshift lines",
-        ),
+            ParamKind::Table(Some(Dim::SPEED)),
+            "n-1 rows (gear g+1 -> g), like upshift; left out: the upshift lines",
+        )
+        .bounded(Bound::Finite),
         ParamSpec::optional(
             "hysteresis",
             ParamKind::Scalar(Some(Dim::SPEED)),
@@ -99,46 +100,15 @@ struct ShiftSchedule {
     gear: usize,
 }
 
-/// A table parameter as rows of speeds, each with `columns` entries.
-fn speed_rows(ctx: &BuildCtx, name: &str, v: &Spanned<Value>, columns: usize) -> Result<Vec<Vec<f64>>, ModelError> {
-    let Value::Array(rows) = &v.value else {
-        return Err(ctx.error(name, format!("`{name}` must be an array of rows, e.g. [[\"15 km/h\", \"30 km/h\"]]")));
-    };
-    let mut out = Vec::with_capacity(rows.len());
-    for (g, row) in rows.iter().enumerate() {
-        let items = match &row.value {
-            Value::Array(items) => items.as_slice(),
-            // One throttle breakpoint: a row may be a single speed.
-            _ if columns == 1 => std::slice::from_ref(row),
-            _ => {
-                return Err(ctx.error_at(
-                    ModelErrorKind::BadValue,
-                    row.span,
-                    format!("{name}[{g}] must be an array of {columns} speeds, one per throttle breakpoint"),
-                ))
-            }
-        };
-        if items.len() != columns {
-            return Err(ctx.error_at(
-                ModelErrorKind::BadValue,
-                row.span,
-                format!("{name}[{g}] has {} speeds, but there are {columns} throttle breakpoints", items.len()),
-            ));
-        }
-        let speeds = items
-            .iter()
-            .map(|item| {
-                let s = ctx.eval_scalar(item, Some(Dim::SPEED))?;
-                if s.is_finite() {
-                    Ok(s)
-                } else {
-                    Err(ctx.error_at(ModelErrorKind::BadValue, item.span, "shift speeds must be finite"))
-                }
-            })
-            .collect::<Result<Vec<_>, _>>()?;
-        out.push(speeds);
+/// An error unless each line of shift table `name` has one speed per throttle breakpoint.
+fn check_breakpoints(ctx: &BuildCtx, name: &str, table: &Matrix, breakpoints: usize) -> Result<(), ModelError> {
+    if table.cols == breakpoints {
+        return Ok(());
     }
-    Ok(out)
+    Err(ctx.error(
+        name,
+        format!("the lines of {name} have {} speeds, but there are {breakpoints} throttle breakpoints", table.cols),
+    ))
 }
 
 fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
@@ -150,30 +120,23 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
         return Err(ctx.error("throttle_points", format!("throttle_points must be strictly increasing (at {i})")));
     }
     let columns = throttle_points.len();
-    let Some(up_value) = ctx.structured("upshift")? else {
-        return Err(ctx.error("upshift", "the upshift lines are required"));
-    };
-    let up_rows = speed_rows(ctx, "upshift", up_value, columns)?;
-    if up_rows.is_empty() {
-        return Err(ctx.error("upshift", "at least one upshift line (two gears) is needed"));
-    }
+    // The engine has read the tables (at least one line, lines of equal length, finite
+    // speeds); their sizes against the breakpoints and each other are the block's to check.
+    let up = ctx.table("upshift")?;
+    check_breakpoints(ctx, "upshift", up, columns)?;
     let hysteresis = ctx.scalar("hysteresis")?;
-    let down_rows = match ctx.structured("downshift")? {
-        Some(v) => {
-            let rows = speed_rows(ctx, "downshift", v, columns)?;
-            if rows.len() != up_rows.len() {
+    let down = match ctx.optional_table("downshift")? {
+        Some(down) => {
+            check_breakpoints(ctx, "downshift", down, columns)?;
+            if down.rows != up.rows {
                 return Err(ctx.error(
                     "downshift",
-                    format!(
-                        "downshift has {} lines, upshift has {}: one per gear pair each",
-                        rows.len(),
-                        up_rows.len()
-                    ),
+                    format!("downshift has {} lines, upshift has {}: one per gear pair each", down.rows, up.rows),
                 ));
             }
-            rows
+            down
         }
-        None if hysteresis > 0.0 => up_rows.clone(),
+        None if hysteresis > 0.0 => up,
         None => {
             return Err(ctx
                 .error("hysteresis", "without a downshift table the hysteresis must be > 0")
@@ -181,8 +144,8 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
         }
     };
     let half = hysteresis / 2.0;
-    for (g, (up, down)) in up_rows.iter().zip(&down_rows).enumerate() {
-        if let Some(j) = (0..columns).find(|&j| down[j] - half >= up[j] + half) {
+    for g in 0..up.rows {
+        if let Some(j) = (0..columns).find(|&j| down.at(g, j) - half >= up.at(g, j) + half) {
             return Err(ctx.error(
                 "downshift",
                 format!(
@@ -192,13 +155,13 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
                     g + 1,
                     g + 2,
                     throttle_points[j],
-                    down[j] - half,
-                    up[j] + half
+                    down.at(g, j) - half,
+                    up.at(g, j) + half
                 ),
             ));
         }
     }
-    let gears = up_rows.len() + 1;
+    let gears = up.rows + 1;
     let initial = ctx.integer("initial_gear")?;
     // >= 1 is the bound; the top gear depends on the tables.
     if initial > gears as i64 {
@@ -206,8 +169,8 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     }
     Ok(Box::new(ShiftSchedule {
         throttle_points,
-        up: up_rows.iter().flatten().map(|s| s + half).collect(),
-        down: down_rows.iter().flatten().map(|s| s - half).collect(),
+        up: up.values.iter().map(|s| s + half).collect(),
+        down: down.values.iter().map(|s| s - half).collect(),
         gears,
         gear: initial as usize,
     }))
@@ -283,6 +246,7 @@ impl Block for ShiftSchedule {
 mod tests {
     use super::super::test_util::{build, build_error, event, outputs, settle, zero_crossings};
     use super::*;
+    use blocksim_engine::library::build_block;
 
     const FOUR_SPEED: &str = "throttle_points = [0.0, 1.0]\n\
         upshift = [[4, 8], [8, 16], [12, 24]]\n\
@@ -307,7 +271,7 @@ mod tests {
 
     #[test]
     fn hysteresis_holds_the_gear_between_the_lines() {
-        let mut b = build(&TYPE, "throttle_points = [0.5]\nupshift = [10]\nhysteresis = 2");
+        let mut b = build(&TYPE, "throttle_points = [0.5]\nupshift = [[10]]\nhysteresis = 2");
         settle(b.as_mut(), 0.0, &mut [], &[0.0, 0.5]);
         assert!(settle(b.as_mut(), 1.0, &mut [], &[10.9, 0.5]).is_empty(), "below 10 + 1");
         assert_eq!(settle(b.as_mut(), 1.0, &mut [], &[11.0, 0.5]).len(), 1, "at 10 + 1: up");
@@ -340,11 +304,17 @@ mod tests {
         assert!(
             build_error(&TYPE, "throttle_points = [1, 0]\nupshift = [[4, 8]]\nhysteresis = 1").contains("increasing")
         );
-        assert!(build_error(&TYPE, "throttle_points = [0]\nupshift = [4]\nhysteresis = 1\ninitial_gear = 3")
+        assert!(build_error(&TYPE, "throttle_points = [0]\nupshift = [[4]]\nhysteresis = 1\ninitial_gear = 3")
             .contains("1..2"));
-        assert!(build_error(&TYPE, "throttle_points = [0]\nupshift = [\"4 s\"]\nhysteresis = 1").contains("speed"));
-        assert!(build_error(&TYPE, "throttle_points = [0]\nupshift = []\nhysteresis = 1").contains("at least one"));
-        assert!(build_error(&TYPE, "throttle_points = [0]\nupshift = [4]\ndownshift = [3, 2]\nhysteresis = 1")
+        assert!(build_error(&TYPE, "throttle_points = [0]\nupshift = [[\"4 s\"]]\nhysteresis = 1").contains("speed"));
+        let Err(e) = build_block(&TYPE, "throttle_points = [0]\nupshift = []\nhysteresis = 1") else {
+            panic!("accepted an empty upshift")
+        };
+        assert_eq!(
+            e.to_string(),
+            "<test>:2:11: parameter `upshift` of block `test` must be an array of rows such as [[1, 2], [3, 4]]; it has none"
+        );
+        assert!(build_error(&TYPE, "throttle_points = [0]\nupshift = [[4]]\ndownshift = [[3], [2]]\nhysteresis = 1")
             .contains("one per gear pair"));
     }
 
@@ -355,9 +325,11 @@ mod tests {
             e.contains("every element of parameter `throttle_points` of block `test` must be finite, not inf"),
             "{e}"
         );
-        let e = build_error(&TYPE, "throttle_points = [0]\nupshift = [4]\nhysteresis = -1");
+        let e = build_error(&TYPE, "throttle_points = [0]\nupshift = [[4], [\"inf\"]]\nhysteresis = 1");
+        assert!(e.contains("every element of parameter `upshift` of block `test` must be finite, not inf"), "{e}");
+        let e = build_error(&TYPE, "throttle_points = [0]\nupshift = [[4]]\nhysteresis = -1");
         assert!(e.contains("parameter `hysteresis` of block `test` must be >= 0, not -1"), "{e}");
-        let e = build_error(&TYPE, "throttle_points = [0]\nupshift = [4]\nhysteresis = 1\ninitial_gear = 0");
+        let e = build_error(&TYPE, "throttle_points = [0]\nupshift = [[4]]\nhysteresis = 1\ninitial_gear = 0");
         assert!(e.contains("parameter `initial_gear` of block `test` must be >= 1, not 0"), "{e}");
     }
 }
