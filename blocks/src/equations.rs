@@ -1,9 +1,11 @@
 //! `equations`: a block whose inputs, states, derivatives, outputs and events are
 //! written in the model file as expressions, compiled once at load time.
 
+use blocksim_engine::build::Expression;
+use blocksim_engine::error::suggestion;
 use blocksim_engine::expr::{self, CompiledExpr, Slot};
 use blocksim_engine::ports::PortDecl;
-use blocksim_engine::value::{Spanned, Table, Value};
+use blocksim_engine::source::Span;
 use blocksim_engine::{
     Block, BlockSpec, BlockType, BuildCtx, Ctx, Direction, EventCause, EventCtx, ModelError, ModelErrorKind, ParamKind,
     ParamSpec, Partials, Port, Ports, Quantity,
@@ -18,13 +20,12 @@ dx_i/dt = f_i(t, x, u, d)      (derivatives, one per state)
 y_j     = g_j(t, x, u, d)      (outputs, one port each)
 Names in expressions: the block's inputs, states and discrete variables, its `params`,
 the model's [parameters], and `time`. Values are SI numbers.
-Algebraic variables (`algebraic = { z = { init = 0, residual = \"...\" } }`) make the
-block a semi-explicit index-1 DAE: 0 = g(t, x, z, u); z may appear in derivatives and
-outputs. Implicit solvers (radau5, bdf, ode14x, ...) integrate it directly.
+Algebraic variables z (`algebraic`) make the block a semi-explicit index-1 DAE:
+0 = residual(t, x, z, u); z may appear in derivatives and outputs. Implicit solvers
+(radau5, bdf, ode14x, ...) integrate it directly.
 The block supplies its Jacobian analytically, by differentiating the expressions.
-Events: each entry of `events` is a zero-crossing function `when` with a direction
-(\"rising\", \"falling\" or \"both\"); when it crosses, the assignments in `set` are
-evaluated with the values just before the event and then applied together, to states
+Events: when an event's `when` crosses zero in its direction, the assignments in its `set`
+are evaluated with the values just before the event and then applied together, to states
 (a reset) or discrete variables (which only events change).
 The event log names event i's function `event<i>` (`event0` first), as the message
 \"event i (...)\" it logs.
@@ -33,43 +34,48 @@ Example (bouncing ball):
   derivatives = { x = \"v\", v = \"-g\" }
   events = [{ when = \"x\", direction = \"falling\", set = { v = \"-e*v\" } }]",
     params: &[
-        ParamSpec::optional("inputs", ParamKind::Structured, "[]", "input port names, e.g. [\"u\"]"),
+        ParamSpec::optional("inputs", ParamKind::Names, "[]", "input port names, e.g. [\"u\"]"),
         ParamSpec::optional(
             "params",
-            ParamKind::Structured,
+            ParamKind::Map(&ParamKind::Expression),
             "{}",
-            "local constants: name = number, quantity or expression",
+            "local constants, each over the earlier ones and the model's [parameters]",
         ),
-        ParamSpec::optional("states", ParamKind::Structured, "{}", "continuous states and their initial values"),
+        ParamSpec::optional(
+            "states",
+            ParamKind::Map(&ParamKind::Expression),
+            "{}",
+            "continuous states and their initial values (over `params` and [parameters])",
+        ),
         ParamSpec::optional(
             "derivatives",
-            ParamKind::Structured,
+            ParamKind::Map(&ParamKind::Expression),
             "{}",
             "state name = derivative expression (every state needs one)",
         ),
         ParamSpec::optional(
             "outputs",
-            ParamKind::Structured,
+            ParamKind::Map(&ParamKind::Expression),
             "{}",
-            "output port name = expression; default: one output per state",
+            "output port name = expression; none: one output per state",
         ),
         ParamSpec::optional(
             "discrete",
-            ParamKind::Structured,
+            ParamKind::Map(&ParamKind::Expression),
             "{}",
-            "discrete variables (changed only by events) and initial values",
+            "discrete variables (changed only by events) and their initial values",
         ),
         ParamSpec::optional(
             "algebraic",
-            ParamKind::Structured,
+            ParamKind::Map(&ParamKind::Record(&ALGEBRAIC)),
             "{}",
-            "algebraic variables: name = { init = value, residual = \"expr\" } (driven to 0)",
+            "algebraic variables by name, each driven to make its residual 0",
         ),
         ParamSpec::optional(
             "events",
-            ParamKind::Structured,
+            ParamKind::Records(&EVENT),
             "[]",
-            "array of { when = expr, direction = \"rising\"|\"falling\"|\"both\", set = { name = expr } }",
+            "zero-crossing events, in order (`event0` first)",
         ),
     ],
     inputs: &[PortDecl::input(
@@ -77,6 +83,41 @@ Example (bouncing ball):
         "one port per name in `inputs`; feedthrough only if an output expression reads it",
     )],
     outputs: &[PortDecl::output("<outputs>", "one port per entry of `outputs` (or per state)")],
+    ..BlockSpec::EMPTY
+};
+
+/// The keys of one algebraic variable in `algebraic`.
+const ALGEBRAIC: BlockSpec = BlockSpec {
+    type_name: "an algebraic variable",
+    category: "equations",
+    summary: "An algebraic variable and the residual that determines it",
+    params: &[
+        ParamSpec::optional("init", ParamKind::Expression, "0", "its initial value (over `params` and [parameters])"),
+        ParamSpec::required("residual", ParamKind::Expression, "the expression the variable makes 0"),
+    ],
+    ..BlockSpec::EMPTY
+};
+
+/// The keys of one entry of `events`.
+const EVENT: BlockSpec = BlockSpec {
+    type_name: "an event",
+    category: "equations",
+    summary: "A zero-crossing function and the assignments made when it crosses",
+    params: &[
+        ParamSpec::required("when", ParamKind::Expression, "the zero-crossing function"),
+        ParamSpec::optional(
+            "direction",
+            ParamKind::Text { choices: &["rising", "falling", "both"] },
+            "both",
+            "the crossings that fire the event",
+        ),
+        ParamSpec::optional(
+            "set",
+            ParamKind::Map(&ParamKind::Expression),
+            "{}",
+            "state or discrete variable = its new value",
+        ),
+    ],
     ..BlockSpec::EMPTY
 };
 
@@ -151,47 +192,30 @@ struct Equations {
     scratch: Vec<f64>,
 }
 
-/// The `name = value` pairs of a table parameter, in order.
-fn entries<'a>(
-    ctx: &BuildCtx,
-    name: &str,
-    v: Option<&'a Spanned<Value>>,
-) -> Result<Vec<(&'a str, &'a Spanned<Value>)>, ModelError> {
-    match v.map(|v| &v.value) {
-        None => Ok(Vec::new()),
-        Some(Value::Table(t)) => Ok(t.iter().map(|(k, (_, v))| (k.as_str(), v)).collect()),
-        Some(other) => {
-            Err(ctx.error(name, format!("`{name}` must be a table such as {{ x = 1.0 }}, found {}", other.kind())))
-        }
-    }
-}
-
-fn is_identifier(s: &str) -> bool {
+/// Whether `s` can be a name in an expression (and a port name): letters, digits and
+/// `_`, not starting with a digit. Shared with `state_machine`, which uses the grammar.
+pub(crate) fn is_identifier(s: &str) -> bool {
     let mut chars = s.chars();
     chars.next().is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
         && chars.all(|c| c.is_ascii_alphanumeric() || c == '_')
 }
 
-fn expression_text<'a>(
-    ctx: &BuildCtx,
-    v: &'a Spanned<Value>,
-    what: &str,
-) -> Result<std::borrow::Cow<'a, str>, ModelError> {
-    match &v.value {
-        Value::String(s) => Ok(s.as_str().into()),
-        Value::Integer(i) => Ok(i.to_string().into()),
-        Value::Float(f) => Ok(format!("{f:?}").into()),
-        other => Err(ctx.error_at(
-            ModelErrorKind::BadExpression,
-            v.span,
-            format!("{what} must be an expression string, found {}", other.kind()),
-        )),
-    }
+/// The value of a constant the block's expressions may name: one of its `params`
+/// (`locals`, in the order defined so far) or a model parameter.
+fn constant(ctx: &BuildCtx, locals: &[(String, Quantity)], name: &str) -> Option<Quantity> {
+    locals.iter().find(|(local, _)| local == name).map(|(_, q)| *q).or_else(|| ctx.scope.get(name).copied())
+}
+
+/// A value computed once at load time (a constant, an initial value) from `params`
+/// defined so far and the model's parameters.
+fn evaluate(ctx: &BuildCtx, e: &Expression, locals: &[(String, Quantity)]) -> Result<Quantity, ModelError> {
+    expr::eval_text(&e.text, &|n| constant(ctx, locals, n)).map_err(|err| ctx.expression_error(e, err))
 }
 
 fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
-    let mut names: Vec<(String, blocksim_engine::source::Span)> = Vec::new();
-    let mut declare = |ctx: &BuildCtx, name: &str, span| -> Result<(), ModelError> {
+    // Inputs, constants, states and discrete variables share the expressions' namespace.
+    let mut names: Vec<(String, Span)> = Vec::new();
+    let mut declare = |name: &str, span| -> Result<String, ModelError> {
         if !is_identifier(name) {
             return Err(ctx.error_at(
                 ModelErrorKind::BadValue,
@@ -199,7 +223,7 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
                 format!("`{name}` is not a valid name (letters, digits, _)"),
             ));
         }
-        if name == "time" || blocksim_engine::expr::Constant::from_name(name).is_some() {
+        if name == "time" || expr::Constant::from_name(name).is_some() {
             return Err(ctx.error_at(
                 ModelErrorKind::BadValue,
                 span,
@@ -214,77 +238,39 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
             ));
         }
         names.push((name.to_string(), span));
-        Ok(())
+        Ok(name.to_string())
     };
 
-    // Inputs.
-    let mut inputs = Vec::new();
-    if let Some(v) = ctx.structured("inputs")? {
-        let Value::Array(items) = &v.value else {
-            return Err(ctx.error("inputs", "`inputs` must be an array of names, e.g. [\"u\"]"));
-        };
-        for item in items {
-            let Some(name) = item.value.as_str() else {
-                return Err(ctx.error_at(ModelErrorKind::BadValue, item.span, "input names are strings"));
-            };
-            declare(ctx, name, item.span)?;
-            inputs.push(name.to_string());
-        }
-    }
+    let inputs =
+        ctx.names("inputs")?.iter().map(|name| declare(&name.value, name.span)).collect::<Result<Vec<_>, _>>()?;
 
     // Local constants, each may use the earlier ones and the model's parameters.
     let mut locals: Vec<(String, Quantity)> = Vec::new();
-    for (name, v) in entries(ctx, "params", ctx.structured("params")?)? {
-        declare(ctx, name, v.span)?;
-        let q = ctx.eval_quantity_with(v, &|n| locals.iter().find(|(l, _)| l == n).map(|(_, q)| *q))?;
-        locals.push((name.to_string(), q));
+    for entry in ctx.entries("params")? {
+        let name = declare(entry.name, entry.name_span)?;
+        let value = evaluate(ctx, entry.expression()?, &locals)?;
+        locals.push((name, value));
     }
-    let constant = |n: &str| locals.iter().find(|(l, _)| l == n).map(|(_, q)| *q).or_else(|| ctx.scope.get(n).copied());
+    let initial = |e: &Expression| evaluate(ctx, e, &locals).map(|q| q.value);
 
-    let initial = |v: &Spanned<Value>| {
-        ctx.eval_quantity_with(v, &|n| locals.iter().find(|(l, _)| l == n).map(|(_, q)| *q)).map(|q| q.value)
-    };
     let mut states = Vec::new();
     let mut x0 = Vec::new();
-    for (name, v) in entries(ctx, "states", ctx.structured("states")?)? {
-        declare(ctx, name, v.span)?;
-        states.push(name.to_string());
-        x0.push(initial(v)?);
+    for entry in ctx.entries("states")? {
+        states.push(declare(entry.name, entry.name_span)?);
+        x0.push(initial(entry.expression()?)?);
     }
-    let mut residual_values: Vec<&Spanned<Value>> = Vec::new();
-    for (name, v) in entries(ctx, "algebraic", ctx.structured("algebraic")?)? {
-        declare(ctx, name, v.span)?;
-        let Value::Table(t) = &v.value else {
-            return Err(ctx.error_at(
-                ModelErrorKind::BadValue,
-                v.span,
-                format!("algebraic variable `{name}` must be {{ init = ..., residual = \"...\" }}"),
-            ));
-        };
-        for (key, (kspan, _)) in t {
-            if key != "init" && key != "residual" {
-                return Err(ctx
-                    .error_at(ModelErrorKind::UnknownParameter, *kspan, format!("unknown key `{key}` in `{name}`"))
-                    .with_help("an algebraic variable has `init` and `residual`"));
-            }
-        }
-        let Some((_, residual)) = t.get("residual") else {
-            return Err(ctx.error_at(ModelErrorKind::MissingParameter, v.span, format!("`{name}` needs a `residual`")));
-        };
-        states.push(name.to_string());
-        x0.push(match t.get("init") {
-            Some((_, init)) => initial(init)?,
-            None => 0.0,
-        });
-        residual_values.push(residual);
+    let n_differential = states.len();
+    let algebraic_entries = ctx.entries("algebraic")?;
+    let algebraic_variables = algebraic_entries.iter().map(|entry| entry.record()).collect::<Result<Vec<_>, _>>()?;
+    for (entry, variable) in algebraic_entries.iter().zip(&algebraic_variables) {
+        states.push(declare(entry.name, entry.name_span)?);
+        x0.push(initial(variable.expression("init")?)?);
     }
-    let n_differential = states.len() - residual_values.len();
     let mut discrete_names = Vec::new();
     let mut discrete = Vec::new();
-    for (name, v) in entries(ctx, "discrete", ctx.structured("discrete")?)? {
-        declare(ctx, name, v.span)?;
-        discrete_names.push(name.to_string());
-        discrete.push(initial(v)?);
+    for entry in ctx.entries("discrete")? {
+        discrete_names.push(declare(entry.name, entry.name_span)?);
+        discrete.push(initial(entry.expression()?)?);
     }
 
     let resolve = |n: &str| -> Option<Slot> {
@@ -295,46 +281,49 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
         var(STATES, &states)
             .or_else(|| var(INPUTS, &inputs))
             .or_else(|| var(DISCRETE, &discrete_names))
-            .or_else(|| constant(n).map(|q| Slot::Const(q.value)))
+            .or_else(|| constant(ctx, &locals, n).map(|q| Slot::Const(q.value)))
     };
-    let compile_full = |v: &Spanned<Value>, what: &str| -> Result<Compiled, ModelError> {
-        let text = expression_text(ctx, v, what)?;
-        let parsed = expr::parse(&text).map_err(|e| expr_error(ctx, v, e))?;
-        let code = expr::compile(&parsed, &resolve).map_err(|e| {
-            let mut err = expr_error(ctx, v, e);
+    let compile_full = |e: &Expression| -> Result<Compiled, ModelError> {
+        let parsed = expr::parse(&e.text).map_err(|err| ctx.expression_error(e, err))?;
+        let code = expr::compile(&parsed, &resolve).map_err(|err| {
+            let mut err = ctx.expression_error(e, err);
             if err.help.is_none() {
                 err = err.with_help("names available: the block's inputs, states, discrete variables, params, the model's [parameters] and `time`");
             }
             err
         })?;
-        Ok(Compiled { expr: parsed, code, text: text.into_owned() })
+        Ok(Compiled { expr: parsed, code, text: e.text.clone() })
     };
-    let compile = |v: &Spanned<Value>, what: &str| compile_full(v, what).map(|c| c.code);
+    let compile = |e: &Expression| compile_full(e).map(|c| c.code);
 
-    let derivative_table = entries(ctx, "derivatives", ctx.structured("derivatives")?)?;
-    for (name, v) in &derivative_table {
-        if !states[..n_differential].iter().any(|s| s == name) {
+    let derivative_entries = ctx.entries("derivatives")?;
+    for entry in &derivative_entries {
+        if !states[..n_differential].iter().any(|s| s == entry.name) {
             return Err(ctx
-                .error_at(ModelErrorKind::BadValue, v.span, format!("derivative of `{name}`, which is not in `states`"))
-                .with_help_opt(blocksim_engine::error::suggestion(name, states.iter().map(String::as_str))));
+                .error_at(
+                    ModelErrorKind::BadValue,
+                    entry.name_span,
+                    format!("derivative of `{}`, which is not in `states`", entry.name),
+                )
+                .with_help_opt(suggestion(entry.name, states.iter().map(String::as_str))));
         }
     }
     let mut derivative_exprs = Vec::new();
     for s in &states[..n_differential] {
-        let Some((_, v)) = derivative_table.iter().find(|(n, _)| n == s) else {
+        let Some(entry) = derivative_entries.iter().find(|entry| entry.name == s) else {
             return Err(ctx
                 .error("derivatives", format!("state `{s}` has no derivative"))
                 .with_help(format!("add {s} = \"...\" to `derivatives`")));
         };
-        derivative_exprs.push(compile_full(v, "a derivative")?);
+        derivative_exprs.push(compile_full(entry.expression()?)?);
     }
-    for v in &residual_values {
-        derivative_exprs.push(compile_full(v, "a residual")?);
+    for variable in &algebraic_variables {
+        derivative_exprs.push(compile_full(variable.expression("residual")?)?);
     }
 
     let mut output_exprs: Vec<(String, Compiled)> = Vec::new();
-    let output_table = entries(ctx, "outputs", ctx.structured("outputs")?)?;
-    if output_table.is_empty() {
+    let output_entries = ctx.entries("outputs")?;
+    if output_entries.is_empty() {
         for (i, s) in states.iter().enumerate() {
             let load = expr::parse(s)
                 .ok()
@@ -346,15 +335,15 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
             }
         }
     } else {
-        for (name, v) in &output_table {
-            if !is_identifier(name) {
+        for entry in &output_entries {
+            if !is_identifier(entry.name) {
                 return Err(ctx.error_at(
                     ModelErrorKind::BadValue,
-                    v.span,
-                    format!("`{name}` is not a valid port name"),
+                    entry.name_span,
+                    format!("`{}` is not a valid port name", entry.name),
                 ));
             }
-            output_exprs.push((name.to_string(), compile_full(v, "an output")?));
+            output_exprs.push((entry.name.to_string(), compile_full(entry.expression()?)?));
         }
     }
     // Partial derivatives: differentiate every expression by every state and input it
@@ -391,15 +380,11 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
         .map(|i| outputs.iter().any(|(_, c)| c.loads().any(|s| s == Slot::Var { bank: INPUTS, index: i as u32 })))
         .collect();
 
-    let mut events = Vec::new();
-    if let Some(v) = ctx.structured("events")? {
-        let Value::Array(items) = &v.value else {
-            return Err(ctx.error("events", "`events` must be an array of { when = ..., set = { ... } }"));
-        };
-        for item in items {
-            events.push(event(ctx, item, &compile, &states, &discrete_names)?);
-        }
-    }
+    let events = ctx
+        .records("events")?
+        .iter()
+        .map(|record| event(record, &compile, &states, &discrete_names))
+        .collect::<Result<Vec<_>, _>>()?;
     let scratch = vec![0.0; events.iter().map(|e| e.set.len()).max().unwrap_or(0)];
     Ok(Box::new(Equations {
         inputs,
@@ -418,80 +403,40 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     }))
 }
 
-fn expr_error(ctx: &BuildCtx, v: &Spanned<Value>, e: expr::ExprError) -> ModelError {
-    let span = if matches!(v.value, Value::String(_)) { v.span.inside_string(e.offset, e.len) } else { v.span };
-    ctx.error_at(e.kind, span, e.message).with_help_opt(e.help)
-}
+/// Compiles one expression of the block, with errors at its place in the file.
+type CompileFn<'a> = dyn Fn(&Expression) -> Result<CompiledExpr, ModelError> + 'a;
 
-/// Compiles one expression value of the block, with errors at its place in the file.
-type CompileFn<'a> = dyn Fn(&Spanned<Value>, &str) -> Result<CompiledExpr, ModelError> + 'a;
-
-fn event(
-    ctx: &BuildCtx,
-    item: &Spanned<Value>,
-    compile: &CompileFn,
-    states: &[String],
-    discrete: &[String],
-) -> Result<Event, ModelError> {
-    let Value::Table(t) = &item.value else {
-        return Err(ctx.error_at(
-            ModelErrorKind::BadValue,
-            item.span,
-            "an event is a table { when = \"...\", set = { ... } }",
-        ));
-    };
-    let t: &Table = t;
-    for (key, (kspan, _)) in t {
-        if !["when", "direction", "set"].contains(&key.as_str()) {
-            return Err(ctx
-                .error_at(ModelErrorKind::UnknownParameter, *kspan, format!("unknown key `{key}` in an event"))
-                .with_help("an event has `when`, `direction` and `set`"));
-        }
-    }
-    let Some((_, when_v)) = t.get("when") else {
-        return Err(ctx.error_at(ModelErrorKind::MissingParameter, item.span, "event without `when`"));
-    };
-    let when = compile(when_v, "`when`")?;
-    let text = when_v.value.as_str().unwrap_or("?").to_string();
-    let direction = match t.get("direction") {
-        None => Direction::Both,
-        Some((_, d)) => match d.value.as_str() {
-            Some("rising") => Direction::Rising,
-            Some("falling") => Direction::Falling,
-            Some("both") => Direction::Both,
-            _ => {
-                return Err(ctx.error_at(
-                    ModelErrorKind::BadValue,
-                    d.span,
-                    "direction is \"rising\", \"falling\" or \"both\"",
-                ))
-            }
-        },
+/// One entry of `events`, its `set` targets among the block's states and discrete
+/// variables.
+fn event(record: &BuildCtx, compile: &CompileFn, states: &[String], discrete: &[String]) -> Result<Event, ModelError> {
+    let when = record.expression("when")?;
+    let when_code = compile(when)?;
+    // The engine admits only the declared choices.
+    let direction = match record.text("direction")? {
+        "rising" => Direction::Rising,
+        "falling" => Direction::Falling,
+        _ => Direction::Both,
     };
     let mut set = Vec::new();
-    if let Some((_, s)) = t.get("set") {
-        let Value::Table(assign) = &s.value else {
-            return Err(ctx.error_at(ModelErrorKind::BadValue, s.span, "`set` is a table { name = \"expression\" }"));
+    for entry in record.entries("set")? {
+        let target = match (states.iter().position(|x| x == entry.name), discrete.iter().position(|x| x == entry.name))
+        {
+            (Some(i), _) => Target::State(i),
+            (None, Some(i)) => Target::Discrete(i),
+            _ => {
+                let all = states.iter().chain(discrete).map(String::as_str);
+                return Err(record
+                    .error_at(
+                        ModelErrorKind::BadValue,
+                        entry.name_span,
+                        format!("an event can set states and discrete variables; `{}` is neither", entry.name),
+                    )
+                    .with_help_opt(suggestion(entry.name, all)));
+            }
         };
-        for (name, (kspan, v)) in assign {
-            let target = match (states.iter().position(|x| x == name), discrete.iter().position(|x| x == name)) {
-                (Some(i), _) => Target::State(i),
-                (None, Some(i)) => Target::Discrete(i),
-                _ => {
-                    let all = states.iter().chain(discrete).map(String::as_str);
-                    return Err(ctx
-                        .error_at(
-                            ModelErrorKind::BadValue,
-                            *kspan,
-                            format!("an event can set states and discrete variables; `{name}` is neither"),
-                        )
-                        .with_help_opt(blocksim_engine::error::suggestion(name, all)));
-                }
-            };
-            set.push((target, name.clone(), compile(v, "an assignment")?));
-        }
+        set.push((target, entry.name.to_string(), compile(entry.expression()?)?));
     }
-    Ok(Event { when, text, direction, set })
+    Ok(Event { when: when_code, text: when.text.clone(), direction, set })
 }
 
 impl Block for Equations {
@@ -752,5 +697,32 @@ outputs = { ok = "x", r = "2 + 1/floor(x)" }
             panic!()
         };
         assert!(e.message.contains("neither"));
+    }
+
+    /// The engine checks the keys of events and algebraic variables; the block checks
+    /// what the names mean, with errors at the name.
+    #[test]
+    fn errors_in_records_and_names_point_at_the_key() {
+        let error_at = |toml: &str| {
+            let Err(e) = build_block(&TYPE, toml) else { panic!("{toml} builds") };
+            (e.location.clone().unwrap_or_default(), e.message.clone())
+        };
+        const X: &str = "states = { x = 1 }\nderivatives = { x = \"1\" }\n";
+        let (at, message) = error_at(&format!("{X}events = [{{ when = \"x\", dirn = \"both\" }}]\n"));
+        assert_eq!(
+            (at.as_str(), message.as_str()),
+            ("<test>:3:25", "unknown key `dirn` in `events[0]` of block `test`")
+        );
+        let (at, message) = error_at(&format!("{X}events = [{{ when = \"x\", direction = \"up\" }}]\n"));
+        assert_eq!(at, "<test>:3:37");
+        assert_eq!(message, "`direction` in `events[0]` of block `test` cannot be \"up\"");
+        let (at, message) = error_at(&format!("{X}algebraic = {{ z = {{ init = 1 }} }}\n"));
+        assert_eq!((at.as_str(), message.as_str()), ("<test>:3:19", "`algebraic.z` of block `test` needs `residual`"));
+        let (at, message) = error_at(&format!("{X}events = [{{ when = \"x\", set = {{ y = \"0\" }} }}]\n"));
+        assert_eq!(at, "<test>:3:33", "{message}");
+        let (at, message) = error_at("states = { x = 1 }\nderivatives = { x = \"1\", z = \"2\" }\n");
+        assert_eq!(at, "<test>:2:26", "{message}");
+        let (at, message) = error_at("inputs = [\"u\"]\nstates = { u = 1 }\nderivatives = { u = \"1\" }\n");
+        assert_eq!((at.as_str(), message.as_str()), ("<test>:2:12", "`u` is declared twice (first at <test>:1:11)"));
     }
 }
