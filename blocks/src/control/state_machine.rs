@@ -3,14 +3,17 @@
 
 use std::borrow::Cow;
 
+use blocksim_engine::build::{Expression, Selection};
 use blocksim_engine::error::suggestion;
 use blocksim_engine::expr::{self, BinaryOp, CompiledExpr, Expr, ExprKind, Func, Slot, UnaryOp};
 use blocksim_engine::ports::{Output, PortDecl, ZeroCrossing};
-use blocksim_engine::value::{Spanned, Value};
+use blocksim_engine::source::Span;
 use blocksim_engine::{
     Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, Direction, EventCause, EventCtx, ModelError, ModelErrorKind,
     ParamKind, ParamSpec, Port, Ports,
 };
+
+use crate::equations::is_identifier;
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "state_machine",
@@ -36,11 +39,9 @@ become true by jumps at events and at the start.
 The event log names a transition's function after its states (`opening_to_synchronising`),
 with `a_or_b` for a list of `from` states and `any` for \"*\" (`any_to_opening`); transitions
 between the same states are numbered in the order written (`a_to_b_1`, `a_to_b_2`).
-from: a state name, an array of names, or \"*\" (every state except `to`; to re-enter a state,
-restarting `elapsed`, list it explicitly). Outputs: port `state` (index of the current state in
-`states`, the first is 0), port `elapsed`, and one port per entry of `outputs`, each giving a
-value (number, quantity or expression) for every state. An input is direct feedthrough only if
-an output expression reads it.
+Outputs: port `state` (index of the current state in `states`, the first is 0), port
+`elapsed`, and one port per entry of `outputs`, each giving a value for every state. An input
+is direct feedthrough only if an output expression reads it.
 Example (seed 000 gearshift logic: request -> 0.2 s opening -> 0.2 s synchronising -> 0.7 s
 closing -> engaged; `request` a detect_change pulse of the gear command):
   inputs = [\"request\"]
@@ -53,25 +54,20 @@ closing -> engaged; `request` a detect_change pulse of the gear command):
   ]
   outputs = { clutch = { engaged = 1, opening = 0, synchronising = 0, closing = \"min(1, elapsed/0.7)\" } }",
     params: &[
-        ParamSpec::optional("inputs", ParamKind::Structured, "[]", "input port names, e.g. [\"request\", \"slip\"]"),
-        ParamSpec::required("states", ParamKind::Structured, "state names in order, e.g. [\"engaged\", \"opening\"]"),
+        ParamSpec::optional("inputs", ParamKind::Names, "[]", "input port names, e.g. [\"request\", \"slip\"]"),
+        ParamSpec::required("states", ParamKind::Names, "state names in order, e.g. [\"engaged\", \"opening\"]"),
         ParamSpec::optional(
             "initial",
             ParamKind::Text { choices: &[] },
             "",
             "the initial state; \"\" (default): the first of `states`",
         ),
-        ParamSpec::optional(
-            "transitions",
-            ParamKind::Structured,
-            "[]",
-            "array of { from = \"state\" | [\"a\", \"b\"] | \"*\", to = \"state\", when = \"condition\" }",
-        ),
+        ParamSpec::optional("transitions", ParamKind::Records(&TRANSITION), "[]", "the transitions, tried in order"),
         ParamSpec::optional(
             "outputs",
-            ParamKind::Structured,
+            ParamKind::Map(&ParamKind::Map(&ParamKind::Expression)),
             "{}",
-            "port name = { state = value or expression, ... } with an entry for every state",
+            "port name = { state = its value in that state, ... }, for every state",
         ),
     ],
     inputs: &[PortDecl::input(
@@ -82,6 +78,23 @@ closing -> engaged; `request` a detect_change pulse of the gear command):
         PortDecl::output("state", "index of the current state in `states` (first = 0)").dim(Dim::DIMENSIONLESS),
         PortDecl::output("elapsed", "time since the current state was entered").dim(Dim::TIME),
         PortDecl::output("<outputs>", "one port per entry of `outputs`: its value in the current state"),
+    ],
+    ..BlockSpec::EMPTY
+};
+
+/// The keys of one entry of `transitions`.
+const TRANSITION: BlockSpec = BlockSpec {
+    type_name: "a transition",
+    category: "control",
+    summary: "A change of state and the condition that fires it",
+    params: &[
+        ParamSpec::required(
+            "from",
+            ParamKind::Selection,
+            "the states it leaves; \"*\": every state except `to` (to re-enter a state, restarting `elapsed`, list it)",
+        ),
+        ParamSpec::required("to", ParamKind::Text { choices: &[] }, "the state it enters"),
+        ParamSpec::required("when", ParamKind::Expression, "the condition that fires it"),
     ],
     ..BlockSpec::EMPTY
 };
@@ -130,39 +143,28 @@ struct StateMachine {
     feedthrough: Vec<bool>,
 }
 
-fn is_identifier(s: &str) -> bool {
-    let mut chars = s.chars();
-    chars.next().is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
-        && chars.all(|c| c.is_ascii_alphanumeric() || c == '_')
-}
-
-/// An array of names (`inputs`, `states`), each a valid and new identifier.
-fn names(ctx: &BuildCtx, param: &str, v: Option<&Spanned<Value>>, taken: &[String]) -> Result<Vec<String>, ModelError> {
-    let Some(v) = v else { return Ok(Vec::new()) };
-    let Value::Array(items) = &v.value else {
-        return Err(ctx.error(param, format!("`{param}` must be an array of names, e.g. [\"a\", \"b\"]")));
-    };
-    let mut out: Vec<String> = Vec::with_capacity(items.len());
-    for item in items {
-        let Some(name) = item.value.as_str() else {
-            return Err(ctx.error_at(ModelErrorKind::BadValue, item.span, format!("names in `{param}` are strings")));
-        };
+/// The names of `param` (`inputs`, `states`), each a valid identifier, not built in and
+/// not among the names `taken` before (the engine has checked they are distinct).
+fn names(ctx: &BuildCtx, param: &str, taken: &[String]) -> Result<Vec<String>, ModelError> {
+    let mut out: Vec<String> = Vec::new();
+    for name in ctx.names(param)? {
+        let (name, span) = (name.value.as_str(), name.span);
         if !is_identifier(name) {
             return Err(ctx.error_at(
                 ModelErrorKind::BadValue,
-                item.span,
+                span,
                 format!("`{name}` is not a valid name (letters, digits, _)"),
             ));
         }
         if RESERVED.contains(&name) {
             return Err(ctx.error_at(
                 ModelErrorKind::BadValue,
-                item.span,
+                span,
                 format!("`{name}` is built in; choose another name"),
             ));
         }
-        if out.iter().chain(taken).any(|n| n == name) {
-            return Err(ctx.error_at(ModelErrorKind::BadValue, item.span, format!("`{name}` is declared twice")));
+        if taken.iter().any(|n| n == name) {
+            return Err(ctx.error_at(ModelErrorKind::BadValue, span, format!("`{name}` is declared twice")));
         }
         out.push(name.to_string());
     }
@@ -192,32 +194,10 @@ fn guard(e: &Expr) -> Expr {
     }
 }
 
-fn expression_text(ctx: &BuildCtx, v: &Spanned<Value>, what: &str) -> Result<String, ModelError> {
-    match &v.value {
-        Value::String(s) => Ok(s.clone()),
-        Value::Integer(i) => Ok(i.to_string()),
-        Value::Float(f) => Ok(format!("{f:?}")),
-        Value::Bool(b) => Ok(if *b { "1".into() } else { "0".into() }),
-        other => Err(ctx.error_at(
-            ModelErrorKind::BadExpression,
-            v.span,
-            format!("{what} must be a number or an expression string, found {}", other.kind()),
-        )),
-    }
-}
-
-fn expr_error(ctx: &BuildCtx, v: &Spanned<Value>, e: expr::ExprError) -> ModelError {
-    let span = if matches!(v.value, Value::String(_)) { v.span.inside_string(e.offset, e.len) } else { v.span };
-    ctx.error_at(e.kind, span, e.message).with_help_opt(e.help)
-}
-
-/// A state name written in a transition, as its index.
-fn state_index(ctx: &BuildCtx, states: &[String], v: &Spanned<Value>, key: &str) -> Result<usize, ModelError> {
-    let Some(name) = v.value.as_str() else {
-        return Err(ctx.error_at(ModelErrorKind::BadValue, v.span, format!("`{key}` is a state name (a string)")));
-    };
+/// A state name written in a transition (at `span`), as its index.
+fn state_index(ctx: &BuildCtx, states: &[String], name: &str, span: Span) -> Result<usize, ModelError> {
     states.iter().position(|s| s == name).ok_or_else(|| {
-        ctx.error_at(ModelErrorKind::BadValue, v.span, format!("`{name}` is not one of the states")).with_help_opt(
+        ctx.error_at(ModelErrorKind::BadValue, span, format!("`{name}` is not one of the states")).with_help_opt(
             suggestion(name, states.iter().map(String::as_str))
                 .or_else(|| Some(format!("states: {}", states.join(", ")))),
         )
@@ -225,8 +205,8 @@ fn state_index(ctx: &BuildCtx, states: &[String], v: &Spanned<Value>, key: &str)
 }
 
 fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
-    let inputs = names(ctx, "inputs", ctx.structured("inputs")?, &[])?;
-    let states = names(ctx, "states", ctx.structured("states")?, &inputs)?;
+    let inputs = names(ctx, "inputs", &[])?;
+    let states = names(ctx, "states", &inputs)?;
     if states.is_empty() {
         return Err(ctx.error("states", "a state machine needs at least one state"));
     }
@@ -249,13 +229,10 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
                 .or_else(|| ctx.scope.get(n).map(|q| Slot::Const(q.value))),
         }
     };
-    let parse = |v: &Spanned<Value>, what: &str| -> Result<Expr, ModelError> {
-        let text = expression_text(ctx, v, what)?;
-        expr::parse(&text).map_err(|e| expr_error(ctx, v, e))
-    };
-    let compile = |e: &Expr, v: &Spanned<Value>| -> Result<CompiledExpr, ModelError> {
-        expr::compile(e, &resolve).map_err(|err| {
-            let mut err = expr_error(ctx, v, err);
+    let parse = |e: &Expression| expr::parse(&e.text).map_err(|err| ctx.expression_error(e, err));
+    let compile = |parsed: &Expr, e: &Expression| -> Result<CompiledExpr, ModelError> {
+        expr::compile(parsed, &resolve).map_err(|err| {
+            let mut err = ctx.expression_error(e, err);
             if err.help.is_none() {
                 err = err
                     .with_help("names available: the block's inputs, `elapsed`, `time` and the model's [parameters]");
@@ -265,73 +242,33 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     };
 
     let mut transitions = Vec::new();
-    if let Some(v) = ctx.structured("transitions")? {
-        let Value::Array(items) = &v.value else {
-            return Err(
-                ctx.error("transitions", "`transitions` must be an array of { from = ..., to = ..., when = ... }")
-            );
-        };
-        for item in items {
-            let Value::Table(t) = &item.value else {
-                return Err(ctx.error_at(
-                    ModelErrorKind::BadValue,
-                    item.span,
-                    "a transition is a table { from = \"a\", to = \"b\", when = \"condition\" }",
-                ));
-            };
-            for (key, (kspan, _)) in t {
-                if !["from", "to", "when"].contains(&key.as_str()) {
-                    return Err(ctx
-                        .error_at(
-                            ModelErrorKind::UnknownParameter,
-                            *kspan,
-                            format!("unknown key `{key}` in a transition"),
-                        )
-                        .with_help("a transition has `from`, `to` and `when`"));
-                }
+    for record in ctx.records("transitions")? {
+        let to = state_index(ctx, &states, record.text("to")?, record.span_of("to"))?;
+        let mut from = vec![false; states.len()];
+        // The source as the model names it: the state, the states joined by `_or_`,
+        // `any` for "*" (`from` is required, so always given).
+        let source = match record.selection("from")? {
+            None | Some(Selection::All) => {
+                from.iter_mut().enumerate().for_each(|(i, f)| *f = i != to);
+                "any".to_string()
             }
-            let field = |key: &str| {
-                t.get(key).map(|(_, v)| v).ok_or_else(|| {
-                    ctx.error_at(ModelErrorKind::MissingParameter, item.span, format!("transition without `{key}`"))
-                })
-            };
-            let to = state_index(ctx, &states, field("to")?, "to")?;
-            let from_v = field("from")?;
-            let mut from = vec![false; states.len()];
-            // The source as the model names it: the state, the states joined by `_or_`,
-            // `any` for "*".
-            let source = match &from_v.value {
-                Value::String(s) if s == "*" => {
-                    from.iter_mut().enumerate().for_each(|(i, f)| *f = i != to);
-                    "any".to_string()
-                }
-                Value::Array(list) => {
-                    let mut listed = Vec::with_capacity(list.len());
-                    for s in list {
-                        let i = state_index(ctx, &states, s, "from")?;
-                        from[i] = true;
-                        listed.push(states[i].as_str());
-                    }
-                    if listed.is_empty() {
-                        "none".to_string()
-                    } else {
-                        listed.join("_or_")
-                    }
-                }
-                _ => {
-                    let i = state_index(ctx, &states, from_v, "from")?;
+            Some(Selection::Names(list)) if list.is_empty() => "none".to_string(),
+            Some(Selection::Names(list)) => {
+                let mut listed = Vec::with_capacity(list.len());
+                for name in list {
+                    let i = state_index(ctx, &states, &name.value, name.span)?;
                     from[i] = true;
-                    states[i].clone()
+                    listed.push(states[i].as_str());
                 }
-            };
-            let name = format!("{source}_to_{}", states[to]);
-            let when_v = field("when")?;
-            let parsed = parse(when_v, "`when`")?;
-            let when = compile(&parsed, when_v)?;
-            let guard = compile(&guard(&parsed), when_v)?;
-            let text = expression_text(ctx, when_v, "`when`")?;
-            transitions.push(Transition { from, to, when, guard, text, name });
-        }
+                listed.join("_or_")
+            }
+        };
+        let name = format!("{source}_to_{}", states[to]);
+        let when_expr = record.expression("when")?;
+        let parsed = parse(when_expr)?;
+        let when = compile(&parsed, when_expr)?;
+        let guard = compile(&guard(&parsed), when_expr)?;
+        transitions.push(Transition { from, to, when, guard, text: when_expr.text.clone(), name });
     }
     // Transitions between the same states (with different conditions) are told apart by
     // their number among them, in the order written: a_to_b_1, a_to_b_2.
@@ -344,46 +281,40 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     }
 
     let mut outputs = Vec::new();
-    if let Some(v) = ctx.structured("outputs")? {
-        let Value::Table(t) = &v.value else {
-            return Err(ctx.error("outputs", "`outputs` must be a table: port = { state = value, ... }"));
-        };
-        for (port, (kspan, per_state)) in t {
-            if !is_identifier(port) || port == "state" || port == "elapsed" {
-                return Err(ctx.error_at(
-                    ModelErrorKind::BadValue,
-                    *kspan,
-                    format!("`{port}` cannot be an output name (a valid name other than state and elapsed)"),
-                ));
+    for output in ctx.entries("outputs")? {
+        let port = output.name;
+        if !is_identifier(port) || port == "state" || port == "elapsed" {
+            return Err(ctx.error_at(
+                ModelErrorKind::BadValue,
+                output.name_span,
+                format!("`{port}` cannot be an output name (a valid name other than state and elapsed)"),
+            ));
+        }
+        let values = output.entries()?;
+        for value in &values {
+            if !states.iter().any(|s| s == value.name) {
+                return Err(ctx
+                    .error_at(
+                        ModelErrorKind::BadValue,
+                        value.name_span,
+                        format!("`{}` is not one of the states", value.name),
+                    )
+                    .with_help_opt(suggestion(value.name, states.iter().map(String::as_str))));
             }
-            let Value::Table(values) = &per_state.value else {
+        }
+        let mut per = Vec::with_capacity(states.len());
+        for state in &states {
+            let Some(value) = values.iter().find(|value| value.name == state) else {
                 return Err(ctx.error_at(
-                    ModelErrorKind::BadValue,
-                    per_state.span,
-                    format!("output `{port}` must be a table with a value for every state: {{ {} = ... }}", states[0]),
+                    ModelErrorKind::MissingParameter,
+                    output.span,
+                    format!("output `{port}` has no value for state `{state}`"),
                 ));
             };
-            for (state, (sspan, _)) in values {
-                if !states.contains(state) {
-                    return Err(ctx
-                        .error_at(ModelErrorKind::BadValue, *sspan, format!("`{state}` is not one of the states"))
-                        .with_help_opt(suggestion(state, states.iter().map(String::as_str))));
-                }
-            }
-            let mut per = Vec::with_capacity(states.len());
-            for state in &states {
-                let Some((_, value)) = values.get(state) else {
-                    return Err(ctx.error_at(
-                        ModelErrorKind::MissingParameter,
-                        per_state.span,
-                        format!("output `{port}` has no value for state `{state}`"),
-                    ));
-                };
-                let parsed = parse(value, "an output value")?;
-                per.push(compile(&parsed, value)?);
-            }
-            outputs.push((port.clone(), per));
+            let e = value.expression()?;
+            per.push(compile(&parse(e)?, e)?);
         }
+        outputs.push((port.to_string(), per));
     }
     let feedthrough = (0..inputs.len())
         .map(|i| {
@@ -632,5 +563,31 @@ outputs = { y = { low = "-x", high = "2*x + time" } }
             "states = [\"a\"]\ntransitions = [{ from = \"a\", to = \"a\", when = \"1\", after = 2 }]",
         );
         assert!(e.contains("after"), "{e}");
+    }
+
+    /// The engine checks a transition's keys; the block checks the states they name,
+    /// with errors at the name.
+    #[test]
+    fn errors_in_transitions_point_at_the_key() {
+        let error_at = |toml: &str| {
+            let Err(e) = blocksim_engine::library::build_block(&TYPE, toml) else { panic!("{toml} builds") };
+            (e.location.clone().unwrap_or_default(), e.message.clone())
+        };
+        const AB: &str = "states = [\"a\", \"b\"]\n";
+        let (at, message) = error_at(&format!("{AB}transitions = [{{ from = \"a\", to = \"b\" }}]"));
+        assert_eq!((at.as_str(), message.as_str()), ("<test>:2:16", "`transitions[0]` of block `test` needs `when`"));
+        let (at, message) =
+            error_at(&format!("{AB}transitions = [{{ from = [\"a\", \"c\"], to = \"b\", when = \"1\" }}]"));
+        assert_eq!((at.as_str(), message.as_str()), ("<test>:2:31", "`c` is not one of the states"));
+        let (at, message) = error_at(&format!("{AB}transitions = [{{ from = \"*\", to = \"c\", when = \"1\" }}]"));
+        assert_eq!((at.as_str(), message.as_str()), ("<test>:2:35", "`c` is not one of the states"));
+        let (at, message) = error_at(&format!("{AB}outputs = {{ y = {{ a = 1, c = 2 }} }}"));
+        assert_eq!((at.as_str(), message.as_str()), ("<test>:2:26", "`c` is not one of the states"));
+        let (at, message) = error_at(&format!("{AB}outputs = {{ y = 1 }}"));
+        assert_eq!(at, "<test>:2:17");
+        assert_eq!(
+            message,
+            "parameter `outputs.y` of block `test` must be a table such as { x = ... }, not an integer"
+        );
     }
 }
