@@ -91,7 +91,7 @@ const TRANSITION: BlockSpec = BlockSpec {
         ParamSpec::required(
             "from",
             ParamKind::Selection,
-            "the states it leaves; \"*\": every state except `to` (to re-enter a state, restarting `elapsed`, list it)",
+            "the states it leaves; \"*\": all but `to` (list a state to re-enter it, restarting `elapsed`)",
         ),
         ParamSpec::required("to", ParamKind::Text { choices: &[] }, "the state it enters"),
         ParamSpec::required("when", ParamKind::Expression, "the condition that fires it"),
