@@ -60,8 +60,6 @@ pub enum ParamKind {
     /// A table from names (its keys, in the order written) to values of one kind. Read
     /// as [`Entry`](crate::build::Entry)s.
     Map(&'static ParamKind),
-    /// A value as written, for the block to interpret (being replaced by the kinds above).
-    Structured,
 }
 
 /// The values a numeric parameter (`Scalar`, `Integer`, each element of a `List` or a

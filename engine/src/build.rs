@@ -27,8 +27,7 @@ pub enum ParamValue {
     Integer(i64),
     /// A flag.
     Bool(bool),
-    /// A `Text` parameter, one of its choices if it has any; also the default of a
-    /// `Structured` one, which stands for "left out" (see [`BuildCtx::structured`]).
+    /// A `Text` parameter, one of its choices if it has any.
     Text(String),
     /// Each element in SI units, dimension checked.
     List(Vec<f64>),
@@ -47,8 +46,6 @@ pub enum ParamValue {
     Records(Vec<Record>),
     /// Names to values, in the order written.
     Map(Vec<MapEntry>),
-    /// As written, for the block to interpret.
-    Structured(Spanned<Value>),
 }
 
 /// How a `Matrix` parameter was written, for a block that reads a flat array as a row
@@ -472,7 +469,6 @@ impl<'a> BuildCtx<'a> {
                 ),
                 _ => return Err(wrong("a table such as { x = ... }")),
             },
-            ParamKind::Structured => ParamValue::Structured(v.clone()),
         })
     }
 
@@ -581,6 +577,15 @@ impl<'a> BuildCtx<'a> {
                 v.span,
                 format!("{} must have at least one entry", self.subject(name)),
             )),
+            Value::Table(_) | Value::Bool(_) => Err(self.error_at(
+                ModelErrorKind::BadValue,
+                v.span,
+                format!(
+                    "{} must be an array of rows such as [[1, 2], [3, 4]], a flat array or a number, not {}",
+                    self.subject(name),
+                    v.value.kind()
+                ),
+            )),
             _ => Ok(Matrix {
                 rows: 1,
                 cols: 1,
@@ -630,7 +635,6 @@ impl<'a> BuildCtx<'a> {
             ParamKind::Expression => {
                 ParamValue::Expression(Expression { text: default.to_string(), span: self.block_span, quoted: false })
             }
-            ParamKind::Structured => ParamValue::Text(default.to_string()),
         })
     }
 
@@ -944,19 +948,6 @@ impl<'a> BuildCtx<'a> {
     /// of the block's own).
     pub fn expression_error(&self, expression: &Expression, error: expr::ExprError) -> ModelError {
         self.error_at(error.kind, expression.span_of(error.offset, error.len), error.message).with_help_opt(error.help)
-    }
-
-    /// A structured parameter as written, or `None` if it was left out (whatever its
-    /// spec's default says: a block supplies its own).
-    pub fn structured(&self, name: &str) -> Result<Option<&Spanned<Value>>, ModelError> {
-        if self.is_omitted(name) {
-            return Ok(None);
-        }
-        match &self.get(name)?.value {
-            ParamValue::Structured(v) => Ok(Some(v)),
-            ParamValue::Text(_) => Ok(None),
-            _ => Err(self.type_error(name)),
-        }
     }
 
     /// Whether the model file sets this parameter (rather than leaving the default).

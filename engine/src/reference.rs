@@ -29,7 +29,6 @@ fn kind_text(kind: ParamKind) -> String {
         ParamKind::Record(_) => "table with the keys below".into(),
         ParamKind::Records(_) => "array of tables with the keys below".into(),
         ParamKind::Map(value) => format!("table of name = {}", kind_text(*value)),
-        ParamKind::Structured => "structured (see description)".into(),
     }
 }
 

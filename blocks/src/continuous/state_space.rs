@@ -279,7 +279,11 @@ mod tests {
         let m = error("A = [[1, [2]], [0, 0]]\nB = [0, 1]\nC = [1, 0]");
         assert!(!m.is_empty());
         let m = error("A = { a = 1 }\nB = [0, 1]\nC = [1, 0]");
-        assert_eq!(m, "<test>:1:5: expected a number or a quantity such as \"5 mm\", found a table");
+        assert_eq!(
+            m,
+            "<test>:1:5: parameter `A` of block `test` must be an array of rows such as [[1, 2], [3, 4]], a flat array \
+             or a number, not a table"
+        );
         let m = error("A = [[0, 1], [0, 0]]\nB = [0, 1]\nC = [1, 0]\nD = \"inf\"");
         assert_eq!(m, "<test>:4:5: every element of parameter `D` of block `test` must be finite, not inf");
     }
