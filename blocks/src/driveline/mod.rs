@@ -21,6 +21,7 @@ pub mod shaft;
 pub mod speed_sensor;
 pub mod speed_source;
 pub mod synchroniser;
+pub mod torque_converter;
 pub mod torque_sensor;
 pub mod torque_source;
 pub mod vehicle;
@@ -42,6 +43,7 @@ pub const TYPES: &[BlockType] = &[
     planetary::TYPE,
     planetary::DOUBLE_PINION_TYPE,
     ravigneaux::TYPE,
+    torque_converter::TYPE,
     differential::TYPE,
     detent::TYPE,
     synchroniser::TYPE,
