@@ -93,7 +93,7 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
         (true, false) => ctx.list("capacity")?.to_vec(),
         (false, true) => {
             let k_factor = ctx.list("k_factor")?;
-            if let Some(k) = k_factor.iter().find(|k| !(**k > 0.0)) {
+            if let Some(k) = k_factor.iter().find(|k| k.is_nan() || **k <= 0.0) {
                 return Err(ctx.error("k_factor", format!("a K-factor must be > 0 (or inf for no torque), not {k}")));
             }
             k_factor.iter().map(|k| 1.0 / (k * k)).collect()
