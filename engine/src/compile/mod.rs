@@ -10,8 +10,8 @@ pub use dot::to_dot;
 
 pub use graph::Edge;
 pub use system::{
-    BlockInfo, BlockReport, LoopFailure, LoopInfo, ModeChange, RhsFailure, System, SystemReport, TornInput,
-    WatchedCrossing,
+    BlockInfo, BlockReport, ConstraintRow, LoopFailure, LoopInfo, ModeChange, NetworkLayout, Perturbation, Probe,
+    RhsFailure, RowTerm, ShaftLayout, ShaftStates, System, SystemReport, TornInput, WatchedCrossing,
 };
 
 use crate::block::{Block, BlockSpec};
@@ -107,7 +107,7 @@ pub fn compile(model: &FlatModel, library: &Library) -> Result<System, ModelErro
         network.connect(a, b);
     }
     let mut counts = Counts { states: n_states, signals: n_signals, inputs: n_inputs, zero_crossings: n_zc };
-    let AttachedNetwork { summary: mechanics_summary, wires: network_wires, warnings } =
+    let AttachedNetwork { summary: mechanics_summary, wires: network_wires, warnings, layout: network_layout } =
         attach_network(network, model, &mut infos, &mut blocks, &mut counts)?;
     let Counts { states: n_states, signals: n_signals, inputs: n_inputs, zero_crossings: n_zc } = counts;
 
@@ -218,6 +218,7 @@ pub fn compile(model: &FlatModel, library: &Library) -> Result<System, ModelErro
     let logged = logged_signals(model, &infos)?;
     let mut system = System::new(blocks, infos, order, loops, input_slots, n_states, n_signals + n_guess, n_zc, logged);
     system.mechanics_summary = mechanics_summary;
+    system.network_layout = network_layout;
     system.warnings.extend(warnings);
     system.order_mode_checks(&graph::data_flow_order(&block_connections, &system.plan.order));
     Ok(system)
@@ -262,6 +263,8 @@ struct AttachedNetwork {
     wires: Vec<Wire>,
     /// Declared initial speeds the start-up projection changed.
     warnings: Vec<crate::Warning>,
+    /// Shafts and coupling rows, for linear analysis.
+    layout: Option<NetworkLayout>,
 }
 
 /// Add the rotational network block for the model's mechanical blocks, if it has any.
@@ -317,13 +320,14 @@ fn attach_network(
     counts.inputs += info.ports.inputs.len();
     infos.push(info);
     let summary = net.summary();
+    let layout = net.layout();
     blocks.push(Box::new(net));
     let net_index = blocks.len() - 1;
     let wires = wires
         .into_iter()
         .map(|w| ((w.from.0.unwrap_or(net_index), w.from.1), (w.to.0.unwrap_or(net_index), w.to.1), span))
         .collect();
-    Ok(AttachedNetwork { summary: Some(summary), wires, warnings })
+    Ok(AttachedNetwork { summary: Some(summary), wires, warnings, layout: Some(layout) })
 }
 
 /// Name of the block the engine adds for the rotational network.

@@ -859,6 +859,31 @@ impl RotationalNetwork {
 }
 
 impl RotationalNetwork {
+    /// Its shafts and coupling rows, for linear analysis
+    /// ([`crate::compile::NetworkLayout`]): fixed at compile time, kept by the system.
+    pub(crate) fn layout(&self) -> crate::compile::NetworkLayout {
+        use crate::compile::{ConstraintRow, NetworkLayout, RowTerm, ShaftLayout};
+        NetworkLayout {
+            shafts: self
+                .shafts
+                .iter()
+                .map(|s| ShaftLayout { label: s.label(), inertia_kg_m2: s.inertia_kg_m2 })
+                .collect(),
+            couplings: self
+                .couplings
+                .iter()
+                .map(|c| ConstraintRow {
+                    label: c.label.clone(),
+                    kind: c.kind,
+                    terms: c.terms.iter().map(|&(shaft, coefficient)| RowTerm { shaft, coefficient }).collect(),
+                })
+                .collect(),
+            n_flanges: self.torque_input_shaft.len(),
+        }
+    }
+}
+
+impl RotationalNetwork {
     /// Its ports, all internal: shaft angles, speeds and coupling torques out, flange
     /// torques and coupling states in.
     pub(crate) fn network_ports(&self) -> Ports {

@@ -11,10 +11,12 @@ use crate::source::Span;
 
 mod events;
 mod jacobian;
+mod linear;
 mod newton;
 mod plan;
 
 use jacobian::{state_dependencies, AnalyticJacobian, ANALYTIC_JACOBIAN_MAX_ENTRIES};
+pub use linear::{ConstraintRow, NetworkLayout, Perturbation, Probe, RowTerm, ShaftLayout, ShaftStates};
 use newton::Newton;
 use plan::Plan;
 
@@ -238,6 +240,8 @@ pub struct System {
     rhs_failure: Option<RhsFailure>,
     /// Shafts, couplings and degrees of freedom of the rotational network, if any.
     pub(crate) mechanics_summary: Option<String>,
+    /// The rotational network's shafts and coupling rows, if there is one (linear analysis).
+    pub(crate) network_layout: Option<NetworkLayout>,
     /// The first event a block could not handle: (block, time, why).
     pub(crate) event_failure: Option<(usize, f64, String)>,
     /// What compiling noticed that is allowed but likely not meant (a changed initial
@@ -327,6 +331,7 @@ impl System {
             rhs_failure: None,
             event_failure: None,
             mechanics_summary: None,
+            network_layout: None,
             warnings: Vec::new(),
             algebraic,
             sparsity,
