@@ -64,6 +64,70 @@ enum Command {
         #[arg(long, short, value_name = "FILE")]
         output: Option<PathBuf>,
     },
+    /// Linearise a model about its simulated state at a time, in the mode it is in then:
+    /// A, B, C, D over the independent states (the directions locked couplings fix are
+    /// projected out), with names and SI units (docs/analysis.md).
+    Linearize {
+        model: PathBuf,
+        #[arg(long = "set", value_name = "NAME=VALUE")]
+        set: Vec<Override>,
+        /// Time of the operating point ("1.5 s"): the model runs from its start to there.
+        #[arg(long)]
+        at: String,
+        /// Inputs, comma-separated. An output (`engine_torque.out`) is perturbed for every
+        /// block that reads it; an input port (`clutch.normal_force`) only as its block reads it.
+        #[arg(long, value_delimiter = ',', value_name = "BLOCK.PORT,...")]
+        inputs: Vec<String>,
+        /// Outputs, comma-separated block outputs (`clutch.slip_speed`).
+        #[arg(long, value_delimiter = ',', value_name = "BLOCK.PORT,...")]
+        outputs: Vec<String>,
+        #[arg(long, value_enum, default_value_t = analysis_cli::MatrixFormat::Csv)]
+        format: analysis_cli::MatrixFormat,
+        /// Write to this file instead of standard output.
+        #[arg(long, short, value_name = "FILE")]
+        output: Option<PathBuf>,
+    },
+    /// Natural frequencies (Hz), damping ratios and mode shapes of the model linearised at
+    /// one or more times (e.g. one per gear), optionally over a parameter sweep.
+    Modes {
+        model: PathBuf,
+        #[arg(long = "set", value_name = "NAME=VALUE")]
+        set: Vec<Override>,
+        /// Times of the operating points, comma-separated ("1.5 s,3.5 s").
+        #[arg(long, value_delimiter = ',', required = true)]
+        at: Vec<String>,
+        /// A Campbell-style map over a model parameter: NAME=FROM:TO:COUNT (FROM and TO
+        /// may carry units: "k_tw=3000 N*m:9000 N*m:7").
+        #[arg(long, value_name = "NAME=FROM:TO:COUNT")]
+        sweep: Option<String>,
+        /// Write every mode of every case to this CSV file.
+        #[arg(long, value_name = "FILE")]
+        csv: Option<PathBuf>,
+        /// List only modes up to this natural frequency (Hz).
+        #[arg(long, value_name = "HZ")]
+        max_frequency: Option<f64>,
+    },
+    /// Controllability from --inputs and observability from --outputs of the model
+    /// linearised at a time: rank (orthogonal Krylov staircase, relative tolerance
+    /// --rtol), the uncontrollable (unobservable) directions, and the PBH test per mode.
+    Controllability {
+        model: PathBuf,
+        #[arg(long = "set", value_name = "NAME=VALUE")]
+        set: Vec<Override>,
+        /// Time of the operating point ("0.1 s").
+        #[arg(long)]
+        at: String,
+        /// Inputs, as for `linearize`.
+        #[arg(long, value_delimiter = ',', value_name = "BLOCK.PORT,...")]
+        inputs: Vec<String>,
+        /// Outputs, as for `linearize`: observability.
+        #[arg(long, value_delimiter = ',', value_name = "BLOCK.PORT,...")]
+        outputs: Vec<String>,
+        /// A new Krylov direction counts if its part orthogonal to the space so far is
+        /// above this fraction of its norm.
+        #[arg(long, default_value_t = blocksim_analysis::DEFAULT_RTOL)]
+        rtol: f64,
+    },
     /// Compare two CSV results signal by signal.
     Compare {
         reference: PathBuf,
@@ -128,6 +192,8 @@ macro_rules! outln {
     ($($arg:tt)*) => { write_stdout(format_args!("{}\n", format_args!($($arg)*))) };
 }
 
+mod analysis_cli;
+
 fn main() -> ExitCode {
     let code = command();
     flush_stdout();
@@ -149,6 +215,15 @@ fn command() -> ExitCode {
             graph_command(&model, &set, format, output.as_deref(), &library)
         }
         Command::Blocks { block_type, markdown } => blocks_command(block_type.as_deref(), markdown, &library),
+        Command::Linearize { model, set, at, inputs, outputs, format, output } => {
+            analysis_cli::linearize_command(&model, &set, &at, &inputs, &outputs, format, output.as_deref(), &library)
+        }
+        Command::Modes { model, set, at, sweep, csv, max_frequency } => {
+            analysis_cli::modes_command(&model, &set, &at, sweep.as_deref(), csv.as_deref(), max_frequency, &library)
+        }
+        Command::Controllability { model, set, at, inputs, outputs, rtol } => {
+            analysis_cli::controllability_command(&model, &set, &at, &inputs, &outputs, rtol, &library)
+        }
         Command::Compare { reference, actual, rtol, atol } => {
             compare_command(&reference, &actual, Tolerances { rtol, atol })
         }

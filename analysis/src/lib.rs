@@ -49,6 +49,8 @@ pub use linearize::{
     linearize, linearize_probe, resolve_signal, LinearModel, LinearizeSpec, ShaftMap, Signal, SignalKind, State,
 };
 pub use modes::{modes, Mode, ModeKind, ShapeEntry};
+/// The matrix type of [`LinearModel`].
+pub use nalgebra::DMatrix;
 
 /// What can go wrong in an analysis.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

@@ -1,0 +1,414 @@
+//! `blocksim linearize`, `blocksim modes` and `blocksim controllability`: the command
+//! line of blocksim-analysis (docs/analysis.md).
+
+use std::fmt::Write as _;
+use std::path::Path;
+use std::process::ExitCode;
+
+use blocksim_analysis::{
+    controllability, linearize, modes, observability, AnalysisError, LinearModel, LinearizeSpec, Mode, ModeKind, Rank,
+    RankTest,
+};
+use blocksim_engine::{expr, Dim, Library, Override, Simulation};
+
+use crate::{report, usage_error, write_stdout, EXIT_RUN_FAILED};
+
+/// How `linearize` writes the matrices.
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub enum MatrixFormat {
+    /// One row per entry: matrix,row,row_unit,column,column_unit,value (matrix A, B, C,
+    /// D; x0, dx0, u0, y0 for the operating point, without a column).
+    Csv,
+    /// An object with time_s, states, inputs, outputs (name, unit), A, B, C, D (rows),
+    /// x0, dx0, u0, y0, engaged.
+    Json,
+}
+
+/// A time argument ("1.5 s", "300 ms", a bare number in s), not negative.
+fn time(text: &str) -> Result<f64, ExitCode> {
+    let q = expr::eval_text(text, &|_| None).map_err(|e| usage_error(format!("--at {text}: {}", e.message), e.help))?;
+    if !q.fits(Some(Dim::TIME)) || !q.value.is_finite() || q.value < 0.0 {
+        return Err(usage_error(format!("--at {text}: expected a time such as \"1.5 s\""), None));
+    }
+    Ok(q.value)
+}
+
+fn load(model: &Path, set: &[Override], library: &Library) -> Result<Simulation, ExitCode> {
+    let sim = Simulation::from_path(model, set, library).map_err(report)?;
+    crate::print_warnings(sim.warnings());
+    Ok(sim)
+}
+
+fn analysis_error(e: AnalysisError) -> ExitCode {
+    match e {
+        AnalysisError::UnknownSignal { message, help } => usage_error(message, help),
+        AnalysisError::BadTime { .. } | AnalysisError::Argument(_) => usage_error(e.to_string(), None),
+        _ => {
+            eprintln!("error: {e}");
+            ExitCode::from(EXIT_RUN_FAILED)
+        }
+    }
+}
+
+fn write_output(text: &str, output: Option<&Path>) -> ExitCode {
+    match output {
+        Some(path) => match crate::create_parent(path).and_then(|()| std::fs::write(path, text)) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => usage_error(format!("cannot write {}: {e}", path.display()), None),
+        },
+        None => {
+            write_stdout(format_args!("{text}"));
+            ExitCode::SUCCESS
+        }
+    }
+}
+
+/// `blocksim linearize`.
+pub fn linearize_command(
+    model: &Path,
+    set: &[Override],
+    at: &str,
+    inputs: &[String],
+    outputs: &[String],
+    format: MatrixFormat,
+    output: Option<&Path>,
+    library: &Library,
+) -> ExitCode {
+    let t = match time(at) {
+        Ok(t) => t,
+        Err(code) => return code,
+    };
+    let mut sim = match load(model, set, library) {
+        Ok(s) => s,
+        Err(code) => return code,
+    };
+    let spec = LinearizeSpec { time_s: t, inputs: inputs.to_vec(), outputs: outputs.to_vec() };
+    let lin = match linearize(&mut sim, &spec) {
+        Ok(l) => l,
+        Err(e) => return analysis_error(e),
+    };
+    let text = match format {
+        MatrixFormat::Csv => matrices_csv(&lin),
+        MatrixFormat::Json => matrices_json(&lin),
+    };
+    write_output(&text, output)
+}
+
+fn csv_field(s: &str) -> String {
+    if s.contains([',', '"', '\n']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}
+
+/// The linear model as one CSV row per entry.
+pub fn matrices_csv(lin: &LinearModel) -> String {
+    let mut s = String::from("matrix,row,row_unit,column,column_unit,value\n");
+    let states: Vec<(&str, &str)> = lin.states.iter().map(|x| (x.name.as_str(), x.unit.as_str())).collect();
+    let inputs: Vec<(&str, &str)> = lin.inputs.iter().map(|x| (x.name.as_str(), x.unit.as_str())).collect();
+    let outputs: Vec<(&str, &str)> = lin.outputs.iter().map(|x| (x.name.as_str(), x.unit.as_str())).collect();
+    for (name, m, rows, cols) in [
+        ("A", &lin.a, &states, &states),
+        ("B", &lin.b, &states, &inputs),
+        ("C", &lin.c, &outputs, &states),
+        ("D", &lin.d, &outputs, &inputs),
+    ] {
+        for (i, r) in rows.iter().enumerate() {
+            for (j, c) in cols.iter().enumerate() {
+                let _ = writeln!(
+                    s,
+                    "{name},{},{},{},{},{:e}",
+                    csv_field(r.0),
+                    csv_field(r.1),
+                    csv_field(c.0),
+                    csv_field(c.1),
+                    m[(i, j)]
+                );
+            }
+        }
+    }
+    for (name, values, rows) in
+        [("x0", &lin.x0, &states), ("dx0", &lin.dx0, &states), ("u0", &lin.u0, &inputs), ("y0", &lin.y0, &outputs)]
+    {
+        for (v, r) in values.iter().zip(rows.iter()) {
+            let _ = writeln!(s, "{name},{},{},,,{v:e}", csv_field(r.0), csv_field(r.1));
+        }
+    }
+    s
+}
+
+/// The linear model as JSON.
+pub fn matrices_json(lin: &LinearModel) -> String {
+    use serde_json::{json, Value};
+    let rows = |m: &blocksim_analysis::DMatrix<f64>| -> Value {
+        Value::Array((0..m.nrows()).map(|i| json!((0..m.ncols()).map(|j| m[(i, j)]).collect::<Vec<_>>())).collect())
+    };
+    let v = json!({
+        "time_s": lin.time_s,
+        "states": lin.states.iter().map(|s| json!({"name": s.name, "unit": s.unit, "block": s.block, "description": s.description})).collect::<Vec<_>>(),
+        "inputs": lin.inputs.iter().map(|s| json!({"name": s.name, "unit": s.unit})).collect::<Vec<_>>(),
+        "outputs": lin.outputs.iter().map(|s| json!({"name": s.name, "unit": s.unit})).collect::<Vec<_>>(),
+        "A": rows(&lin.a), "B": rows(&lin.b), "C": rows(&lin.c), "D": rows(&lin.d),
+        "x0": lin.x0, "dx0": lin.dx0, "u0": lin.u0, "y0": lin.y0,
+        "engaged": lin.engaged,
+    });
+    format!("{}\n", serde_json::to_string_pretty(&v).unwrap_or_default())
+}
+
+/// `--sweep NAME=a:b:n`: n values of parameter NAME from a to b (quantities with units).
+struct Sweep {
+    name: String,
+    values: Vec<f64>,
+}
+
+fn parse_sweep(text: &str) -> Result<Sweep, ExitCode> {
+    let bad = || usage_error(format!("--sweep {text}: expected NAME=FROM:TO:COUNT, e.g. k_tw=3000:9000:7"), None);
+    let (name, range) = text.split_once('=').ok_or_else(bad)?;
+    let parts: Vec<&str> = range.split(':').collect();
+    let [from, to, count] = parts[..] else { return Err(bad()) };
+    let value = |t: &str| expr::eval_text(t.trim(), &|_| None).ok().map(|q| q.value).filter(|v| v.is_finite());
+    let (Some(a), Some(b)) = (value(from), value(to)) else { return Err(bad()) };
+    let n: usize = count.trim().parse().map_err(|_| bad())?;
+    if !(1..=1000).contains(&n) {
+        return Err(usage_error(format!("--sweep {text}: COUNT is 1 to 1000"), None));
+    }
+    let values = (0..n).map(|k| if n == 1 { a } else { a + (b - a) * k as f64 / (n - 1) as f64 }).collect();
+    Ok(Sweep { name: name.trim().to_string(), values })
+}
+
+/// `blocksim modes`.
+pub fn modes_command(
+    model: &Path,
+    set: &[Override],
+    at: &[String],
+    sweep: Option<&str>,
+    csv: Option<&Path>,
+    max_hz: Option<f64>,
+    library: &Library,
+) -> ExitCode {
+    let mut times = Vec::new();
+    for a in at {
+        match time(a) {
+            Ok(t) => times.push(t),
+            Err(code) => return code,
+        }
+    }
+    let sweep = match sweep.map(parse_sweep).transpose() {
+        Ok(s) => s,
+        Err(code) => return code,
+    };
+    let cases: Vec<Option<f64>> = match &sweep {
+        Some(s) => s.values.iter().map(|&v| Some(v)).collect(),
+        None => vec![None],
+    };
+    let mut table =
+        String::from("parameter,value,time_s,mode,kind,frequency_hz,damping_ratio,eigenvalue_re,eigenvalue_im,shape\n");
+    for case in &cases {
+        let mut overrides = set.to_vec();
+        if let (Some(s), Some(v)) = (&sweep, case) {
+            overrides.retain(|o| o.name != s.name);
+            overrides.push(Override { name: s.name.clone(), value: format!("{v:e}") });
+        }
+        for &t in &times {
+            let mut sim = match load(model, &overrides, library) {
+                Ok(s) => s,
+                Err(code) => return code,
+            };
+            let lin = match linearize(&mut sim, &LinearizeSpec::at(t)) {
+                Ok(l) => l,
+                Err(e) => return analysis_error(e),
+            };
+            let ms = match modes(&lin) {
+                Ok(m) => m,
+                Err(e) => return analysis_error(e),
+            };
+            let header = match (&sweep, case) {
+                (Some(s), Some(v)) => format!("{} = {v}, t = {t} s", s.name),
+                _ => format!("t = {t} s"),
+            };
+            print_modes(&header, &lin, &ms, max_hz);
+            for (k, m) in ms.iter().enumerate() {
+                let shape: Vec<String> =
+                    m.shape.iter().map(|e| format!("{} {:.3}@{:.0}", e.shaft, e.amplitude, e.phase_deg)).collect();
+                let _ = writeln!(
+                    table,
+                    "{},{},{t},{},{},{:e},{:e},{:e},{:e},{}",
+                    sweep.as_ref().map_or("", |s| s.name.as_str()),
+                    case.map(|v| format!("{v:e}")).unwrap_or_default(),
+                    k + 1,
+                    kind_name(m.kind),
+                    m.frequency_hz,
+                    m.damping_ratio,
+                    m.eigenvalue.re,
+                    m.eigenvalue.im,
+                    csv_field(&shape.join("; "))
+                );
+            }
+        }
+    }
+    match csv {
+        Some(path) => match crate::create_parent(path).and_then(|()| std::fs::write(path, table)) {
+            Ok(()) => {
+                outln!("modes written to {}", path.display());
+                ExitCode::SUCCESS
+            }
+            Err(e) => usage_error(format!("cannot write {}: {e}", path.display()), None),
+        },
+        None => ExitCode::SUCCESS,
+    }
+}
+
+fn kind_name(kind: ModeKind) -> &'static str {
+    match kind {
+        ModeKind::Oscillatory => "oscillatory",
+        ModeKind::Aperiodic => "aperiodic",
+        ModeKind::Zero => "zero",
+    }
+}
+
+fn print_modes(header: &str, lin: &LinearModel, ms: &[Mode], max_hz: Option<f64>) {
+    outln!(
+        "{header}: {} independent states{}",
+        lin.states.len(),
+        if lin.engaged.is_empty() { String::new() } else { format!("; engaged: {}", lin.engaged.join(", ")) }
+    );
+    outln!(
+        "  {:>3}  {:<11} {:>12} {:>9}  {:<28}  shape (amplitude@phase deg) / state",
+        "#",
+        "kind",
+        "f_n (Hz)",
+        "zeta",
+        "eigenvalue (1/s)"
+    );
+    for (k, m) in ms.iter().enumerate() {
+        if max_hz.is_some_and(|f| m.frequency_hz > f) {
+            continue;
+        }
+        let lambda = if m.eigenvalue.im != 0.0 {
+            format!("{:.4e} +- {:.4e}i", m.eigenvalue.re, m.eigenvalue.im)
+        } else {
+            format!("{:.4e}", m.eigenvalue.re)
+        };
+        let shape = if m.shape.is_empty() {
+            format!("(no shaft) {}", m.dominant_state)
+        } else {
+            m.shape
+                .iter()
+                .take(6)
+                .map(|e| format!("{} {:.3}@{:.0}", e.shaft, e.amplitude, e.phase_deg))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        outln!(
+            "  {:>3}  {:<11} {:>12.4} {:>9.4}  {:<28}  {shape}",
+            k + 1,
+            kind_name(m.kind),
+            m.frequency_hz,
+            m.damping_ratio,
+            lambda
+        );
+    }
+}
+
+/// `blocksim controllability`.
+pub fn controllability_command(
+    model: &Path,
+    set: &[Override],
+    at: &str,
+    inputs: &[String],
+    outputs: &[String],
+    rtol: f64,
+    library: &Library,
+) -> ExitCode {
+    if inputs.is_empty() && outputs.is_empty() {
+        return usage_error(
+            "controllability needs --inputs (and observability --outputs)".into(),
+            Some("e.g. --inputs clutch_torque.out,engine_torque.out".into()),
+        );
+    }
+    let t = match time(at) {
+        Ok(t) => t,
+        Err(code) => return code,
+    };
+    let mut sim = match load(model, set, library) {
+        Ok(s) => s,
+        Err(code) => return code,
+    };
+    let spec = LinearizeSpec { time_s: t, inputs: inputs.to_vec(), outputs: outputs.to_vec() };
+    let lin = match linearize(&mut sim, &spec) {
+        Ok(l) => l,
+        Err(e) => return analysis_error(e),
+    };
+    outln!(
+        "{} at t = {t} s: {} independent states [{}]{}",
+        sim.model().name,
+        lin.states.len(),
+        lin.states.iter().map(|s| s.name.as_str()).collect::<Vec<_>>().join(", "),
+        if lin.engaged.is_empty() { String::new() } else { format!("; engaged: {}", lin.engaged.join(", ")) }
+    );
+    if !inputs.is_empty() {
+        let all: Vec<usize> = (0..lin.inputs.len()).collect();
+        match controllability(&lin, &all, rtol) {
+            Ok(r) => print_rank(&r),
+            Err(e) => return analysis_error(e),
+        }
+    }
+    if !outputs.is_empty() {
+        let all: Vec<usize> = (0..lin.outputs.len()).collect();
+        match observability(&lin, &all, rtol) {
+            Ok(r) => print_rank(&r),
+            Err(e) => return analysis_error(e),
+        }
+    }
+    ExitCode::SUCCESS
+}
+
+fn print_rank(r: &Rank) {
+    let (what, from, directions) = match r.test {
+        RankTest::Controllability => {
+            ("controllable", "inputs", "uncontrollable combinations c'x (no input moves them from rest)")
+        }
+        RankTest::Observability => ("observable", "outputs", "unobservable directions x (the outputs do not see them)"),
+    };
+    outln!(
+        "\n{}: rank {} of {} with {from} [{}]: {}",
+        match r.test {
+            RankTest::Controllability => "controllability",
+            RankTest::Observability => "observability",
+        },
+        r.rank,
+        r.n,
+        r.signals.join(", "),
+        if r.is_full() { what.to_string() } else { format!("not {what}") }
+    );
+    outln!(
+        "  Krylov staircase, relative tolerance {:e}: smallest kept {:.3e}, largest dropped {:.3e}",
+        r.rtol,
+        r.kept.iter().copied().fold(f64::INFINITY, f64::min),
+        r.largest_dropped
+    );
+    if !r.directions.is_empty() {
+        outln!("  {directions}:");
+        for d in &r.directions {
+            let terms: Vec<String> =
+                d.components.iter().map(|c| format!("{:+.6} {}", c.coefficient, c.state)).collect();
+            outln!("    {}", terms.join(" "));
+        }
+    }
+    outln!(
+        "  PBH per mode, {}:",
+        match r.test {
+            RankTest::Controllability => "sigma_min([A - lambda I, B]) / |[A, B]|",
+            RankTest::Observability => "sigma_min([A' - lambda I, C']) / |[A', C']|",
+        }
+    );
+    for m in &r.modes {
+        let flag = match (m.relative_sigma <= r.rtol, r.test) {
+            (false, _) => "",
+            (true, RankTest::Controllability) => "  <- not excited by the inputs",
+            (true, RankTest::Observability) => "  <- not seen by the outputs",
+        };
+        outln!("    lambda = {:>11.4e} {:+.4e}i  {:.3e}{flag}", m.eigenvalue.re, m.eigenvalue.im, m.relative_sigma);
+    }
+}
