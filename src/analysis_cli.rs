@@ -184,6 +184,7 @@ pub fn modes_command(
     at: &[String],
     sweep: Option<&str>,
     csv: Option<&Path>,
+    svg: Option<&Path>,
     max_hz: Option<f64>,
     library: &Library,
 ) -> ExitCode {
@@ -202,6 +203,8 @@ pub fn modes_command(
         Some(s) => s.values.iter().map(|&v| Some(v)).collect(),
         None => vec![None],
     };
+    // (x, frequency, damping) of the oscillatory modes, for the plot.
+    let mut points: Vec<(f64, f64, f64)> = Vec::new();
     let mut table =
         String::from("parameter,value,time_s,mode,kind,frequency_hz,damping_ratio,eigenvalue_re,eigenvalue_im,shape\n");
     for case in &cases {
@@ -228,12 +231,21 @@ pub fn modes_command(
                 _ => format!("t = {t} s"),
             };
             print_modes(&header, &lin, &ms, max_hz);
+            let x = case.unwrap_or(t);
+            points.extend(
+                ms.iter()
+                    .filter(|m| m.kind == ModeKind::Oscillatory && max_hz.is_none_or(|f| m.frequency_hz <= f))
+                    .map(|m| (x, m.frequency_hz, m.damping_ratio)),
+            );
             for (k, m) in ms.iter().enumerate() {
-                let shape: Vec<String> =
-                    m.shape.iter().map(|e| format!("{} {:.3}@{:.0}", e.shaft, e.amplitude, e.phase_deg)).collect();
+                let text = |entries: &[blocksim_analysis::ShapeEntry]| {
+                    let parts: Vec<String> =
+                        entries.iter().map(|e| format!("{} {:.4}@{:.1}", e.shaft, e.amplitude, e.phase_deg)).collect();
+                    csv_field(&parts.join("; "))
+                };
                 let _ = writeln!(
                     table,
-                    "{},{},{t},{},{},{:e},{:e},{:e},{:e},{}",
+                    "{},{},{t},{},{},{:e},{:e},{:e},{:e},{},{}",
                     sweep.as_ref().map_or("", |s| s.name.as_str()),
                     case.map(|v| format!("{v:e}")).unwrap_or_default(),
                     k + 1,
@@ -242,9 +254,21 @@ pub fn modes_command(
                     m.damping_ratio,
                     m.eigenvalue.re,
                     m.eigenvalue.im,
-                    csv_field(&shape.join("; "))
+                    text(&m.group_shape),
+                    text(&m.shape)
                 );
             }
+        }
+    }
+    if let Some(path) = svg {
+        let x_label = match &sweep {
+            Some(s) => format!("{} (SI)", s.name),
+            None => "time of the operating point (s)".to_string(),
+        };
+        let plot = campbell_svg(&points, &x_label, max_hz.unwrap_or(20.0));
+        match crate::create_parent(path).and_then(|()| std::fs::write(path, plot)) {
+            Ok(()) => outln!("plot written to {}", path.display()),
+            Err(e) => return usage_error(format!("cannot write {}: {e}", path.display()), None),
         }
     }
     match csv {
@@ -411,4 +435,90 @@ fn print_rank(r: &Rank) {
         };
         outln!("    lambda = {:>11.4e} {:+.4e}i  {:.3e}{flag}", m.eigenvalue.re, m.eigenvalue.im, m.relative_sigma);
     }
+}
+
+/// An axis label: four significant digits, no trailing zeros.
+fn tick(v: f64) -> String {
+    let digits = if v == 0.0 { 0 } else { (3 - v.abs().log10().floor() as i32).max(0) as usize };
+    let text = format!("{v:.digits$}");
+    if text.contains('.') {
+        text.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        text
+    }
+}
+
+/// Natural frequency over the case (time or swept value) of every oscillatory mode up to
+/// `max_hz`, as dots coloured by damping ratio, with the 2-10 Hz shuffle band of seed 002
+/// shaded: a Campbell-style map, SVG written by hand.
+fn campbell_svg(points: &[(f64, f64, f64)], x_label: &str, max_hz: f64) -> String {
+    let (w, h, left, right, top, bottom) = (640.0, 400.0, 70.0, 20.0, 20.0, 50.0);
+    let (x0, x1) = points.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p.0), b.max(p.0)));
+    let (x0, x1) = if x0.is_finite() && x1 > x0 { (x0, x1) } else { (x0.min(0.0) - 0.5, x0.max(0.0) + 0.5) };
+    let pad = 0.05 * (x1 - x0);
+    let (x0, x1) = (x0 - pad, x1 + pad);
+    let sx = |x: f64| left + (x - x0) / (x1 - x0) * (w - left - right);
+    let sy = |f: f64| h - bottom - f / max_hz * (h - top - bottom);
+    let mut s = format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" font-family=\"sans-serif\" font-size=\"12\">\n\
+         <rect width=\"{w}\" height=\"{h}\" fill=\"white\"/>\n"
+    );
+    let band_top = sy(10.0f64.min(max_hz));
+    let band_bottom = sy(2.0f64.min(max_hz));
+    let _ = writeln!(
+        s,
+        "<rect x=\"{left}\" y=\"{band_top:.1}\" width=\"{:.1}\" height=\"{:.1}\" fill=\"#fde9c8\"/>\n\
+         <text x=\"{:.1}\" y=\"{:.1}\" fill=\"#a06000\">shuffle range 2-10 Hz (seed 002)</text>",
+        w - left - right,
+        band_bottom - band_top,
+        left + 6.0,
+        band_top + 14.0
+    );
+    for k in 0..=5 {
+        let f = max_hz * k as f64 / 5.0;
+        let y = sy(f);
+        let _ = writeln!(
+            s,
+            "<line x1=\"{left}\" y1=\"{y:.1}\" x2=\"{:.1}\" y2=\"{y:.1}\" stroke=\"#ddd\"/>\n\
+             <text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"end\">{}</text>",
+            w - right,
+            left - 6.0,
+            y + 4.0,
+            tick(f)
+        );
+    }
+    for k in 0..=4 {
+        let x = x0 + (x1 - x0) * k as f64 / 4.0;
+        let _ =
+            writeln!(s, "<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\">{x:.4}</text>", sx(x), h - bottom + 16.0);
+    }
+    let _ = writeln!(
+        s,
+        "<line x1=\"{left}\" y1=\"{:.1}\" x2=\"{:.1}\" y2=\"{:.1}\" stroke=\"black\"/>\n\
+         <line x1=\"{left}\" y1=\"{top}\" x2=\"{left}\" y2=\"{:.1}\" stroke=\"black\"/>\n\
+         <text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\">{}</text>\n\
+         <text x=\"16\" y=\"{:.1}\" text-anchor=\"middle\" transform=\"rotate(-90 16 {:.1})\">natural frequency (Hz)</text>",
+        h - bottom,
+        w - right,
+        h - bottom,
+        h - bottom,
+        (left + w - right) / 2.0,
+        h - 12.0,
+        x_label.replace('&', "&amp;").replace('<', "&lt;"),
+        (top + h - bottom) / 2.0,
+        (top + h - bottom) / 2.0
+    );
+    for &(x, f, zeta) in points.iter().filter(|p| p.1 <= max_hz) {
+        // Light damping dark red, heavy damping pale blue.
+        let z = zeta.clamp(0.0, 1.0);
+        let (r, g, b) = ((200.0 * (1.0 - z) + 80.0 * z) as u8, (30.0 + 130.0 * z) as u8, (30.0 + 200.0 * z) as u8);
+        let _ = writeln!(
+            s,
+            "<circle cx=\"{:.1}\" cy=\"{:.1}\" r=\"5\" fill=\"rgb({r},{g},{b})\"><title>{f:.3} Hz, zeta {zeta:.3}</title></circle>",
+            sx(x),
+            sy(f)
+        );
+    }
+    s.push_str("</svg>\n");
+    s
 }

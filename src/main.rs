@@ -103,6 +103,10 @@ enum Command {
         /// Write every mode of every case to this CSV file.
         #[arg(long, value_name = "FILE")]
         csv: Option<PathBuf>,
+        /// Plot the oscillatory modes' natural frequencies over the times or swept values
+        /// (a Campbell-style map, with the 2-10 Hz shuffle range shaded) as SVG.
+        #[arg(long, value_name = "FILE")]
+        svg: Option<PathBuf>,
         /// List only modes up to this natural frequency (Hz).
         #[arg(long, value_name = "HZ")]
         max_frequency: Option<f64>,
@@ -218,9 +222,16 @@ fn command() -> ExitCode {
         Command::Linearize { model, set, at, inputs, outputs, format, output } => {
             analysis_cli::linearize_command(&model, &set, &at, &inputs, &outputs, format, output.as_deref(), &library)
         }
-        Command::Modes { model, set, at, sweep, csv, max_frequency } => {
-            analysis_cli::modes_command(&model, &set, &at, sweep.as_deref(), csv.as_deref(), max_frequency, &library)
-        }
+        Command::Modes { model, set, at, sweep, csv, svg, max_frequency } => analysis_cli::modes_command(
+            &model,
+            &set,
+            &at,
+            sweep.as_deref(),
+            csv.as_deref(),
+            svg.as_deref(),
+            max_frequency,
+            &library,
+        ),
         Command::Controllability { model, set, at, inputs, outputs, rtol } => {
             analysis_cli::controllability_command(&model, &set, &at, &inputs, &outputs, rtol, &library)
         }

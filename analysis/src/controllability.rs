@@ -239,7 +239,7 @@ fn pbh(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Result<Vec<PbhMode>, AnalysisError
     if n == 0 {
         return Ok(Vec::new());
     }
-    let (values, _) = eigen(a)?;
+    let values = eigen(a)?.values;
     let m = b.ncols();
     let mut ab = DMatrix::zeros(n, n + m);
     ab.view_mut((0, 0), (n, n)).copy_from(a);

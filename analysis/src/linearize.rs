@@ -331,7 +331,8 @@ pub fn linearize_probe(
     // Algebraic states eliminated: the differential ones remain, in order.
     let diff: Vec<usize> = (0..n).filter(|&i| !algebraic[i]).collect();
     let alg: Vec<usize> = (0..n).filter(|&i| algebraic[i]).collect();
-    let (a_d, b_d, c_d, d_d) = eliminate_algebraic(&a_full, &b_full, &c_full, &d_full, &diff, &alg)?;
+    let full = Matrices { a: a_full, b: b_full, c: c_full, d: d_full };
+    let Matrices { a: a_d, b: b_d, c: c_d, d: d_d } = eliminate_algebraic(&full, &diff, &alg)?;
 
     // The reduction onto the independent shaft directions.
     let position = |i: usize| diff.iter().position(|&d| d == i);
@@ -460,17 +461,18 @@ fn state_names(system: &System) -> Vec<String> {
     names
 }
 
+/// The four matrices of a linear model.
+struct Matrices {
+    a: DMatrix<f64>,
+    b: DMatrix<f64>,
+    c: DMatrix<f64>,
+    d: DMatrix<f64>,
+}
+
 /// A, B, C, D on the differential states `diff`, the algebraic ones `alg` eliminated
 /// through their residual rows: `A = A_dd - A_da A_aa^-1 A_ad` and so on.
-#[allow(clippy::type_complexity)]
-fn eliminate_algebraic(
-    a: &DMatrix<f64>,
-    b: &DMatrix<f64>,
-    c: &DMatrix<f64>,
-    d: &DMatrix<f64>,
-    diff: &[usize],
-    alg: &[usize],
-) -> Result<(DMatrix<f64>, DMatrix<f64>, DMatrix<f64>, DMatrix<f64>), AnalysisError> {
+fn eliminate_algebraic(m: &Matrices, diff: &[usize], alg: &[usize]) -> Result<Matrices, AnalysisError> {
+    let Matrices { a, b, c, d } = m;
     let pick = |m: &DMatrix<f64>, rows: &[usize], cols: &[usize]| {
         DMatrix::from_fn(rows.len(), cols.len(), |i, j| m[(rows[i], cols[j])])
     };
@@ -480,7 +482,7 @@ fn eliminate_algebraic(
     let b_d = pick(b, diff, &all_cols(b));
     let c_d = pick(c, &all_rows(c), diff);
     if alg.is_empty() {
-        return Ok((a_dd, b_d, c_d, d.clone()));
+        return Ok(Matrices { a: a_dd, b: b_d, c: c_d, d: d.clone() });
     }
     let a_aa = pick(a, alg, alg);
     let Some(inv) = a_aa.clone().lu().try_inverse() else {
@@ -494,7 +496,7 @@ fn eliminate_algebraic(
     let b_r = &b_d - &a_da * &inv * &b_a;
     let c_r = &c_d - &c_a * &inv * &a_ad;
     let d_r = d - &c_a * &inv * &b_a;
-    Ok((a_r, b_r, c_r, d_r))
+    Ok(Matrices { a: a_r, b: b_r, c: c_r, d: d_r })
 }
 
 /// A basis of the null space of `g` (rows: engaged couplings, columns: shafts) in

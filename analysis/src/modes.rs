@@ -60,6 +60,9 @@ pub struct Mode {
     pub damping_ratio: f64,
     /// The shafts that move, largest first; empty if the mode moves no shaft.
     pub shape: Vec<ShapeEntry>,
+    /// The same by group of coupled shafts (the reduced angle states, named after the
+    /// group's first shaft: a locked clutch and a gear train move as one), largest first.
+    pub group_shape: Vec<ShapeEntry>,
     /// The state with the largest component in the eigenvector (scaled by the state's
     /// operating-point magnitude is not attempted: units differ), for modes that move no
     /// shaft.
@@ -72,7 +75,7 @@ pub fn modes(model: &LinearModel) -> Result<Vec<Mode>, AnalysisError> {
     if n == 0 {
         return Ok(Vec::new());
     }
-    let (values, vectors) = eigen(&model.a)?;
+    let Eigen { values, vectors } = eigen(&model.a)?;
     let largest = values.iter().fold(0.0f64, |a, v| a.max(v.norm()));
     let zero = (ZERO_EIGENVALUE_REL * largest).max(1e-9);
     let mut modes = Vec::new();
@@ -90,7 +93,9 @@ pub fn modes(model: &LinearModel) -> Result<Vec<Mode>, AnalysisError> {
             continue;
         }
         let v = vectors.column(k);
-        let shape = shape(model, &v.iter().copied().collect::<Vec<_>>());
+        let vector: Vec<Complex<f64>> = v.iter().copied().collect();
+        let shape = shape(model, &vector);
+        let group_shape = group_shape(model, &vector);
         let dominant = (0..n).max_by(|&i, &j| v[i].norm().total_cmp(&v[j].norm())).unwrap_or(0);
         let (frequency_hz, damping_ratio) = match kind {
             ModeKind::Zero => (0.0, 0.0),
@@ -103,6 +108,7 @@ pub fn modes(model: &LinearModel) -> Result<Vec<Mode>, AnalysisError> {
             damped_frequency_hz: if kind == ModeKind::Oscillatory { lambda.im / std::f64::consts::TAU } else { 0.0 },
             damping_ratio,
             shape,
+            group_shape,
             dominant_state: model.states[dominant].name.clone(),
         });
     }
@@ -110,8 +116,16 @@ pub fn modes(model: &LinearModel) -> Result<Vec<Mode>, AnalysisError> {
     Ok(modes)
 }
 
+/// Eigenvalues and eigenvectors of a real square matrix.
+pub(crate) struct Eigen {
+    /// The eigenvalues.
+    pub(crate) values: Vec<Complex<f64>>,
+    /// The eigenvectors, column k for eigenvalue k.
+    pub(crate) vectors: DMatrix<Complex<f64>>,
+}
+
 /// Eigenvalues and eigenvectors (columns) of a real square matrix, by faer.
-pub(crate) fn eigen(a: &DMatrix<f64>) -> Result<(Vec<Complex<f64>>, DMatrix<Complex<f64>>), AnalysisError> {
+pub(crate) fn eigen(a: &DMatrix<f64>) -> Result<Eigen, AnalysisError> {
     let n = a.nrows();
     let fa = faer::Mat::<f64>::from_fn(n, n, |i, j| a[(i, j)]);
     let evd = fa.eigen().map_err(|_| AnalysisError::Eigen)?;
@@ -122,7 +136,7 @@ pub(crate) fn eigen(a: &DMatrix<f64>) -> Result<(Vec<Complex<f64>>, DMatrix<Comp
     if values.iter().any(|v| !v.re.is_finite() || !v.im.is_finite()) {
         return Err(AnalysisError::Eigen);
     }
-    Ok((values, vectors))
+    Ok(Eigen { values, vectors })
 }
 
 /// The eigenvector `v`'s angle components on every shaft, normalised.
@@ -150,6 +164,31 @@ fn shape(model: &LinearModel, v: &[Complex<f64>]) -> Vec<ShapeEntry> {
         .map(|s| {
             let r = phi[s] / peak;
             ShapeEntry { shaft: map.names[s].clone(), amplitude: r.norm(), phase_deg: r.arg().to_degrees() }
+        })
+        .collect();
+    entries.sort_by(|a, b| b.amplitude.total_cmp(&a.amplitude));
+    entries
+}
+
+/// The eigenvector `v`'s group angle components, normalised like [`shape`].
+fn group_shape(model: &LinearModel, v: &[Complex<f64>]) -> Vec<ShapeEntry> {
+    let map = &model.shafts;
+    let phi: Vec<Complex<f64>> = map.angle_states.iter().map(|&k| v[k]).collect();
+    let Some(reference) = (0..phi.len()).max_by(|&i, &j| phi[i].norm().total_cmp(&phi[j].norm())) else {
+        return Vec::new();
+    };
+    let peak = phi[reference];
+    let total: f64 = v.iter().map(|c| c.norm_sqr()).sum::<f64>().sqrt();
+    if peak.norm() <= SHAPE_CUTOFF * total {
+        return Vec::new();
+    }
+    let mut entries: Vec<ShapeEntry> = (0..phi.len())
+        .filter(|&g| phi[g].norm() > SHAPE_CUTOFF * peak.norm())
+        .map(|g| {
+            let r = phi[g] / peak;
+            let name = &model.states[map.angle_states[g]].name;
+            let shaft = name.strip_prefix("phi[").and_then(|n| n.strip_suffix(']')).unwrap_or(name);
+            ShapeEntry { shaft: shaft.to_string(), amplitude: r.norm(), phase_deg: r.arg().to_degrees() }
         })
         .collect();
     entries.sort_by(|a, b| b.amplitude.total_cmp(&a.amplitude));

@@ -420,3 +420,45 @@ fn seed_000_eq_1_as_printed_four_states() {
     assert!(zero.relative_sigma < 1e-10, "{zero:?}");
     assert!(controllability(&model, &[0, 1], blocksim_analysis::DEFAULT_RTOL).unwrap().is_full());
 }
+
+#[test]
+fn amt4_shuffle_mode_in_each_gear_against_the_reflected_inertia() {
+    // In each gear with the clutch locked, the driveline is two groups of shafts (the
+    // engine to the final drive, and the wheels) joined by the drive shaft k_tw, b_tw.
+    // The group's inertia at its first shaft is sum J_i N_i^2 over its shafts (N: the
+    // null-space basis), at the drive shaft's end J_g / r^2 with r that end's ratio; the
+    // undamped shuffle frequency w^2 = k_tw (1/J_w + r^2 / J_g) within the engine's and
+    // road load's small effects.
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/amt4.toml");
+    let (k, jw) = (6200.0f64, 133.0f64);
+    let mut previous = 0.0;
+    for (t, gear_ratio) in [(1.5, 2.393), (3.5, 1.450), (5.4, 1.000)] {
+        let mut sim = Simulation::from_path(path, &[], &blocksim_blocks::library()).unwrap();
+        let lin = linearize(&mut sim, &LinearizeSpec::at(t)).unwrap();
+        assert!(lin.engaged.contains(&"clutch lock-up".to_string()), "{t}: {:?}", lin.engaged);
+        let map = &lin.shafts;
+        let engine = map.names.iter().position(|n| n == "engine.flange").unwrap();
+        let end = map.names.iter().position(|n| n == "final_drive.flange_b").unwrap();
+        let g = (0..map.basis.ncols()).find(|&g| map.basis[(engine, g)] == 1.0).unwrap();
+        let r = map.basis[(end, g)];
+        assert!(close(1.0 / r, gear_ratio * 3.94, 1e-12), "{t}: end ratio {r}");
+        let jg: f64 = (0..map.names.len()).map(|s| map.inertias_kg_m2[s] * map.basis[(s, g)].powi(2)).sum();
+        let w = (k * (1.0 / jw + r * r / jg)).sqrt();
+        let ms = modes(&lin).unwrap();
+        let shuffle = ms.iter().find(|m| m.kind == ModeKind::Oscillatory).unwrap();
+        assert!((2.0..10.0).contains(&shuffle.frequency_hz), "{t}: {shuffle:?}");
+        assert!(
+            close(shuffle.frequency_hz, w / std::f64::consts::TAU, 0.03),
+            "{t}: {} Hz vs {} Hz",
+            shuffle.frequency_hz,
+            w / std::f64::consts::TAU
+        );
+        assert!(shuffle.frequency_hz > previous, "the shuffle frequency rises with the gear");
+        previous = shuffle.frequency_hz;
+        // The reduction is exact: A T stays in the range of T (every column of A over the
+        // reduced states is finite and the derivatives of the group's angles are its speeds).
+        for gg in 0..map.angle_states.len() {
+            assert!(close(lin.a[(map.angle_states[gg], map.speed_states[gg])], 1.0, 1e-8));
+        }
+    }
+}
