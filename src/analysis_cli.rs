@@ -298,7 +298,7 @@ fn print_modes(header: &str, lin: &LinearModel, ms: &[Mode], max_hz: Option<f64>
         if lin.engaged.is_empty() { String::new() } else { format!("; engaged: {}", lin.engaged.join(", ")) }
     );
     outln!(
-        "  {:>3}  {:<11} {:>12} {:>9}  {:<28}  shape (amplitude@phase deg) / state",
+        "  {:>3}  {:<11} {:>12} {:>9}  {:<28}  shape by shaft group (amplitude@phase deg), or the state",
         "#",
         "kind",
         "f_n (Hz)",
@@ -314,15 +314,12 @@ fn print_modes(header: &str, lin: &LinearModel, ms: &[Mode], max_hz: Option<f64>
         } else {
             format!("{:.4e}", m.eigenvalue.re)
         };
-        let shape = if m.shape.is_empty() {
+        let shape = if m.group_shape.is_empty() {
             format!("(no shaft) {}", m.dominant_state)
         } else {
-            m.shape
-                .iter()
-                .take(6)
-                .map(|e| format!("{} {:.3}@{:.0}", e.shaft, e.amplitude, e.phase_deg))
-                .collect::<Vec<_>>()
-                .join(", ")
+            let groups: Vec<String> =
+                m.group_shape.iter().map(|e| format!("{} {:.3}@{:.0}", e.shaft, e.amplitude, e.phase_deg)).collect();
+            groups.join(", ")
         };
         outln!(
             "  {:>3}  {:<11} {:>12.4} {:>9.4}  {:<28}  {shape}",
