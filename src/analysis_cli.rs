@@ -486,8 +486,13 @@ fn campbell_svg(points: &[(f64, f64, f64)], x_label: &str, max_hz: f64) -> Strin
     }
     for k in 0..=4 {
         let x = x0 + (x1 - x0) * k as f64 / 4.0;
-        let _ =
-            writeln!(s, "<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\">{x:.4}</text>", sx(x), h - bottom + 16.0);
+        let _ = writeln!(
+            s,
+            "<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\">{}</text>",
+            sx(x),
+            h - bottom + 16.0,
+            tick(x)
+        );
     }
     let _ = writeln!(
         s,
