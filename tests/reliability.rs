@@ -956,14 +956,17 @@ fn inconsistent_initial_speeds_across_a_gear_warn_with_declared_and_projected_sp
     check.expect_code(0);
     assert!(!check.stderr.contains("warning"), "{}", check.stderr);
 
-    // A speed only one side declares: the declared one changes (momentum is shared with
-    // the undeclared side at rest) and is reported; the undeclared side just follows.
+    // A speed only one side declares: it stands, without a word, and the undeclared side
+    // takes the speed the gear gives it (saying nothing of a shaft claims nothing).
     let one_sided = fault_variant("one_declared_speed_across_a_gear", name, "w0 = \"w_out\"\n", "");
     let r = run(&["check", s(&one_sided)], Duration::from_secs(30));
-    r.expect_code(0).expect_stderr(&[
-        "warning: input, mesh: declared initial speed changed at the start: `input` 10 rad/s -> 8 rad/s;",
-    ]);
-    assert!(!r.stderr.contains("`output`"), "{}", r.stderr);
+    r.expect_code(0);
+    assert!(!r.stderr.contains("warning"), "{}", r.stderr);
+    let csv_path = scratch("one_declared_speed_across_a_gear_csv").join("out.csv");
+    run(&["run", s(&one_sided), "--csv", s(&csv_path), "--quiet"], Duration::from_secs(30)).expect_code(0);
+    let csv = Csv::read(&csv_path);
+    let (w_in, w_out) = (csv.column("input.w")[0], csv.column("output.w")[0]);
+    assert!((w_in - 10.0).abs() < 1e-9 && (w_out - 5.0).abs() < 1e-9, "{w_in}, {w_out}");
 }
 
 #[test]
