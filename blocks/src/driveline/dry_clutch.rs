@@ -12,6 +12,75 @@ use blocksim_engine::{
     ParamSpec,
 };
 
+const MU_K: ParamSpec =
+    ParamSpec::optional("mu_k", ParamKind::Scalar(Some(Dim::DIMENSIONLESS)), "0.3", "kinetic friction coefficient")
+        .bounded(Bound::NonNegative);
+const MU_S: ParamSpec = ParamSpec::omittable(
+    "mu_s",
+    ParamKind::Scalar(Some(Dim::DIMENSIONLESS)),
+    "static friction coefficient for breakaway; left out: equal to mu_k",
+)
+.bounded(Bound::NonNegative);
+const MU_SLIP: ParamSpec = ParamSpec::optional(
+    "mu_slip",
+    ParamKind::List(Some(Dim::ANGULAR_SPEED)),
+    "[]",
+    "slip speeds of the mu_table entries (rad/s), increasing",
+)
+.bounded(Bound::NonNegative);
+const MU_TABLE: ParamSpec = ParamSpec::optional(
+    "mu_table",
+    ParamKind::List(Some(Dim::DIMENSIONLESS)),
+    "[]",
+    "kinetic friction coefficient at each mu_slip; empty: constant mu_k",
+)
+.bounded(Bound::NonNegative);
+const LOCKED: ParamSpec = ParamSpec::optional("locked", ParamKind::Bool, "false", "locked at the start (if F > 0)");
+
+/// A disc clutch's or brake's parameters: the friction and the lining's geometry.
+const DISC_PARAMS: &[ParamSpec] = &[
+    MU_K,
+    MU_S,
+    ParamSpec::optional("n", ParamKind::Integer, "2", "number of friction surfaces").bounded(Bound::AtLeast(1.0)),
+    ParamSpec::omittable("R", ParamKind::Scalar(Some(Dim::LENGTH)), "effective (mean) radius; or give D and d")
+        .bounded(Bound::Positive),
+    ParamSpec::omittable("D", ParamKind::Scalar(Some(Dim::LENGTH)), "outer lining diameter (with d)")
+        .bounded(Bound::Positive),
+    ParamSpec::omittable("d", ParamKind::Scalar(Some(Dim::LENGTH)), "inner lining diameter (with D)")
+        .bounded(Bound::NonNegative),
+    ParamSpec::optional(
+        "pressure",
+        ParamKind::Text { choices: &["uniform_wear", "uniform_pressure"] },
+        "uniform_wear",
+        "pressure distribution that gives R from D and d",
+    ),
+    MU_SLIP,
+    MU_TABLE,
+    LOCKED,
+];
+
+/// A band brake's: the friction and the band's wrap on its drum.
+const BAND_PARAMS: &[ParamSpec] = &[
+    MU_K,
+    MU_S,
+    ParamSpec::required("R", ParamKind::Scalar(Some(Dim::LENGTH)), "drum radius").bounded(Bound::Positive),
+    ParamSpec::required(
+        "wrap_angle",
+        ParamKind::Scalar(Some(Dim::ANGLE)),
+        "angle the band wraps the drum (rad, or \"270 deg\")",
+    )
+    .bounded(Bound::Positive),
+    ParamSpec::optional(
+        "energizing",
+        ParamKind::Text { choices: &["forward", "backward"] },
+        "forward",
+        "the drum's direction of turning in which friction pulls the band tighter",
+    ),
+    MU_SLIP,
+    MU_TABLE,
+    LOCKED,
+];
+
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "dry_clutch",
     category: "driveline",
@@ -31,44 +100,7 @@ pub const SPEC: BlockSpec = BlockSpec {
         with angular momentum conserved, and event iteration checks |lambda| <= T_s, else the \
         clutch slips on in the direction of lambda); breakaway when T_s - |lambda| falls through \
         zero (it slips in the direction of lambda); opening and closing at the zero crossings of F.",
-    params: &[
-        ParamSpec::optional("mu_k", ParamKind::Scalar(Some(Dim::DIMENSIONLESS)), "0.3", "kinetic friction coefficient")
-            .bounded(Bound::NonNegative),
-        ParamSpec::omittable(
-            "mu_s",
-            ParamKind::Scalar(Some(Dim::DIMENSIONLESS)),
-            "static friction coefficient for breakaway; left out: equal to mu_k",
-        )
-        .bounded(Bound::NonNegative),
-        ParamSpec::optional("n", ParamKind::Integer, "2", "number of friction surfaces").bounded(Bound::AtLeast(1.0)),
-        ParamSpec::omittable("R", ParamKind::Scalar(Some(Dim::LENGTH)), "effective (mean) radius; or give D and d")
-            .bounded(Bound::Positive),
-        ParamSpec::omittable("D", ParamKind::Scalar(Some(Dim::LENGTH)), "outer lining diameter (with d)")
-            .bounded(Bound::Positive),
-        ParamSpec::omittable("d", ParamKind::Scalar(Some(Dim::LENGTH)), "inner lining diameter (with D)")
-            .bounded(Bound::NonNegative),
-        ParamSpec::optional(
-            "pressure",
-            ParamKind::Text { choices: &["uniform_wear", "uniform_pressure"] },
-            "uniform_wear",
-            "pressure distribution that gives R from D and d",
-        ),
-        ParamSpec::optional(
-            "mu_slip",
-            ParamKind::List(Some(Dim::ANGULAR_SPEED)),
-            "[]",
-            "slip speeds of the mu_table entries (rad/s), increasing",
-        )
-        .bounded(Bound::NonNegative),
-        ParamSpec::optional(
-            "mu_table",
-            ParamKind::List(Some(Dim::DIMENSIONLESS)),
-            "[]",
-            "kinetic friction coefficient at each mu_slip; empty: constant mu_k",
-        )
-        .bounded(Bound::NonNegative),
-        ParamSpec::optional("locked", ParamKind::Bool, "false", "locked at the start (if F > 0)"),
-    ],
+    params: DISC_PARAMS,
     inputs: &[PortDecl::input("normal_force", "clamping force F").dim(Dim::FORCE).feedthrough()],
     outputs: &[
         PortDecl::output("slip_speed", "w_a - w_b").dim(Dim::ANGULAR_SPEED),
@@ -110,8 +142,27 @@ pub const BRAKE_SPEC: BlockSpec = BlockSpec {
     ..SPEC
 };
 
-pub const TYPE: BlockType = BlockType { spec: &SPEC, build: build_clutch };
-pub const BRAKE_TYPE: BlockType = BlockType { spec: &BRAKE_SPEC, build: build_brake };
+/// The brake with a band around a drum instead of discs: self-energizing one way.
+pub const BAND_SPEC: BlockSpec = BlockSpec {
+    type_name: "band_brake",
+    summary: "Band brake: a band wrapped round a drum, self-energizing in one direction of turning",
+    description: "A `brake` whose friction is a band on a drum (Euler-Eytelwein): with F the \
+        actuator's pull on the band's applied end, mu the friction coefficient, theta the wrap angle \
+        and R the drum radius, the braking torque is T = F R (e^(mu theta) - 1) when the drum turns \
+        (or, locked, is driven) in the `energizing` direction, friction pulling the band tighter \
+        onto the drum, and T = F R (1 - e^(-mu theta)) the other way. Kinetic torque with mu_k \
+        (or mu_table over the slip speed), static capacity with mu_s, each in the direction of \
+        the slip or of the holding torque. Modes, events and outputs as `brake`'s (`capacity` in \
+        the direction of the slip or of the holding torque).",
+    params: BAND_PARAMS,
+    ..BRAKE_SPEC
+};
+
+pub const TYPE: BlockType = BlockType { spec: &SPEC, build: |ctx| build(ctx, CLUTCH_SIDES, disc_friction(ctx)?) };
+pub const BRAKE_TYPE: BlockType =
+    BlockType { spec: &BRAKE_SPEC, build: |ctx| build(ctx, BRAKE_SIDES, disc_friction(ctx)?) };
+pub const BAND_TYPE: BlockType =
+    BlockType { spec: &BAND_SPEC, build: |ctx| build(ctx, BAND_SIDES, band_friction(ctx)?) };
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Mode {
@@ -144,6 +195,32 @@ const CLUTCH_SIDES: Sides = Sides {
 };
 const BRAKE_SIDES: Sides =
     Sides { a: Flange::named(&BRAKE_SPEC, "flange"), b: None, lock_up: Coupling::named(&BRAKE_SPEC, "lock-up") };
+const BAND_SIDES: Sides =
+    Sides { a: Flange::named(&BAND_SPEC, "flange"), b: None, lock_up: Coupling::named(&BAND_SPEC, "lock-up") };
+
+/// How the normal force becomes torque at a friction coefficient.
+#[derive(Debug, Clone, Copy)]
+enum Friction {
+    /// n surfaces at the effective radius: T = n mu R F (seed 000, eq. 4).
+    Disc { surfaces: f64, radius_m: f64 },
+    /// A band on a drum: T = F R (e^(mu theta) - 1) turning the `energizing` way (+1
+    /// forward, -1 backward), F R (1 - e^(-mu theta)) the other.
+    Band { radius_m: f64, wrap_rad: f64, energizing: f64 },
+}
+
+impl Friction {
+    /// The friction torque at `mu` and `force`, the drum turning (or driven) in
+    /// `direction` (+1 or -1).
+    fn torque(self, mu: f64, force: f64, direction: f64) -> f64 {
+        match self {
+            Friction::Disc { surfaces, radius_m } => surfaces * mu * radius_m * force,
+            Friction::Band { radius_m, wrap_rad, energizing } if direction == energizing => {
+                force * radius_m * (mu * wrap_rad).exp_m1()
+            }
+            Friction::Band { radius_m, wrap_rad, .. } => -force * radius_m * (-mu * wrap_rad).exp_m1(),
+        }
+    }
+}
 const ZC_SLIP: ZeroCrossing = ZeroCrossing::named(&SPEC, "slip");
 const ZC_BREAKAWAY: ZeroCrossing = ZeroCrossing::named(&SPEC, "breakaway");
 const ZC_FORCE: ZeroCrossing = ZeroCrossing::named(&SPEC, "normal_force");
@@ -158,8 +235,7 @@ struct DryClutch {
     mechanics: Mechanics,
     mu_kinetic: f64,
     mu_static: f64,
-    surfaces: f64,
-    radius_m: f64,
+    friction: Friction,
     mu_slip: Vec<f64>,
     mu_table: Vec<f64>,
     mode: Mode,
@@ -170,15 +246,38 @@ struct DryClutch {
     closed_at: f64,
 }
 
-fn build_clutch(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
-    build(ctx, CLUTCH_SIDES)
+/// The disc geometry: n surfaces at R, or R from the lining's diameters.
+fn disc_friction(ctx: &BuildCtx) -> Result<Friction, ModelError> {
+    let surfaces = ctx.integer("n")?;
+    let radius = ctx.optional_scalar("R")?;
+    let (outer, inner) = (ctx.optional_scalar("D")?, ctx.optional_scalar("d")?);
+    let radius_m = match (radius, outer.is_some() || inner.is_some()) {
+        (Some(_), true) => return Err(ctx.error("R", "give either the radius R or the diameters D and d, not both")),
+        (None, false) => return Err(ctx.error("R", "the clutch needs its radius: give R, or D and d")),
+        (Some(radius), false) => radius,
+        (None, true) => {
+            let (outer, inner) = (outer.unwrap_or(0.0), inner.unwrap_or(0.0));
+            if outer <= inner {
+                return Err(ctx.error("D", format!("the lining needs D > d, not D = {outer} m, d = {inner} m")));
+            }
+            match ctx.text("pressure")? {
+                "uniform_pressure" => (outer.powi(3) - inner.powi(3)) / (3.0 * (outer * outer - inner * inner)),
+                _ => (outer + inner) / 4.0,
+            }
+        }
+    };
+    Ok(Friction::Disc { surfaces: surfaces as f64, radius_m })
 }
 
-fn build_brake(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
-    build(ctx, BRAKE_SIDES)
+fn band_friction(ctx: &BuildCtx) -> Result<Friction, ModelError> {
+    Ok(Friction::Band {
+        radius_m: ctx.scalar("R")?,
+        wrap_rad: ctx.scalar("wrap_angle")?,
+        energizing: if ctx.text("energizing")? == "forward" { 1.0 } else { -1.0 },
+    })
 }
 
-fn build(ctx: &BuildCtx, sides: Sides) -> Result<Box<dyn Block>, ModelError> {
+fn build(ctx: &BuildCtx, sides: Sides, friction: Friction) -> Result<Box<dyn Block>, ModelError> {
     let mu_kinetic = ctx.scalar("mu_k")?;
     let uses_mu_k = ctx.list("mu_table")?.is_empty();
     if mu_kinetic == 0.0 && (uses_mu_k || !ctx.is_set("mu_s")) {
@@ -199,24 +298,6 @@ fn build(ctx: &BuildCtx, sides: Sides) -> Result<Box<dyn Block>, ModelError> {
             )
             .with_help("give the static friction coefficient (>= mu_k as a rule), or leave mu_s out to take mu_k"));
     }
-    let surfaces = ctx.integer("n")?;
-    let radius = ctx.optional_scalar("R")?;
-    let (outer, inner) = (ctx.optional_scalar("D")?, ctx.optional_scalar("d")?);
-    let radius_m = match (radius, outer.is_some() || inner.is_some()) {
-        (Some(_), true) => return Err(ctx.error("R", "give either the radius R or the diameters D and d, not both")),
-        (None, false) => return Err(ctx.error("R", "the clutch needs its radius: give R, or D and d")),
-        (Some(radius), false) => radius,
-        (None, true) => {
-            let (outer, inner) = (outer.unwrap_or(0.0), inner.unwrap_or(0.0));
-            if outer <= inner {
-                return Err(ctx.error("D", format!("the lining needs D > d, not D = {outer} m, d = {inner} m")));
-            }
-            match ctx.text("pressure")? {
-                "uniform_pressure" => (outer.powi(3) - inner.powi(3)) / (3.0 * (outer * outer - inner * inner)),
-                _ => (outer + inner) / 4.0,
-            }
-        }
-    };
     let mu_slip = ctx.list("mu_slip")?.to_vec();
     let mu_table = ctx.list("mu_table")?.to_vec();
     if mu_slip.len() != mu_table.len() {
@@ -253,8 +334,7 @@ fn build(ctx: &BuildCtx, sides: Sides) -> Result<Box<dyn Block>, ModelError> {
         mechanics,
         mu_kinetic,
         mu_static,
-        surfaces: surfaces as f64,
-        radius_m,
+        friction,
         mu_slip,
         mu_table,
         mode: if locked { Mode::Locked } else { Mode::Open },
@@ -294,22 +374,24 @@ impl DryClutch {
         }
     }
 
-    /// Kinetic friction torque magnitude at normal force `force` and slip `slip`. Not
-    /// clamped at F = 0: the mode is open there, and inside the step that crosses F = 0
-    /// the smooth continuation keeps the solver's interpolant (on which the crossing is
-    /// located and the state at the event read) accurate.
-    fn kinetic_torque(&self, force: f64, slip: f64) -> f64 {
+    /// Kinetic friction torque magnitude at normal force `force`, slipping with `slip`
+    /// in `direction` (the mode's). Not clamped at F = 0: the mode is open there, and
+    /// inside the step that crosses F = 0 the smooth continuation keeps the solver's
+    /// interpolant (on which the crossing is located and the state at the event read)
+    /// accurate.
+    fn kinetic_torque(&self, force: f64, slip: f64, direction: f64) -> f64 {
         let mu = if self.mu_table.is_empty() {
             self.mu_kinetic
         } else {
             super::interpolate(&self.mu_slip, &self.mu_table, slip.abs())
         };
-        self.surfaces * mu * self.radius_m * force
+        self.friction.torque(mu, force, direction)
     }
 
-    /// Static capacity; like the kinetic torque, not clamped at F = 0.
-    fn static_capacity(&self, force: f64) -> f64 {
-        self.surfaces * self.mu_static * self.radius_m * force
+    /// Static capacity against a torque in `direction`; like the kinetic torque, not
+    /// clamped at F = 0.
+    fn static_capacity(&self, force: f64, direction: f64) -> f64 {
+        self.friction.torque(self.mu_static, force, direction)
     }
 
     /// The mode its inputs call for, from `self.mode`, at an instant that is not a
@@ -330,7 +412,9 @@ impl DryClutch {
             Mode::Open if zero_slip => Mode::Locked,
             Mode::Open => Mode::Slipping(sign_of(slip)),
             Mode::Slipping(dir) if dir * slip <= 0.0 && self.released_at != t => Mode::Locked,
-            Mode::Locked if lambda.abs() > self.static_capacity(force) => Mode::Slipping(sign_of(lambda)),
+            Mode::Locked if lambda.abs() > self.static_capacity(force, sign_of(lambda)) => {
+                Mode::Slipping(sign_of(lambda))
+            }
             m => m,
         }
     }
@@ -358,7 +442,7 @@ impl Block for DryClutch {
         let (torque, mode_code, loss) = match self.mode {
             Mode::Open => (0.0, 0.0, 0.0),
             Mode::Slipping(dir) => {
-                let t = self.kinetic_torque(force, slip);
+                let t = self.kinetic_torque(force, slip, dir);
                 (dir * t, 1.0, t * dir * slip)
             }
             Mode::Locked => (self.lambda(ctx.u), 2.0, 0.0),
@@ -367,7 +451,11 @@ impl Block for DryClutch {
         y[TORQUE] = torque;
         y[MODE] = mode_code;
         y[POWER_LOSS] = loss;
-        y[CAPACITY] = self.static_capacity(force.max(0.0));
+        let direction = match self.mode {
+            Mode::Slipping(dir) => dir,
+            _ => sign_of(self.lambda(ctx.u)),
+        };
+        y[CAPACITY] = self.static_capacity(force.max(0.0), direction);
         let friction = if let Mode::Slipping(_) = self.mode { torque } else { 0.0 };
         y[self.sides.a.torque()] = -friction;
         if let Some(b) = self.sides.b {
@@ -386,7 +474,10 @@ impl Block for DryClutch {
             _ => 1.0,
         };
         z[ZC_BREAKAWAY] = match self.mode {
-            Mode::Locked => self.static_capacity(force) - self.lambda(ctx.u).abs(),
+            Mode::Locked => {
+                let lambda = self.lambda(ctx.u);
+                self.static_capacity(force, sign_of(lambda)) - lambda.abs()
+            }
             _ => 1.0,
         };
         z[ZC_FORCE] = force;
@@ -432,7 +523,7 @@ impl Block for DryClutch {
                 (Mode::Locked, Mode::Slipping(_)) => format!(
                     "breakaway: |torque| {:.6} N m > static capacity {:.6} N m",
                     lambda.abs(),
-                    self.static_capacity(force)
+                    self.static_capacity(force, sign_of(lambda))
                 ),
                 (_, Mode::Slipping(dir)) => self.slipping_text(dir).to_string(),
                 (_, Mode::Open) => "open (no normal force)".to_string(),
@@ -552,5 +643,46 @@ mod tests {
         let exact = 0.1 + (2.0f64 * 150.0 / (2.0 * 0.3 * 0.1 * 5000.0 * (1.0 / 0.2 + 1.0 / 1.5))).sqrt();
         let lock = clutch("locked").expect("it locks");
         assert!((lock - exact).abs() < 1e-7, "locks at {lock}, exactly {exact}");
+    }
+
+    /// A 2 kg m^2 flywheel at `w0` braked by a band (R = 0.1 m, 270 deg, mu = 0.3, pulled
+    /// with 100 N, energizing forward): the time it stops at.
+    fn band_stop_time(w0: &str) -> f64 {
+        let (_, events) = run(&format!(
+            r#"
+            [simulation]
+            stop_time = "10 s"
+            solver = {{ method = "dopri5", rtol = 1e-10, atol = 1e-10 }}
+            [blocks.wheel]
+            type = "inertia"
+            J = "2 kg*m^2"
+            w0 = "{w0}"
+            [blocks.band]
+            type = "band_brake"
+            mu_k = 0.3
+            R = "0.1 m"
+            wrap_angle = "270 deg"
+            [blocks.pull]
+            type = "constant"
+            value = "100 N"
+            [connections]
+            c = ["pull.out -> band.normal_force", "wheel.flange -- band.flange"]
+            "#
+        ));
+        events.iter().find(|e| e.block == "band" && e.message.starts_with("locked")).expect("it stops").t
+    }
+
+    #[test]
+    fn a_band_brake_is_self_energizing_one_way_only() {
+        // T = F R (e^(mu theta) - 1) forward, F R (1 - e^(-mu theta)) backward; the
+        // flywheel stops after J |w0| / T.
+        let mu_theta = 0.3 * 1.5 * std::f64::consts::PI;
+        let forward = 2.0 * 10.0 / (100.0 * 0.1 * mu_theta.exp_m1());
+        let backward = 2.0 * 10.0 / (100.0 * 0.1 * -(-mu_theta).exp_m1());
+        let (t_forward, t_backward) = (band_stop_time("10 rad/s"), band_stop_time("-10 rad/s"));
+        assert!((t_forward - forward).abs() < 1e-8, "forward: stops at {t_forward}, exactly {forward}");
+        assert!((t_backward - backward).abs() < 1e-8, "backward: stops at {t_backward}, exactly {backward}");
+        // The wrap multiplies the pull by e^(mu theta) = 4.1 one way only.
+        assert!((t_backward / t_forward - mu_theta.exp()).abs() < 1e-6);
     }
 }

@@ -37,6 +37,7 @@ pub const TYPES: &[BlockType] = &[
     torque_sensor::TYPE,
     dry_clutch::TYPE,
     dry_clutch::BRAKE_TYPE,
+    dry_clutch::BAND_TYPE,
     one_way_clutch::TYPE,
     gear::TYPE,
     gear::FINAL_DRIVE_TYPE,
