@@ -14,6 +14,7 @@ pub mod logic;
 pub mod lookup;
 pub mod math;
 pub mod sources;
+pub mod thermal;
 
 /// Sections in reference order; each section lists its block types in its `mod.rs`.
 const SECTIONS: &[&[BlockType]] = &[
@@ -26,6 +27,7 @@ const SECTIONS: &[&[BlockType]] = &[
     control::TYPES,
     hydraulics::TYPES,
     driveline::TYPES,
+    thermal::TYPES,
     actuators::TYPES,
     &[equations::TYPE],
 ];

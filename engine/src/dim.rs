@@ -88,6 +88,10 @@ impl Dim {
     pub const INDUCTANCE: Dim = dim(2, 1, -2, -2);
     /// Thermodynamic temperature, K.
     pub const TEMPERATURE: Dim = Dim { m: 0, kg: 0, s: 0, a: 0, k: 1 };
+    /// Heat capacity, J/K.
+    pub const HEAT_CAPACITY: Dim = Dim { m: 2, kg: 1, s: -2, a: 0, k: -1 };
+    /// Thermal conductance (heat flow per kelvin), W/K.
+    pub const THERMAL_CONDUCTANCE: Dim = Dim { m: 2, kg: 1, s: -3, a: 0, k: -1 };
 
     /// Whether every exponent is zero (angles included).
     pub fn is_dimensionless(self) -> bool {
@@ -150,6 +154,8 @@ const NAMED: &[(Dim, &str, &str)] = &[
     (Dim::RESISTANCE, "resistance", "Ohm"),
     (Dim::INDUCTANCE, "inductance", "H"),
     (Dim::TEMPERATURE, "temperature", "K"),
+    (Dim::HEAT_CAPACITY, "heat capacity", "J/K"),
+    (Dim::THERMAL_CONDUCTANCE, "thermal conductance", "W/K"),
 ];
 
 impl std::ops::Mul for Dim {
