@@ -95,3 +95,63 @@ fn every_gear_gives_its_closed_form_ratio_and_acceleration_with_the_elements_hol
         }
     }
 }
+
+#[test]
+fn a_launch_with_two_upshifts_keeps_the_energy_balance_and_the_ratios() {
+    let out = crate::common::run_ok("models/automatic6_launch.toml");
+    let times = &out.memory.times;
+    let last = times.len() - 1;
+    // Every rotating member is an inertia block: the kinetic energy is theirs.
+    let members = [
+        ("engine", 0.2),
+        ("turbine", 0.05),
+        ("front_carrier", 0.02),
+        ("sun_small", 0.01),
+        ("sun_large", 0.015),
+        ("rear_carrier", 0.03),
+        ("output", 1500.0 * 0.3 * 0.3 / (3.2 * 3.2)),
+    ];
+    let speeds: Vec<(f64, Vec<f64>)> = members.iter().map(|(name, j)| (*j, out.series(&format!("{name}.w")))).collect();
+    let kinetic = |k: usize| speeds.iter().map(|(j, w)| 0.5 * j * w[k] * w[k]).sum::<f64>();
+    let end = |name: &str| out.series(name)[last];
+    let work = end("engine_work.out") + end("road_work.out");
+    let heat: f64 =
+        ["converter_heat", "heat_A", "heat_C", "heat_D", "heat_E"].iter().map(|h| end(&format!("{h}.out"))).sum();
+    let gained = kinetic(last) - kinetic(0);
+    let imbalance = (work - gained - heat).abs() / work.abs();
+    println!(
+        "work {work:.3} J = kinetic {gained:.3} J + heat {heat:.3} J (converter {:.3} J); imbalance {imbalance:.1e}",
+        end("converter_heat.out")
+    );
+    assert!(imbalance < 1e-6, "energy imbalance {imbalance:e}");
+    for element in ["heat_A", "heat_C", "heat_D", "heat_E", "converter_heat"] {
+        assert!(end(&format!("{element}.out")) >= 0.0, "{element} gives energy back");
+    }
+
+    // Turbine / output speed in each gear, between the shifts.
+    let (turbine, output) = (out.series("turbine.w"), out.series("output.w"));
+    for (gear, from, to) in [(1, 0.5, 2.0), (2, 2.4, 5.0), (3, 5.4, 8.0)] {
+        let ratio = 1.0 / member_speeds(gear).ring;
+        for k in (0..times.len()).filter(|&k| times[k] > from && times[k] <= to) {
+            let r = turbine[k] / output[k];
+            assert!((r - ratio).abs() < 1e-8 * ratio, "gear {gear} at {} s: {r} vs {ratio}", times[k]);
+        }
+    }
+    // The vehicle speeds up in every gear; only the shifts' torque phases, where the
+    // oncoming element's friction fights the offgoing one still holding, slow it (the
+    // torque hole of an overlapping clutch-to-clutch shift).
+    let shifting = |t: f64| (2.0..2.4).contains(&t) || (5.0..5.4).contains(&t);
+    for k in 1..times.len() {
+        if !shifting(times[k]) {
+            assert!(output[k] >= output[k - 1], "the output slows at {} s outside a shift", times[k]);
+        }
+    }
+    let slowest = (1..times.len())
+        .filter(|&k| shifting(times[k]) && times[k] > times[k - 1])
+        .map(|k| (output[k] - output[k - 1]) / (times[k] - times[k - 1]))
+        .fold(f64::INFINITY, f64::min);
+    println!("deepest torque hole: output decelerating at {:.2} rad/s^2", -slowest);
+    // The converter multiplies torque at the launch.
+    let tr0 = out.series("converter.turbine_torque")[0] / out.series("converter.impeller_torque")[0];
+    assert!((tr0 - 2.1).abs() < 1e-9, "stall torque ratio {tr0}");
+}
