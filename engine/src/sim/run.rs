@@ -816,7 +816,8 @@ impl Loop {
     ///   the side the function is heading to (read a moment later) is the crossing, fired
     ///   now;
     /// - exactly zero and not moving: on neither side, so that leaving it either way is a
-    ///   crossing (the block decided its mode for "on the threshold" just now);
+    ///   crossing; if it came there from a side at this instant, its block gets a mode
+    ///   check to decide its mode for "on the threshold";
     /// - on its root up to round-off (a ball's height right after a bounce, -1e-15):
     ///   marked, so that a step that goes up and comes back down within one step is
     ///   searched for that excursion instead of looking below the floor at both ends.
@@ -852,7 +853,26 @@ impl Loop {
                     // Exactly on the threshold and staying there (a sleeve stopped at its
                     // ring with no force, a clutch force held at 0 N): on neither side, so
                     // that leaving it either way later is a crossing.
+                    let arrived = self.crossings.last_sign[i] != 0;
                     self.crossings.on_threshold(i);
+                    // It came here from one side at this instant without crossing (a force
+                    // ramped down to exactly 0 N at a breakpoint, where nothing else
+                    // changed): its block decides its mode for the threshold now.
+                    if arrived {
+                        let b = sys.zero_crossing_owner(i);
+                        self.messages.clear();
+                        if sys.handle_event(
+                            b,
+                            t,
+                            EventCause::ModeCheck,
+                            &mut self.x,
+                            &mut self.messages,
+                            &mut self.modes,
+                        ) {
+                            fired = true;
+                            self.log(sys, out, b, t, EventCause::ModeCheck);
+                        }
+                    }
                     continue;
                 }
                 if self.z[i] != 0.0 || !at_root {
