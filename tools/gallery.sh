@@ -26,6 +26,7 @@ models=(
     "dct_hydraulic      models/dct_hydraulic.toml"
     "clutch_lockup      models/validation/clutch_lockup.toml"
     "coupled_clutches   models/validation/coupled_clutches.toml"
+    "at6                models/at6.toml"
 )
 
 known=()

@@ -454,6 +454,33 @@ def coupled_clutches(runs):
     )
 
 
+def at6(runs):
+    d = runs[0]
+    shifts = [(2.0, "1-2"), (4.0, "2-3"), (6.0, "3-4")]
+    spans = [(t, t + 0.3, "shift" if k == 0 else None, {}) for k, (t, _) in enumerate(shifts)]
+    lock_up = transitions(d, "lock_up.mode", 2)[0]
+    vlines = [(t, f"lock-up {t:.2f} s", {"color": "C6"}) for t in lock_up]
+    quiet = [(t0, t1, None, st) for t0, t1, _, st in spans]
+    elements = [("clutch_A", "A"), ("clutch_B", "B"), ("clutch_C", "C"), ("brake_D", "D"), ("brake_E", "E")]
+    return Figure(
+        "blocksim: six-speed planetary automatic, launch and upshifts 1-2-3-4 (models/at6.toml)",
+        [
+            Panel("speed (rad/s)", [
+                Series("engine.w", "engine (impeller)"),
+                Series("turbine.w", "turbine (gearbox input)", ls="--"),
+                Series("output.w", "gearbox output"),
+            ], legend="upper left", spans=spans, vlines=vlines, marks=[(t, s) for t, s in shifts]),
+            Panel("element torque (N m)", [Series(f"{e}.torque", name) for e, name in elements]
+                  + [Series("lock_up.torque", "lock-up", ls=":")], legend="upper right", ncol=3, spans=quiet),
+            Panel("clamping force (kN)", [Series(f"forces.{name}", name, scale=1e-3) for _, name in elements],
+                  legend="upper right", ncol=5, spans=quiet),
+            Panel("pack temperature rise (K)", [Series(f"pack_{name}.T", name, offset=-293.15)
+                                                for _, name in elements], legend="upper left", ncol=5, spans=quiet),
+        ],
+        figsize=(9, 9),
+    )
+
+
 # Model name -> (function of the runs giving its Figure, how many CSVs it takes at most,
 # further data sets: run name -> repository-relative CSV).
 MODELS = {
@@ -465,6 +492,7 @@ MODELS = {
     "dct_hydraulic": (dct_hydraulic, 1, {}),
     "clutch_lockup": (clutch_lockup, 1, {}),
     "coupled_clutches": (coupled_clutches, 1, {"ref": "tests/data/coupled_clutches_reference.csv"}),
+    "at6": (at6, 1, {}),
 }
 
 

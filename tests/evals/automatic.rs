@@ -97,8 +97,8 @@ fn every_gear_gives_its_closed_form_ratio_and_acceleration_with_the_elements_hol
 }
 
 #[test]
-fn a_launch_with_two_upshifts_keeps_the_energy_balance_and_the_ratios() {
-    let out = crate::common::run_ok("models/automatic6_launch.toml");
+fn at6_launches_shifts_up_to_fourth_and_locks_up_keeping_the_energy_balance() {
+    let out = crate::common::run_ok("models/at6.toml");
     let times = &out.memory.times;
     let last = times.len() - 1;
     // Every rotating member is an inertia block: the kinetic energy is theirs.
@@ -115,8 +115,8 @@ fn a_launch_with_two_upshifts_keeps_the_energy_balance_and_the_ratios() {
     let kinetic = |k: usize| speeds.iter().map(|(j, w)| 0.5 * j * w[k] * w[k]).sum::<f64>();
     let end = |name: &str| out.series(name)[last];
     let work = end("engine_work.out") + end("road_work.out");
-    let heat: f64 =
-        ["converter_heat", "heat_A", "heat_C", "heat_D", "heat_E"].iter().map(|h| end(&format!("{h}.out"))).sum();
+    let heats = ["converter_heat", "heat_lock_up", "heat_A", "heat_B", "heat_C", "heat_D", "heat_E"];
+    let heat: f64 = heats.iter().map(|h| end(&format!("{h}.out"))).sum();
     let gained = kinetic(last) - kinetic(0);
     let imbalance = (work - gained - heat).abs() / work.abs();
     println!(
@@ -124,34 +124,54 @@ fn a_launch_with_two_upshifts_keeps_the_energy_balance_and_the_ratios() {
         end("converter_heat.out")
     );
     assert!(imbalance < 1e-6, "energy imbalance {imbalance:e}");
-    for element in ["heat_A", "heat_C", "heat_D", "heat_E", "converter_heat"] {
-        assert!(end(&format!("{element}.out")) >= 0.0, "{element} gives energy back");
+
+    // Each element's pack warms by its friction heat over its heat capacity (900 J/K).
+    for element in ["A", "B", "C", "D", "E"] {
+        let heat = end(&format!("heat_{element}.out"));
+        let rise = end(&format!("pack_{element}.T")) - 293.15;
+        println!("element {element}: {heat:.1} J of friction heat, pack {rise:.3} K warmer");
+        assert!(heat >= 0.0, "{element} gives energy back");
+        assert!((rise - heat / 900.0).abs() < 1e-9 * (1.0 + rise), "{element}: {rise} K vs {} K", heat / 900.0);
     }
 
-    // Turbine / output speed in each gear, between the shifts.
-    let (turbine, output) = (out.series("turbine.w"), out.series("output.w"));
-    for (gear, from, to) in [(1, 0.5, 2.0), (2, 2.4, 5.0), (3, 5.4, 8.0)] {
+    // Turbine / output speed in each gear, between the shifts, against the tooth counts.
+    let (turbine, output, engine) = (out.series("turbine.w"), out.series("output.w"), out.series("engine.w"));
+    for (gear, from, to) in [(1, 0.5, 2.0), (2, 2.3, 4.0), (3, 4.3, 6.0), (4, 6.3, 9.0)] {
         let ratio = 1.0 / member_speeds(gear).ring;
         for k in (0..times.len()).filter(|&k| times[k] > from && times[k] <= to) {
             let r = turbine[k] / output[k];
             assert!((r - ratio).abs() < 1e-8 * ratio, "gear {gear} at {} s: {r} vs {ratio}", times[k]);
         }
     }
-    // The vehicle speeds up in every gear; only the shifts' torque phases, where the
-    // oncoming element's friction fights the offgoing one still holding, slow it (the
-    // torque hole of an overlapping clutch-to-clutch shift).
-    let shifting = |t: f64| (2.0..2.4).contains(&t) || (5.0..5.4).contains(&t);
-    for k in 1..times.len() {
-        if !shifting(times[k]) {
-            assert!(output[k] >= output[k - 1], "the output slows at {} s outside a shift", times[k]);
-        }
+    // Locked up: engine and turbine turn together, the converter carries nothing.
+    let locked =
+        out.result.events.iter().find(|e| e.block == "lock_up" && e.message.starts_with("locked")).expect("lock-up");
+    for k in (0..times.len()).filter(|&k| times[k] > locked.t) {
+        assert!((engine[k] - turbine[k]).abs() < 1e-9 * engine[k], "at {} s", times[k]);
     }
-    let slowest = (1..times.len())
-        .filter(|&k| shifting(times[k]) && times[k] > times[k - 1])
-        .map(|k| (output[k] - output[k - 1]) / (times[k] - times[k - 1]))
-        .fold(f64::INFINITY, f64::min);
-    println!("deepest torque hole: output decelerating at {:.2} rad/s^2", -slowest);
-    // The converter multiplies torque at the launch.
+
+    // Each upshift: the oncoming element locks within the shift (no tie-up: never two
+    // elements locked against the gear train), the input flares by little, and the
+    // output's torque hole is bounded.
+    for (shift, start, oncoming) in [("1-2", 2.0, "brake_D"), ("2-3", 4.0, "clutch_C"), ("3-4", 6.0, "clutch_B")] {
+        let lock =
+            out.result.events.iter().find(|e| e.block == oncoming && e.message.starts_with("locked") && e.t > start);
+        let lock = lock.unwrap_or_else(|| panic!("{shift}: {oncoming} never locks"));
+        assert!(lock.t < start + 0.3, "{shift}: {oncoming} locks at {} s", lock.t);
+        let window: Vec<usize> = (0..times.len()).filter(|&k| times[k] >= start && times[k] <= lock.t).collect();
+        let k0 = window[0];
+        let flare = window.iter().map(|&k| turbine[k] - turbine[k0]).fold(0.0, f64::max);
+        let hole = (1..times.len())
+            .filter(|&k| times[k] >= start && times[k] <= start + 0.3 && times[k] > times[k - 1])
+            .map(|k| (output[k] - output[k - 1]) / (times[k] - times[k - 1]))
+            .fold(f64::INFINITY, f64::min);
+        println!(
+            "shift {shift}: {oncoming} locks after {:.3} s; flare {flare:.2} rad/s; output acceleration at least {hole:.2} rad/s^2",
+            lock.t - start
+        );
+        assert!(flare < 0.02 * turbine[k0], "{shift}: flare {flare} rad/s from {} rad/s", turbine[k0]);
+        assert!(hole > -10.0, "{shift}: the output decelerates at {hole} rad/s^2 (a tie-up)");
+    }
     let tr0 = out.series("converter.turbine_torque")[0] / out.series("converter.impeller_torque")[0];
     assert!((tr0 - 2.1).abs() < 1e-9, "stall torque ratio {tr0}");
 }
