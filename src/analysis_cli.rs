@@ -63,6 +63,29 @@ fn write_output(text: &str, output: Option<&Path>) -> ExitCode {
     }
 }
 
+/// A model run to its operating point and linearised there.
+struct Linearized {
+    simulation: Simulation,
+    linear: LinearModel,
+}
+
+/// The model at `model` linearised at the time `at` for `inputs` and `outputs`, or the
+/// exit code of the error already reported.
+fn linearized(
+    model: &Path,
+    set: &[Override],
+    at: &str,
+    inputs: &[String],
+    outputs: &[String],
+    library: &Library,
+) -> Result<Linearized, ExitCode> {
+    let time_s = time(at)?;
+    let mut simulation = load(model, set, library)?;
+    let spec = LinearizeSpec { time_s, inputs: inputs.to_vec(), outputs: outputs.to_vec() };
+    let linear = linearize(&mut simulation, &spec).map_err(analysis_error)?;
+    Ok(Linearized { simulation, linear })
+}
+
 /// `blocksim linearize`.
 pub fn linearize_command(
     model: &Path,
@@ -74,18 +97,9 @@ pub fn linearize_command(
     output: Option<&Path>,
     library: &Library,
 ) -> ExitCode {
-    let t = match time(at) {
-        Ok(t) => t,
+    let lin = match linearized(model, set, at, inputs, outputs, library) {
+        Ok(l) => l.linear,
         Err(code) => return code,
-    };
-    let mut sim = match load(model, set, library) {
-        Ok(s) => s,
-        Err(code) => return code,
-    };
-    let spec = LinearizeSpec { time_s: t, inputs: inputs.to_vec(), outputs: outputs.to_vec() };
-    let lin = match linearize(&mut sim, &spec) {
-        Ok(l) => l,
-        Err(e) => return analysis_error(e),
     };
     let text = match format {
         MatrixFormat::Csv => matrices_csv(&lin),
@@ -348,19 +362,11 @@ pub fn controllability_command(
             Some("e.g. --inputs clutch_torque.out,engine_torque.out".into()),
         );
     }
-    let t = match time(at) {
-        Ok(t) => t,
+    let (sim, lin) = match linearized(model, set, at, inputs, outputs, library) {
+        Ok(l) => (l.simulation, l.linear),
         Err(code) => return code,
     };
-    let mut sim = match load(model, set, library) {
-        Ok(s) => s,
-        Err(code) => return code,
-    };
-    let spec = LinearizeSpec { time_s: t, inputs: inputs.to_vec(), outputs: outputs.to_vec() };
-    let lin = match linearize(&mut sim, &spec) {
-        Ok(l) => l,
-        Err(e) => return analysis_error(e),
-    };
+    let t = lin.time_s;
     outln!(
         "{} at t = {t} s: {} independent states [{}]{}",
         sim.model().name,

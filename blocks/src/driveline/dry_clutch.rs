@@ -3,6 +3,7 @@
 
 use std::borrow::Cow;
 
+use crate::lookup::lookup_2d::{Lookup2d, Map};
 use blocksim_engine::mechanics::{CouplingDecl, CouplingKind, CouplingState, FlangeDecl, Mechanics};
 use blocksim_engine::ports::{
     Coupling, CouplingSpec, Flange, FlangeSpec, Input, Output, PortDecl, ZeroCrossing, ZeroCrossingDecl,
@@ -37,25 +38,75 @@ const MU_TABLE: ParamSpec = ParamSpec::optional(
 .bounded(Bound::NonNegative);
 const LOCKED: ParamSpec = ParamSpec::optional("locked", ParamKind::Bool, "false", "locked at the start (if F > 0)");
 
-/// A disc clutch's or brake's parameters: the friction and the lining's geometry.
-const DISC_PARAMS: &[ParamSpec] = &[
-    MU_K,
-    MU_S,
-    ParamSpec::optional("n", ParamKind::Integer, "2", "number of friction surfaces").bounded(Bound::AtLeast(1.0)),
+const SURFACES: ParamSpec =
+    ParamSpec::optional("n", ParamKind::Integer, "2", "number of friction surfaces").bounded(Bound::AtLeast(1.0));
+const RADIUS: ParamSpec =
     ParamSpec::omittable("R", ParamKind::Scalar(Some(Dim::LENGTH)), "effective (mean) radius; or give D and d")
-        .bounded(Bound::Positive),
+        .bounded(Bound::Positive);
+const OUTER_DIAMETER: ParamSpec =
     ParamSpec::omittable("D", ParamKind::Scalar(Some(Dim::LENGTH)), "outer lining diameter (with d)")
-        .bounded(Bound::Positive),
+        .bounded(Bound::Positive);
+const INNER_DIAMETER: ParamSpec =
     ParamSpec::omittable("d", ParamKind::Scalar(Some(Dim::LENGTH)), "inner lining diameter (with D)")
-        .bounded(Bound::NonNegative),
+        .bounded(Bound::NonNegative);
+const PRESSURE_DISTRIBUTION: ParamSpec = ParamSpec::optional(
+    "pressure",
+    ParamKind::Text { choices: &["uniform_wear", "uniform_pressure"] },
+    "uniform_wear",
+    "pressure distribution that gives R from D and d",
+);
+
+/// A disc clutch's or brake's parameters: the friction and the lining's geometry.
+const DISC_PARAMS: &[ParamSpec] =
+    &[MU_K, MU_S, SURFACES, RADIUS, OUTER_DIAMETER, INNER_DIAMETER, PRESSURE_DISTRIBUTION, MU_SLIP, MU_TABLE, LOCKED];
+
+/// A wet multi-plate clutch's: friction over slip speed and temperature, the plates'
+/// geometry, the piston and the oil's drag.
+const WET_PARAMS: &[ParamSpec] = &[
+    ParamSpec::required(
+        "mu_slip",
+        ParamKind::List(Some(Dim::ANGULAR_SPEED)),
+        "slip speeds of the mu_table rows (rad/s), increasing",
+    )
+    .bounded(Bound::NonNegative),
+    ParamSpec::required(
+        "mu_temperature",
+        ParamKind::List(Some(Dim::TEMPERATURE)),
+        "temperatures of the mu_table columns (K), increasing",
+    )
+    .bounded(Bound::Positive),
+    ParamSpec::required(
+        "mu_table",
+        ParamKind::Table(Some(Dim::DIMENSIONLESS)),
+        "kinetic friction coefficient: one row per mu_slip, one value per mu_temperature",
+    )
+    .bounded(Bound::NonNegative),
+    ParamSpec::omittable(
+        "mu_s",
+        ParamKind::Scalar(Some(Dim::DIMENSIONLESS)),
+        "static friction coefficient; left out: mu_table at zero slip and the plates' temperature",
+    )
+    .bounded(Bound::Positive),
+    ParamSpec::optional("n", ParamKind::Integer, "8", "number of friction interfaces").bounded(Bound::AtLeast(1.0)),
+    RADIUS,
+    OUTER_DIAMETER,
+    INNER_DIAMETER,
+    PRESSURE_DISTRIBUTION,
+    ParamSpec::required("piston_area", ParamKind::Scalar(Some(Dim::AREA)), "piston area A").bounded(Bound::Positive),
     ParamSpec::optional(
-        "pressure",
-        ParamKind::Text { choices: &["uniform_wear", "uniform_pressure"] },
-        "uniform_wear",
-        "pressure distribution that gives R from D and d",
-    ),
-    MU_SLIP,
-    MU_TABLE,
+        "return_spring",
+        ParamKind::Scalar(Some(Dim::FORCE)),
+        "0 N",
+        "return spring's force against the piston, F_s (its preload at the touch point)",
+    )
+    .bounded(Bound::NonNegative),
+    ParamSpec::optional(
+        "drag",
+        ParamKind::Scalar(Some(Dim::TORSIONAL_DAMPING)),
+        "0 N*m*s/rad",
+        "viscous drag of the oil between the plates, c: torque c w_rel while not locked",
+    )
+    .bounded(Bound::NonNegative),
     LOCKED,
 ];
 
@@ -158,11 +209,34 @@ pub const BAND_SPEC: BlockSpec = BlockSpec {
     ..BRAKE_SPEC
 };
 
-pub const TYPE: BlockType = BlockType { spec: &SPEC, build: |ctx| build(ctx, CLUTCH_SIDES, disc_friction(ctx)?) };
+/// The clutch in oil: plates pressed by a piston, friction over slip and temperature.
+pub const WET_SPEC: BlockSpec = BlockSpec {
+    type_name: "wet_clutch",
+    summary: "Wet multi-plate clutch: piston pressure against a return spring, friction over slip and temperature",
+    description: "A dry_clutch (same modes, events and outputs) whose plates run in oil: normal force \
+        F = p A - F_s from the piston pressure p (input piston_pressure) on the piston area A against \
+        the return spring F_s (the clutch opens when p A falls to F_s); n friction interfaces at \
+        the effective radius R (or from D and d, as dry_clutch); kinetic friction coefficient \
+        mu(|w_rel|, T) bilinear in the table mu_table over the slip speeds mu_slip and the \
+        temperatures mu_temperature (held beyond them), at the plates' temperature T (input \
+        temperature, e.g. a `thermal_mass` warmed by this clutch's power_loss); static \
+        coefficient mu_s, or mu(0, T). Slipping torque n mu R F, static capacity n mu_s R F; open \
+        or slipping, the oil's viscous drag adds c w_rel from flange_a to flange_b (and to the \
+        power loss).",
+    params: WET_PARAMS,
+    inputs: &[
+        PortDecl::input("piston_pressure", "pressure on the piston p").dim(Dim::PRESSURE).feedthrough(),
+        PortDecl::input("temperature", "the plates' temperature T").dim(Dim::TEMPERATURE).feedthrough(),
+    ],
+    ..SPEC
+};
+
+pub const TYPE: BlockType = BlockType { spec: &SPEC, build: |ctx| build_dry(ctx, CLUTCH_SIDES, disc_friction(ctx)?) };
+pub const WET_TYPE: BlockType = BlockType { spec: &WET_SPEC, build: build_wet };
 pub const BRAKE_TYPE: BlockType =
-    BlockType { spec: &BRAKE_SPEC, build: |ctx| build(ctx, BRAKE_SIDES, disc_friction(ctx)?) };
+    BlockType { spec: &BRAKE_SPEC, build: |ctx| build_dry(ctx, BRAKE_SIDES, disc_friction(ctx)?) };
 pub const BAND_TYPE: BlockType =
-    BlockType { spec: &BAND_SPEC, build: |ctx| build(ctx, BAND_SIDES, band_friction(ctx)?) };
+    BlockType { spec: &BAND_SPEC, build: |ctx| build_dry(ctx, BAND_SIDES, band_friction(ctx)?) };
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Mode {
@@ -173,6 +247,8 @@ enum Mode {
 }
 
 const NORMAL_FORCE: Input = Input::named(&SPEC, "normal_force");
+const PISTON_PRESSURE: Input = Input::named(&WET_SPEC, "piston_pressure");
+const TEMPERATURE: Input = Input::named(&WET_SPEC, "temperature");
 const SLIP_SPEED: Output = Output::named(&SPEC, "slip_speed");
 const TORQUE: Output = Output::named(&SPEC, "torque");
 const MODE: Output = Output::named(&SPEC, "mode");
@@ -197,6 +273,55 @@ const BRAKE_SIDES: Sides =
     Sides { a: Flange::named(&BRAKE_SPEC, "flange"), b: None, lock_up: Coupling::named(&BRAKE_SPEC, "lock-up") };
 const BAND_SIDES: Sides =
     Sides { a: Flange::named(&BAND_SPEC, "flange"), b: None, lock_up: Coupling::named(&BAND_SPEC, "lock-up") };
+const WET_SIDES: Sides = Sides {
+    a: Flange::named(&WET_SPEC, "flange_a"),
+    b: Some(Flange::named(&WET_SPEC, "flange_b")),
+    lock_up: Coupling::named(&WET_SPEC, "lock-up"),
+};
+
+/// What presses the friction surfaces together.
+#[derive(Debug, Clone, Copy)]
+enum Actuation {
+    /// The input normal_force.
+    Force(Input),
+    /// A piston of `area_m2` against a return spring of `spring_n`: F = p A - F_s.
+    Piston { pressure: Input, area_m2: f64, spring_n: f64 },
+}
+
+impl Actuation {
+    fn force(self, u: &[f64]) -> f64 {
+        match self {
+            Actuation::Force(input) => u[input],
+            Actuation::Piston { pressure, area_m2, spring_n } => u[pressure] * area_m2 - spring_n,
+        }
+    }
+}
+
+/// The kinetic friction coefficient.
+#[derive(Clone)]
+enum KineticMu {
+    Constant(f64),
+    /// Over |w_rel|, linear, held at the ends.
+    OverSlip {
+        slip: Vec<f64>,
+        mu: Vec<f64>,
+    },
+    /// Over |w_rel| and the plates' temperature (an input), bilinear, held at the ends.
+    OverSlipAndTemperature {
+        map: Lookup2d,
+        temperature: Input,
+    },
+}
+
+impl KineticMu {
+    fn at(&self, slip: f64, u: &[f64]) -> f64 {
+        match self {
+            KineticMu::Constant(mu) => *mu,
+            KineticMu::OverSlip { slip: speeds, mu } => super::interpolate(speeds, mu, slip.abs()),
+            KineticMu::OverSlipAndTemperature { map, temperature } => map.at(slip.abs(), u[*temperature]),
+        }
+    }
+}
 
 /// How the normal force becomes torque at a friction coefficient.
 #[derive(Debug, Clone, Copy)]
@@ -233,11 +358,13 @@ const ZERO_SLIP_TOLERANCE: f64 = 1e-12;
 struct DryClutch {
     sides: Sides,
     mechanics: Mechanics,
-    mu_kinetic: f64,
-    mu_static: f64,
+    actuation: Actuation,
+    kinetic: KineticMu,
+    /// `None`: the kinetic coefficient at zero slip (a wet clutch without mu_s).
+    mu_static: Option<f64>,
     friction: Friction,
-    mu_slip: Vec<f64>,
-    mu_table: Vec<f64>,
+    /// Viscous drag torque per slip speed while not locked (N m s/rad).
+    drag: f64,
     mode: Mode,
     /// When it last broke away: it does not lock again at that instant.
     released_at: f64,
@@ -277,7 +404,9 @@ fn band_friction(ctx: &BuildCtx) -> Result<Friction, ModelError> {
     })
 }
 
-fn build(ctx: &BuildCtx, sides: Sides, friction: Friction) -> Result<Box<dyn Block>, ModelError> {
+/// The friction coefficients of a dry lining: mu_k, or a table over the slip speed, and
+/// mu_s.
+fn dry_coefficients(ctx: &BuildCtx) -> Result<Coefficients, ModelError> {
     let mu_kinetic = ctx.scalar("mu_k")?;
     let uses_mu_k = ctx.list("mu_table")?.is_empty();
     if mu_kinetic == 0.0 && (uses_mu_k || !ctx.is_set("mu_s")) {
@@ -319,6 +448,55 @@ fn build(ctx: &BuildCtx, sides: Sides, friction: Friction) -> Result<Box<dyn Blo
             )
             .with_help("give the lining's friction coefficient at each slip speed of mu_slip"));
     }
+    let kinetic = if mu_table.is_empty() {
+        KineticMu::Constant(mu_kinetic)
+    } else {
+        KineticMu::OverSlip { slip: mu_slip, mu: mu_table }
+    };
+    Ok(Coefficients { kinetic, mu_static: Some(mu_static) })
+}
+
+/// A wet clutch's: mu over the slip speed and the temperature input, mu_s or mu(0, T).
+fn wet_coefficients(ctx: &BuildCtx) -> Result<Coefficients, ModelError> {
+    let map = Map::read(ctx, ["mu_slip", "mu_temperature", "mu_table"])?;
+    if map.table.iter().all(|m| *m == 0.0) {
+        return Err(ctx.error("mu_table", "mu_table = 0 everywhere: a clutch that transmits no torque while it slips"));
+    }
+    Ok(Coefficients {
+        kinetic: KineticMu::OverSlipAndTemperature { map: Lookup2d::new(map, false), temperature: TEMPERATURE },
+        mu_static: ctx.optional_scalar("mu_s")?,
+    })
+}
+
+/// The friction coefficients an element works with.
+struct Coefficients {
+    kinetic: KineticMu,
+    /// `None`: the kinetic one at zero slip.
+    mu_static: Option<f64>,
+}
+
+fn build_wet(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
+    let actuation = Actuation::Piston {
+        pressure: PISTON_PRESSURE,
+        area_m2: ctx.scalar("piston_area")?,
+        spring_n: ctx.scalar("return_spring")?,
+    };
+    build(ctx, WET_SIDES, disc_friction(ctx)?, actuation, wet_coefficients(ctx)?, ctx.scalar("drag")?)
+}
+
+/// A dry element (clutch, brake, band brake): the input normal_force, no drag.
+fn build_dry(ctx: &BuildCtx, sides: Sides, friction: Friction) -> Result<Box<dyn Block>, ModelError> {
+    build(ctx, sides, friction, Actuation::Force(NORMAL_FORCE), dry_coefficients(ctx)?, 0.0)
+}
+
+fn build(
+    ctx: &BuildCtx,
+    sides: Sides,
+    friction: Friction,
+    actuation: Actuation,
+    coefficients: Coefficients,
+    drag: f64,
+) -> Result<Box<dyn Block>, ModelError> {
     let locked = ctx.boolean("locked")?;
     let mechanics = Mechanics {
         flanges: std::iter::once(sides.a).chain(sides.b).map(FlangeDecl::new).collect(),
@@ -332,11 +510,11 @@ fn build(ctx: &BuildCtx, sides: Sides, friction: Friction) -> Result<Box<dyn Blo
     Ok(Box::new(DryClutch {
         sides,
         mechanics,
-        mu_kinetic,
-        mu_static,
+        actuation,
+        kinetic: coefficients.kinetic,
+        mu_static: coefficients.mu_static,
         friction,
-        mu_slip,
-        mu_table,
+        drag,
         mode: if locked { Mode::Locked } else { Mode::Open },
         released_at: f64::NAN,
         closed_at: f64::NAN,
@@ -379,25 +557,21 @@ impl DryClutch {
     /// inside the step that crosses F = 0 the smooth continuation keeps the solver's
     /// interpolant (on which the crossing is located and the state at the event read)
     /// accurate.
-    fn kinetic_torque(&self, force: f64, slip: f64, direction: f64) -> f64 {
-        let mu = if self.mu_table.is_empty() {
-            self.mu_kinetic
-        } else {
-            super::interpolate(&self.mu_slip, &self.mu_table, slip.abs())
-        };
-        self.friction.torque(mu, force, direction)
+    fn kinetic_torque(&self, force: f64, slip: f64, direction: f64, u: &[f64]) -> f64 {
+        self.friction.torque(self.kinetic.at(slip, u), force, direction)
     }
 
     /// Static capacity against a torque in `direction`; like the kinetic torque, not
     /// clamped at F = 0.
-    fn static_capacity(&self, force: f64, direction: f64) -> f64 {
-        self.friction.torque(self.mu_static, force, direction)
+    fn static_capacity(&self, force: f64, direction: f64, u: &[f64]) -> f64 {
+        let mu = self.mu_static.unwrap_or_else(|| self.kinetic.at(0.0, u));
+        self.friction.torque(mu, force, direction)
     }
 
     /// The mode its inputs call for, from `self.mode`, at an instant that is not a
     /// located crossing of its own.
     fn consistent_mode(&self, t: f64, u: &[f64]) -> Mode {
-        let force = u[NORMAL_FORCE];
+        let force = self.actuation.force(u);
         let slip = self.slip(u);
         let lambda = self.lambda(u);
         // Exactly zero force opens the clutch, except at the instant its rising crossing
@@ -412,7 +586,7 @@ impl DryClutch {
             Mode::Open if zero_slip => Mode::Locked,
             Mode::Open => Mode::Slipping(sign_of(slip)),
             Mode::Slipping(dir) if dir * slip <= 0.0 && self.released_at != t => Mode::Locked,
-            Mode::Locked if lambda.abs() > self.static_capacity(force, sign_of(lambda)) => {
+            Mode::Locked if lambda.abs() > self.static_capacity(force, sign_of(lambda), u) => {
                 Mode::Slipping(sign_of(lambda))
             }
             m => m,
@@ -437,13 +611,15 @@ impl Block for DryClutch {
     }
 
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
-        let force = ctx.u[NORMAL_FORCE];
+        let force = self.actuation.force(ctx.u);
         let slip = self.slip(ctx.u);
+        // The oil's drag while the plates are apart or slipping.
+        let drag = self.drag * slip;
         let (torque, mode_code, loss) = match self.mode {
-            Mode::Open => (0.0, 0.0, 0.0),
+            Mode::Open => (drag, 0.0, drag * slip),
             Mode::Slipping(dir) => {
-                let t = self.kinetic_torque(force, slip, dir);
-                (dir * t, 1.0, t * dir * slip)
+                let t = self.kinetic_torque(force, slip, dir, ctx.u);
+                (dir * t + drag, 1.0, t * dir * slip + drag * slip)
             }
             Mode::Locked => (self.lambda(ctx.u), 2.0, 0.0),
         };
@@ -455,8 +631,8 @@ impl Block for DryClutch {
             Mode::Slipping(dir) => dir,
             _ => sign_of(self.lambda(ctx.u)),
         };
-        y[CAPACITY] = self.static_capacity(force.max(0.0), direction);
-        let friction = if let Mode::Slipping(_) = self.mode { torque } else { 0.0 };
+        y[CAPACITY] = self.static_capacity(force.max(0.0), direction, ctx.u);
+        let friction = if self.mode == Mode::Locked { 0.0 } else { torque };
         y[self.sides.a.torque()] = -friction;
         if let Some(b) = self.sides.b {
             y[b.torque()] = friction;
@@ -466,7 +642,7 @@ impl Block for DryClutch {
     }
 
     fn zero_crossings(&self, ctx: &Ctx, z: &mut [f64]) {
-        let force = ctx.u[NORMAL_FORCE];
+        let force = self.actuation.force(ctx.u);
         // Functions that do not apply in the current mode are held at a constant, so that
         // round-off around zero (a locked clutch's slip) raises no events.
         z[ZC_SLIP] = match self.mode {
@@ -476,7 +652,7 @@ impl Block for DryClutch {
         z[ZC_BREAKAWAY] = match self.mode {
             Mode::Locked => {
                 let lambda = self.lambda(ctx.u);
-                self.static_capacity(force, sign_of(lambda)) - lambda.abs()
+                self.static_capacity(force, sign_of(lambda), ctx.u) - lambda.abs()
             }
             _ => 1.0,
         };
@@ -488,7 +664,7 @@ impl Block for DryClutch {
     }
 
     fn on_event(&mut self, ev: &mut EventCtx) {
-        let force = ev.u[NORMAL_FORCE];
+        let force = self.actuation.force(ev.u);
         let next = match ev.cause {
             EventCause::ZeroCrossing { index: ZC_SLIP, .. } if force > 0.0 => Mode::Locked,
             EventCause::ZeroCrossing { index: ZC_BREAKAWAY, .. } => {
@@ -523,7 +699,7 @@ impl Block for DryClutch {
                 (Mode::Locked, Mode::Slipping(_)) => format!(
                     "breakaway: |torque| {:.6} N m > static capacity {:.6} N m",
                     lambda.abs(),
-                    self.static_capacity(force, sign_of(lambda))
+                    self.static_capacity(force, sign_of(lambda), ev.u)
                 ),
                 (_, Mode::Slipping(dir)) => self.slipping_text(dir).to_string(),
                 (_, Mode::Open) => "open (no normal force)".to_string(),
@@ -684,5 +860,78 @@ mod tests {
         assert!((t_backward - backward).abs() < 1e-8, "backward: stops at {t_backward}, exactly {backward}");
         // The wrap multiplies the pull by e^(mu theta) = 4.1 one way only.
         assert!((t_backward / t_forward - mu_theta.exp()).abs() < 1e-6);
+    }
+
+    /// Flywheels of 0.2 kg m^2 at 200 rad/s and 1.5 kg m^2 at 50 rad/s through a wet clutch
+    /// (8 interfaces at 0.1 m, a 0.01 m^2 piston against 1 kN, mu 0.10 at 300 K and 0.14 at
+    /// 400 K whatever the slip, drag 0.5 N m s/rad) at `pressure` and 350 K.
+    fn wet(pressure: &str) -> (blocksim_engine::MemorySink, Vec<blocksim_engine::EventRecord>) {
+        run(&format!(
+            r#"
+            [simulation]
+            stop_time = "1 s"
+            solver = {{ method = "dopri5", rtol = 1e-10, atol = 1e-12 }}
+            output = {{ step = "0.25 s" }}
+            [blocks.engine]
+            type = "inertia"
+            J = "0.2 kg*m^2"
+            w0 = "200 rad/s"
+            [blocks.load]
+            type = "inertia"
+            J = "1.5 kg*m^2"
+            w0 = "50 rad/s"
+            [blocks.clutch]
+            type = "wet_clutch"
+            mu_slip = [0, 100]
+            mu_temperature = ["300 K", "400 K"]
+            mu_table = [[0.10, 0.14], [0.10, 0.14]]
+            R = "0.1 m"
+            piston_area = "0.01 m^2"
+            return_spring = "1 kN"
+            drag = "0.5 N*m*s/rad"
+            [blocks.pressure]
+            type = "constant"
+            value = "{pressure}"
+            [blocks.oil]
+            type = "constant"
+            value = "350 K"
+            [connections]
+            c = ["engine.flange -- clutch.flange_a", "clutch.flange_b -- load.flange",
+                 "pressure.out -> clutch.piston_pressure", "oil.out -> clutch.temperature"]
+            "#
+        ))
+    }
+
+    #[test]
+    fn a_wet_clutch_presses_with_pressure_less_spring_at_the_temperature_s_friction() {
+        // F = 3 bar * 0.01 m^2 - 1 kN = 2 kN, mu(350 K) = 0.12: the slip of 150 rad/s falls
+        // at n mu R F (1/J1 + 1/J2) (drag adds c s (1/J1 + 1/J2)): s' = -(a + b s) with
+        // a = 8 * 0.12 * 0.1 * 2000 * k, b = 0.5 k, k = 1/0.2 + 1/1.5; zero at
+        // t = ln(1 + b s0 / a) / b.
+        let (_, events) = wet("3 bar");
+        let k = 1.0 / 0.2 + 1.0 / 1.5;
+        let (a, b) = (8.0 * 0.12 * 0.1 * 2000.0 * k, 0.5 * k);
+        let exact = (1.0f64 + b * 150.0 / a).ln() / b;
+        let lock = events.iter().find(|e| e.block == "clutch" && e.message.starts_with("locked")).expect("it locks");
+        assert!((lock.t - exact).abs() < 1e-8, "locks at {}, exactly {exact}", lock.t);
+    }
+
+    #[test]
+    fn an_open_wet_clutch_drags_its_sides_together_through_the_oil() {
+        // 0.5 bar * 0.01 m^2 < 1 kN: open; the drag alone takes the slip down as
+        // s0 e^(-c (1/J1 + 1/J2) t).
+        let (mem, _) = wet("0.5 bar");
+        let k = 1.0 / 0.2 + 1.0 / 1.5;
+        for (t, row) in mem.times.iter().zip(&mem.rows) {
+            assert_eq!(row[mem.column("clutch.mode").unwrap()], 0.0, "open");
+            let exact = 150.0 * (-0.5 * k * t).exp();
+            let slip = row[mem.column("clutch.slip_speed").unwrap()];
+            assert!((slip - exact).abs() < 1e-7, "at {t}: {slip} vs {exact}");
+            let drag = row[mem.column("clutch.torque").unwrap()];
+            assert!(
+                (drag - 0.5 * slip).abs() < 1e-9
+                    && (row[mem.column("clutch.power_loss").unwrap()] - drag * slip).abs() < 1e-6
+            );
+        }
     }
 }

@@ -38,6 +38,7 @@ pub const TYPES: &[BlockType] = &[
     dry_clutch::TYPE,
     dry_clutch::BRAKE_TYPE,
     dry_clutch::BAND_TYPE,
+    dry_clutch::WET_TYPE,
     one_way_clutch::TYPE,
     gear::TYPE,
     gear::FINAL_DRIVE_TYPE,

@@ -81,6 +81,16 @@ impl Lookup2d {
     pub(crate) fn new(map: Map, extrapolate: bool) -> Self {
         Lookup2d { dim: map.dim, rows: map.rows, cols: map.cols, table: map.table, extrapolate }
     }
+
+    /// The map's value at (u1, u2), bilinear in the cell holding it.
+    pub(crate) fn at(&self, u1: f64, u2: f64) -> f64 {
+        let (i, j) = (segment(&self.rows, u1), segment(&self.cols, u2));
+        let f = fraction(&self.rows, i, u1, self.extrapolate);
+        let g = fraction(&self.cols, j, u2, self.extrapolate);
+        let nc = self.cols.len();
+        let at = |r: usize, c: usize| self.table[r * nc + c];
+        (1.0 - f) * ((1.0 - g) * at(i, j) + g * at(i, j + 1)) + f * ((1.0 - g) * at(i + 1, j) + g * at(i + 1, j + 1))
+    }
 }
 
 /// A map over two breakpoint lists, as `lookup_2d`, `solenoid` and `engine` read it from
@@ -125,14 +135,7 @@ impl Block for Lookup2d {
     }
 
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
-        let (u1, u2) = (ctx.u[IN1], ctx.u[IN2]);
-        let (i, j) = (segment(&self.rows, u1), segment(&self.cols, u2));
-        let f = fraction(&self.rows, i, u1, self.extrapolate);
-        let g = fraction(&self.cols, j, u2, self.extrapolate);
-        let nc = self.cols.len();
-        let at = |r: usize, c: usize| self.table[r * nc + c];
-        y[OUT] = (1.0 - f) * ((1.0 - g) * at(i, j) + g * at(i, j + 1))
-            + f * ((1.0 - g) * at(i + 1, j) + g * at(i + 1, j + 1));
+        y[OUT] = self.at(ctx.u[IN1], ctx.u[IN2]);
     }
 }
 
