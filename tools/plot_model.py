@@ -472,7 +472,7 @@ def at6(runs):
             ], legend="upper left", spans=spans, vlines=vlines, marks=[(t, s) for t, s in shifts]),
             Panel("element torque (N m)", [Series(f"{e}.torque", name) for e, name in elements]
                   + [Series("lock_up.torque", "lock-up", ls=":")], legend="upper right", ncol=3, spans=quiet),
-            Panel("clamping force (kN)", [Series(f"forces.{name}", name, scale=1e-3) for _, name in elements],
+            Panel("piston pressure (bar)", [Series(f"shift_pressures.{name}", name, scale=1e-5) for _, name in elements],
                   legend="upper right", ncol=5, spans=quiet),
             Panel("pack temperature rise (K)", [Series(f"pack_{name}.T", name, offset=-293.15)
                                                 for _, name in elements], legend="upper left", ncol=5, spans=quiet),

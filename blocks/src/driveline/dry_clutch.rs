@@ -613,16 +613,19 @@ impl Block for DryClutch {
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         let force = self.actuation.force(ctx.u);
         let slip = self.slip(ctx.u);
-        // The oil's drag while the plates are apart or slipping.
-        let drag = self.drag * slip;
-        let (torque, mode_code, loss) = match self.mode {
-            Mode::Open => (drag, 0.0, drag * slip),
+        let (mut torque, mode_code, mut loss) = match self.mode {
+            Mode::Open => (0.0, 0.0, 0.0),
             Mode::Slipping(dir) => {
                 let t = self.kinetic_torque(force, slip, dir, ctx.u);
-                (dir * t + drag, 1.0, t * dir * slip + drag * slip)
+                (dir * t, 1.0, t * dir * slip)
             }
             Mode::Locked => (self.lambda(ctx.u), 2.0, 0.0),
         };
+        // The oil's drag while the plates are apart or slipping (a wet clutch's only).
+        if self.drag > 0.0 && self.mode != Mode::Locked {
+            torque += self.drag * slip;
+            loss += self.drag * slip * slip;
+        }
         y[SLIP_SPEED] = slip;
         y[TORQUE] = torque;
         y[MODE] = mode_code;
