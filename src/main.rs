@@ -15,7 +15,7 @@ use blocksim_engine::{
     RunInfo, RunResult, Simulation, Sink, Warning,
 };
 use blocksim_solvers::Method;
-use blocksim_viz::{compare_files, CsvSink, EventsJsonSink, Pacer, Tolerances};
+use blocksim_viz::{compare_files, compare_in_tubes, read_csv, CsvSink, EventsJsonSink, Pacer, Tolerances};
 
 #[derive(Parser)]
 #[command(
@@ -136,8 +136,19 @@ enum Command {
     Compare {
         reference: PathBuf,
         actual: PathBuf,
+        /// Relative tolerance of the tubes: each signal must stay within the reference's
+        /// extremes over +-tolerance of the time span, widened by tolerance times its range
+        /// (csv-compare's tubes, as the Modelica regression tests use them).
+        #[arg(long, default_value_t = DEFAULT_TUBE_TOLERANCE)]
+        tolerance: f64,
+        /// Compare row by row instead (same time axis, or interpolated at the reference's
+        /// times), each signal within atol + rtol * its peak: for regression checks.
+        #[arg(long)]
+        by_row: bool,
+        /// With --by-row: relative tolerance.
         #[arg(long, default_value_t = Tolerances::default().rtol)]
         rtol: f64,
+        /// With --by-row: absolute tolerance.
         #[arg(long, default_value_t = Tolerances::default().atol)]
         atol: f64,
     },
@@ -235,8 +246,12 @@ fn command() -> ExitCode {
         Command::Controllability { model, set, at, inputs, outputs, rtol } => {
             analysis_cli::controllability_command(&model, &set, &at, &inputs, &outputs, rtol, &library)
         }
-        Command::Compare { reference, actual, rtol, atol } => {
-            compare_command(&reference, &actual, Tolerances { rtol, atol })
+        Command::Compare { reference, actual, tolerance, by_row, rtol, atol } => {
+            if by_row {
+                compare_command(&reference, &actual, Tolerances { rtol, atol })
+            } else {
+                compare_in_tubes_command(&reference, &actual, tolerance)
+            }
         }
     }
 }
@@ -643,6 +658,29 @@ fn blocks_command(name: Option<&str>, markdown: bool, library: &blocksim_engine:
             }
             None => usage_error(format!("no block type `{n}`"), suggestion(n, library.names())),
         },
+    }
+}
+
+/// `blocksim compare`'s tubes by default: the MSL's regression tolerance.
+const DEFAULT_TUBE_TOLERANCE: f64 = 2e-3;
+
+fn compare_in_tubes_command(reference: &Path, actual: &Path, tolerance: f64) -> ExitCode {
+    if !(tolerance.is_finite() && tolerance > 0.0) {
+        return usage_error(format!("--tolerance {tolerance}: expected a positive number"), Some("e.g. 2e-3".into()));
+    }
+    let tables = read_csv(reference).and_then(|r| read_csv(actual).map(|a| (r, a)));
+    match tables {
+        Ok((reference, actual)) => {
+            let cmp = compare_in_tubes(&reference, &actual, tolerance);
+            outln!("{}", cmp.report());
+            if cmp.passed() {
+                outln!("ok: every signal within tubes of tolerance {tolerance}");
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(EXIT_RUN_FAILED)
+            }
+        }
+        Err(e) => usage_error(e.to_string(), None),
     }
 }
 

@@ -631,3 +631,33 @@ fn a_signal_to_a_flange_is_told_what_a_flange_takes() {
     let err = stderr(&blocksim(&["check", path.to_str().unwrap()]));
     assert!(!err.contains('@'), "{err}");
 }
+
+#[test]
+fn compare_judges_in_time_and_value_tubes_and_names_the_first_divergence() {
+    // The clutch of clutch_lockup with 0.05 % more normal force locks a little earlier: a
+    // row-by-row comparison sees the jump of its torque at lock-up, the tubes do not.
+    let dir = std::env::temp_dir().join(format!("blocksim-cli-{}-compare", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let model = common::model_path("models/validation/clutch_lockup.toml");
+    let (base, nudged, far) = (dir.join("base.csv"), dir.join("nudged.csv"), dir.join("far.csv"));
+    for (csv, force) in [(&base, "2000 N"), (&nudged, "2001 N"), (&far, "2400 N")] {
+        let set = format!("F0={force}");
+        let out = blocksim(&["run", model.to_str().unwrap(), "--set", &set, "--csv", csv.to_str().unwrap(), "--quiet"]);
+        assert!(out.status.success(), "{}", stderr(&out));
+    }
+    let (base, nudged, far) = (base.to_str().unwrap(), nudged.to_str().unwrap(), far.to_str().unwrap());
+
+    let out = blocksim(&["compare", base, nudged]);
+    assert!(out.status.success(), "{}", stdout(&out));
+    assert!(stdout(&out).contains("ok: every signal within tubes of tolerance 0.002"), "{}", stdout(&out));
+    let by_row = blocksim(&["compare", base, nudged, "--by-row"]);
+    assert_eq!(by_row.status.code(), Some(1), "row by row the moved lock-up fails: {}", stdout(&by_row));
+
+    let out = blocksim(&["compare", base, far]);
+    assert_eq!(out.status.code(), Some(1), "{}", stdout(&out));
+    let text = stdout(&out);
+    assert!(text.contains("FAIL") && text.contains("the runs diverge first at t = "), "{text}");
+
+    let out = blocksim(&["compare", base, nudged, "--tolerance", "-1"]);
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+}

@@ -22,4 +22,4 @@ pub use pacing::Pacer;
 pub use rerun;
 #[cfg(feature = "rerun")]
 pub use rerun_sink::{RerunError, RerunSink, RERUN_VERSION};
-pub use tube::{Tube, TubeViolation};
+pub use tube::{compare_in_tubes, Tube, TubeComparison, TubeViolation};

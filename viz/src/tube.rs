@@ -9,6 +9,8 @@
 //! `delta_y = tol (y_max - y_min)` of the reference (`tol max(|y|, 1)` for a constant one),
 //! as csv-compare sizes its tubes. A signal passes if every sample lies in the tube.
 
+use crate::compare::CsvTable;
+
 /// Where a signal first leaves the tube.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TubeViolation {
@@ -86,6 +88,83 @@ impl<'r> Tube<'r> {
     }
 }
 
+/// Two results compared signal by signal in tubes around the reference.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct TubeComparison {
+    /// The relative tolerance of the tubes.
+    pub tolerance: f64,
+    /// Each signal both have, in the reference's order, and where it leaves its tube.
+    pub signals: Vec<(String, Option<TubeViolation>)>,
+    /// In the reference but not in the actual result.
+    pub missing: Vec<String>,
+    /// In the actual result but not in the reference.
+    pub extra: Vec<String>,
+}
+
+impl TubeComparison {
+    /// Every signal there and inside its tube.
+    pub fn passed(&self) -> bool {
+        self.missing.is_empty() && self.extra.is_empty() && self.signals.iter().all(|(_, v)| v.is_none())
+    }
+
+    /// The signal that leaves its tube first, and where: where the two runs diverge.
+    pub fn first_divergence(&self) -> Option<(&str, &TubeViolation)> {
+        self.signals
+            .iter()
+            .filter_map(|(name, v)| v.as_ref().map(|v| (name.as_str(), v)))
+            .min_by(|a, b| a.1.t.total_cmp(&b.1.t))
+    }
+
+    /// One line per signal that leaves its tube (in order of time), then what is
+    /// missing, then the first divergence.
+    pub fn report(&self) -> String {
+        let mut failing: Vec<(&str, &TubeViolation)> =
+            self.signals.iter().filter_map(|(name, v)| v.as_ref().map(|v| (name.as_str(), v))).collect();
+        failing.sort_by(|a, b| a.1.t.total_cmp(&b.1.t));
+        let mut lines: Vec<String> = failing
+            .iter()
+            .map(|(name, v)| {
+                format!(
+                    "FAIL {name:<40} leaves its tube at t = {}: {} outside [{}, {}]",
+                    v.t, v.value, v.lower, v.upper
+                )
+            })
+            .collect();
+        lines.extend(self.missing.iter().map(|m| format!("FAIL {m}: missing from the result")));
+        lines.extend(self.extra.iter().map(|e| format!("FAIL {e}: not in the reference")));
+        let inside = self.signals.len() - failing.len();
+        lines.push(format!("{inside} of {} signals within tubes of tolerance {}", self.signals.len(), self.tolerance));
+        if let Some((name, v)) = self.first_divergence() {
+            lines.push(format!("the runs diverge first at t = {} s, in {name}", v.t));
+        }
+        lines.join("\n")
+    }
+}
+
+/// `actual` against `reference` (blocksim CSVs, or any with time first), each common
+/// signal in its tube of relative tolerance `tol`; the time axes may differ.
+pub fn compare_in_tubes(reference: &CsvTable, actual: &CsvTable, tol: f64) -> TubeComparison {
+    // Columns match by name, with or without the unit blocksim writes after it
+    // (`engine.w [rad/s]` is `engine.w` of a reference result that has none).
+    let bare = |c: &str| c.split(" [").next().unwrap_or(c).to_string();
+    let mut cmp = TubeComparison { tolerance: tol, ..Default::default() };
+    for (c, name) in reference.columns.iter().enumerate() {
+        let Some(a) = actual.columns.iter().position(|n| bare(n) == bare(name)) else {
+            cmp.missing.push(name.clone());
+            continue;
+        };
+        let violation = if reference.times.len() < 2 {
+            None
+        } else {
+            Tube::new(&reference.times, &reference.data[c], tol).first_violation(&actual.times, &actual.data[a])
+        };
+        cmp.signals.push((name.clone(), violation));
+    }
+    cmp.extra =
+        actual.columns.iter().filter(|n| !reference.columns.iter().any(|r| bare(r) == bare(n))).cloned().collect();
+    cmp
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -108,5 +187,23 @@ mod tests {
         let mut nan = step_at(1.0);
         nan[7] = f64::NAN;
         assert!(tube.first_violation(&grid, &nan).is_some());
+    }
+
+    #[test]
+    fn two_runs_are_compared_in_tubes_and_the_first_divergence_is_named() {
+        let reference = crate::compare::parse_csv("time,a,b\n0,0,1\n1,0,1\n1,1,1\n2,1,3\n", "r.csv").unwrap();
+        // `a` jumps 10 ms late (inside 2e-2 * 2 s), `b` is off by 0.5 from t = 1.5.
+        let actual =
+            crate::compare::parse_csv("time,a,b,c\n0,0,1,0\n1.01,0,1,0\n1.01,1,1,0\n1.5,1,2.5,0\n2,1,3,0\n", "a.csv")
+                .unwrap();
+        let cmp = compare_in_tubes(&reference, &actual, 2e-2);
+        assert!(!cmp.passed());
+        assert_eq!(cmp.signals[0], ("a".to_string(), None));
+        let (name, v) = cmp.first_divergence().expect("b leaves its tube");
+        assert_eq!((name, v.t, v.value), ("b", 1.5, 2.5));
+        assert_eq!(cmp.extra, ["c"]);
+        let report = cmp.report();
+        assert!(report.contains("the runs diverge first at t = 1.5 s, in b"), "{report}");
+        assert!(report.contains("1 of 2 signals within tubes of tolerance 0.02"), "{report}");
     }
 }
