@@ -13,6 +13,26 @@ use blocksim_engine::{expr, Dim, Library, Override, Simulation};
 
 use crate::{report, usage_error, write_stdout, EXIT_RUN_FAILED};
 
+/// The model and the operating point `linearize` and `controllability` linearise at.
+#[derive(clap::Args)]
+pub struct OperatingPoint {
+    model: std::path::PathBuf,
+    /// Override a model parameter: NAME=VALUE (repeatable).
+    #[arg(long = "set", value_name = "NAME=VALUE")]
+    set: Vec<Override>,
+    /// Time of the operating point ("1.5 s"): the model runs from its start to there.
+    #[arg(long)]
+    at: String,
+    /// Inputs, comma-separated. An output (`engine_torque.out`) is perturbed for every
+    /// block that reads it; an input port (`clutch.normal_force`) only as its block reads it.
+    #[arg(long, value_delimiter = ',', value_name = "BLOCK.PORT,...")]
+    inputs: Vec<String>,
+    /// Outputs, comma-separated block outputs (`clutch.slip_speed`); for controllability,
+    /// those whose observability is tested.
+    #[arg(long, value_delimiter = ',', value_name = "BLOCK.PORT,...")]
+    outputs: Vec<String>,
+}
+
 /// How `linearize` writes the matrices.
 #[derive(Clone, Copy, clap::ValueEnum)]
 pub enum MatrixFormat {
@@ -69,35 +89,24 @@ struct Linearized {
     linear: LinearModel,
 }
 
-/// The model at `model` linearised at the time `at` for `inputs` and `outputs`, or the
-/// exit code of the error already reported.
-fn linearized(
-    model: &Path,
-    set: &[Override],
-    at: &str,
-    inputs: &[String],
-    outputs: &[String],
-    library: &Library,
-) -> Result<Linearized, ExitCode> {
-    let time_s = time(at)?;
-    let mut simulation = load(model, set, library)?;
-    let spec = LinearizeSpec { time_s, inputs: inputs.to_vec(), outputs: outputs.to_vec() };
+/// The model linearised at its operating point, or the exit code of the error already
+/// reported.
+fn linearized(point: &OperatingPoint, library: &Library) -> Result<Linearized, ExitCode> {
+    let time_s = time(&point.at)?;
+    let mut simulation = load(&point.model, &point.set, library)?;
+    let spec = LinearizeSpec { time_s, inputs: point.inputs.clone(), outputs: point.outputs.clone() };
     let linear = linearize(&mut simulation, &spec).map_err(analysis_error)?;
     Ok(Linearized { simulation, linear })
 }
 
 /// `blocksim linearize`.
 pub fn linearize_command(
-    model: &Path,
-    set: &[Override],
-    at: &str,
-    inputs: &[String],
-    outputs: &[String],
+    point: &OperatingPoint,
     format: MatrixFormat,
     output: Option<&Path>,
     library: &Library,
 ) -> ExitCode {
-    let lin = match linearized(model, set, at, inputs, outputs, library) {
+    let lin = match linearized(point, library) {
         Ok(l) => l.linear,
         Err(code) => return code,
     };
@@ -347,22 +356,15 @@ fn print_modes(header: &str, lin: &LinearModel, ms: &[Mode], max_hz: Option<f64>
 }
 
 /// `blocksim controllability`.
-pub fn controllability_command(
-    model: &Path,
-    set: &[Override],
-    at: &str,
-    inputs: &[String],
-    outputs: &[String],
-    rtol: f64,
-    library: &Library,
-) -> ExitCode {
+pub fn controllability_command(point: &OperatingPoint, rtol: f64, library: &Library) -> ExitCode {
+    let (inputs, outputs) = (&point.inputs, &point.outputs);
     if inputs.is_empty() && outputs.is_empty() {
         return usage_error(
             "controllability needs --inputs (and observability --outputs)".into(),
             Some("e.g. --inputs clutch_torque.out,engine_torque.out".into()),
         );
     }
-    let (sim, lin) = match linearized(model, set, at, inputs, outputs, library) {
+    let (sim, lin) = match linearized(point, library) {
         Ok(l) => (l.simulation, l.linear),
         Err(code) => return code,
     };

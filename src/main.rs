@@ -68,19 +68,8 @@ enum Command {
     /// A, B, C, D over the independent states (the directions locked couplings fix are
     /// projected out), with names and SI units (docs/analysis.md).
     Linearize {
-        model: PathBuf,
-        #[arg(long = "set", value_name = "NAME=VALUE")]
-        set: Vec<Override>,
-        /// Time of the operating point ("1.5 s"): the model runs from its start to there.
-        #[arg(long)]
-        at: String,
-        /// Inputs, comma-separated. An output (`engine_torque.out`) is perturbed for every
-        /// block that reads it; an input port (`clutch.normal_force`) only as its block reads it.
-        #[arg(long, value_delimiter = ',', value_name = "BLOCK.PORT,...")]
-        inputs: Vec<String>,
-        /// Outputs, comma-separated block outputs (`clutch.slip_speed`).
-        #[arg(long, value_delimiter = ',', value_name = "BLOCK.PORT,...")]
-        outputs: Vec<String>,
+        #[command(flatten)]
+        point: analysis_cli::OperatingPoint,
         #[arg(long, value_enum, default_value_t = analysis_cli::MatrixFormat::Csv)]
         format: analysis_cli::MatrixFormat,
         /// Write to this file instead of standard output.
@@ -115,18 +104,8 @@ enum Command {
     /// linearised at a time: rank (orthogonal Krylov staircase, relative tolerance
     /// --rtol), the uncontrollable (unobservable) directions, and the PBH test per mode.
     Controllability {
-        model: PathBuf,
-        #[arg(long = "set", value_name = "NAME=VALUE")]
-        set: Vec<Override>,
-        /// Time of the operating point ("0.1 s").
-        #[arg(long)]
-        at: String,
-        /// Inputs, as for `linearize`.
-        #[arg(long, value_delimiter = ',', value_name = "BLOCK.PORT,...")]
-        inputs: Vec<String>,
-        /// Outputs, as for `linearize`: observability.
-        #[arg(long, value_delimiter = ',', value_name = "BLOCK.PORT,...")]
-        outputs: Vec<String>,
+        #[command(flatten)]
+        point: analysis_cli::OperatingPoint,
         /// A new Krylov direction counts if its part orthogonal to the space so far is
         /// above this fraction of its norm.
         #[arg(long, default_value_t = blocksim_analysis::DEFAULT_RTOL)]
@@ -230,8 +209,8 @@ fn command() -> ExitCode {
             graph_command(&model, &set, format, output.as_deref(), &library)
         }
         Command::Blocks { block_type, markdown } => blocks_command(block_type.as_deref(), markdown, &library),
-        Command::Linearize { model, set, at, inputs, outputs, format, output } => {
-            analysis_cli::linearize_command(&model, &set, &at, &inputs, &outputs, format, output.as_deref(), &library)
+        Command::Linearize { point, format, output } => {
+            analysis_cli::linearize_command(&point, format, output.as_deref(), &library)
         }
         Command::Modes { model, set, at, sweep, csv, svg, max_frequency } => analysis_cli::modes_command(
             &model,
@@ -243,9 +222,7 @@ fn command() -> ExitCode {
             max_frequency,
             &library,
         ),
-        Command::Controllability { model, set, at, inputs, outputs, rtol } => {
-            analysis_cli::controllability_command(&model, &set, &at, &inputs, &outputs, rtol, &library)
-        }
+        Command::Controllability { point, rtol } => analysis_cli::controllability_command(&point, rtol, &library),
         Command::Compare { reference, actual, tolerance, by_row, rtol, atol } => {
             if by_row {
                 compare_command(&reference, &actual, Tolerances { rtol, atol })
