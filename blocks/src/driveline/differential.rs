@@ -2,8 +2,10 @@
 //! of the rotational network.
 
 use blocksim_engine::mechanics::{CouplingDecl, CouplingKind, CouplingState, FlangeDecl, Mechanics};
+
+use super::{flange_with_inertia, member_inertia};
 use blocksim_engine::ports::{Coupling, CouplingSpec, Flange, FlangeSpec, Output, PortDecl};
-use blocksim_engine::{Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec};
+use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError};
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "differential",
@@ -16,13 +18,7 @@ pub const SPEC: BlockSpec = BlockSpec {
         no power. The final drive's reduction is a `final_drive` (or `gear`) on the carrier's \
         flange. Not modelled yet: internal friction (a limited-slip differential is this block \
         with a `dry_clutch` between the half-shafts).",
-    params: &[ParamSpec::optional(
-        "J_carrier",
-        ParamKind::Scalar(Some(Dim::INERTIA)),
-        "0 kg*m^2",
-        "inertia of the carrier (case, crown wheel and pinions on their orbit)",
-    )
-    .bounded(Bound::NonNegative)],
+    params: &[member_inertia("J_carrier", "inertia of the carrier (case, crown wheel and pinions on their orbit)")],
     outputs: &[
         PortDecl::output("torque", "torque delivered to each half-shaft, -lambda").dim(Dim::TORQUE).stage(1),
         PortDecl::output("speed_difference", "w_left - w_right").dim(Dim::ANGULAR_SPEED),
@@ -52,11 +48,7 @@ struct Differential {
 
 fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     let mechanics = Mechanics {
-        flanges: vec![
-            FlangeDecl { inertia_kg_m2: ctx.scalar("J_carrier")?, ..FlangeDecl::new(CARRIER) },
-            FlangeDecl::new(LEFT),
-            FlangeDecl::new(RIGHT),
-        ],
+        flanges: vec![flange_with_inertia(ctx, CARRIER, "J_carrier")?, FlangeDecl::new(LEFT), FlangeDecl::new(RIGHT)],
         couplings: vec![CouplingDecl::over_flanges(BEVEL, CouplingKind::Velocity, &[-2.0, 1.0, 1.0])],
         same_shaft: Vec::new(),
     };

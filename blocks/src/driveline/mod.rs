@@ -4,7 +4,9 @@
 //! compliant and slipping elements apply torques. Angles in rad, speeds in rad/s,
 //! torques in N m.
 
-use blocksim_engine::BlockType;
+use blocksim_engine::mechanics::FlangeDecl;
+use blocksim_engine::ports::Flange;
+use blocksim_engine::{BlockType, Bound, BuildCtx, Dim, ModelError, ParamKind, ParamSpec};
 
 pub mod detent;
 pub mod differential;
@@ -53,6 +55,17 @@ pub const TYPES: &[BlockType] = &[
     vehicle::TYPE,
     dynamometer::TYPE,
 ];
+
+/// An inertia a block puts on one of its flanges (a gear set's member, a converter's
+/// impeller), 0 kg m^2 unless given; read it with [`flange_with_inertia`].
+pub(crate) const fn member_inertia(name: &'static str, doc: &'static str) -> ParamSpec {
+    ParamSpec::optional(name, ParamKind::Scalar(Some(Dim::INERTIA)), "0 kg*m^2", doc).bounded(Bound::NonNegative)
+}
+
+/// Flange `flange` carrying the inertia of parameter `inertia` (a [`member_inertia`]).
+pub(crate) fn flange_with_inertia(ctx: &BuildCtx, flange: Flange, inertia: &str) -> Result<FlangeDecl, ModelError> {
+    Ok(FlangeDecl { inertia_kg_m2: ctx.scalar(inertia)?, ..FlangeDecl::new(flange) })
+}
 
 /// Piecewise-linear interpolation in a table with increasing `xs`, held constant
 /// outside it.

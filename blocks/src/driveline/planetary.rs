@@ -1,7 +1,9 @@
 //! `planetary` and `planetary_double_pinion`: planetary gear sets (sun, ring, planet
 //! carrier), their kinematics one exact constraint of the rotational network.
 
-use blocksim_engine::mechanics::{CouplingDecl, CouplingKind, CouplingState, FlangeDecl, Mechanics};
+use blocksim_engine::mechanics::{CouplingDecl, CouplingKind, CouplingState, Mechanics};
+
+use super::{flange_with_inertia, member_inertia};
 use blocksim_engine::ports::{Coupling, CouplingSpec, Flange, FlangeSpec, Output, PortDecl};
 use blocksim_engine::{Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec};
 
@@ -9,17 +11,9 @@ const PARAMS: &[ParamSpec] = &[
     ParamSpec::required("z_sun", ParamKind::Integer, "teeth on the sun gear").bounded(Bound::AtLeast(1.0)),
     ParamSpec::required("z_ring", ParamKind::Integer, "teeth on the ring gear (more than the sun)")
         .bounded(Bound::AtLeast(1.0)),
-    ParamSpec::optional("J_sun", ParamKind::Scalar(Some(Dim::INERTIA)), "0 kg*m^2", "inertia of the sun gear")
-        .bounded(Bound::NonNegative),
-    ParamSpec::optional("J_ring", ParamKind::Scalar(Some(Dim::INERTIA)), "0 kg*m^2", "inertia of the ring gear")
-        .bounded(Bound::NonNegative),
-    ParamSpec::optional(
-        "J_carrier",
-        ParamKind::Scalar(Some(Dim::INERTIA)),
-        "0 kg*m^2",
-        "inertia of the carrier with the planets on their orbit",
-    )
-    .bounded(Bound::NonNegative),
+    member_inertia("J_sun", "inertia of the sun gear"),
+    member_inertia("J_ring", "inertia of the ring gear"),
+    member_inertia("J_carrier", "inertia of the carrier with the planets on their orbit"),
 ];
 
 pub const SPEC: BlockSpec = BlockSpec {
@@ -115,11 +109,12 @@ fn build(ctx: &BuildCtx, pinions: Pinions) -> Result<Box<dyn Block>, ModelError>
             .with_help("the planets sit between sun and ring: z_ring = z_sun + 2 z_planet for a simple set"));
     }
     let row = pinions.row(z_ring as f64 / z_sun as f64);
-    let member = |flange, inertia: &str| -> Result<FlangeDecl, ModelError> {
-        Ok(FlangeDecl { inertia_kg_m2: ctx.scalar(inertia)?, ..FlangeDecl::new(flange) })
-    };
     let mechanics = Mechanics {
-        flanges: vec![member(SUN, "J_sun")?, member(RING, "J_ring")?, member(CARRIER, "J_carrier")?],
+        flanges: vec![
+            flange_with_inertia(ctx, SUN, "J_sun")?,
+            flange_with_inertia(ctx, RING, "J_ring")?,
+            flange_with_inertia(ctx, CARRIER, "J_carrier")?,
+        ],
         couplings: vec![CouplingDecl::over_flanges(WILLIS, CouplingKind::Velocity, &row)],
         same_shaft: Vec::new(),
     };

@@ -1,7 +1,9 @@
 //! `ravigneaux`: a Ravigneaux compound planetary set (two suns, one ring, one carrier with
 //! short and long planets), its kinematics two exact constraints of the network.
 
-use blocksim_engine::mechanics::{CouplingDecl, CouplingKind, CouplingState, FlangeDecl, Mechanics};
+use blocksim_engine::mechanics::{CouplingDecl, CouplingKind, CouplingState, Mechanics};
+
+use super::{flange_with_inertia, member_inertia};
 use blocksim_engine::ports::{Coupling, CouplingSpec, Flange, FlangeSpec, Output, PortDecl};
 use blocksim_engine::{Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec};
 
@@ -27,29 +29,10 @@ pub const SPEC: BlockSpec = BlockSpec {
             .bounded(Bound::AtLeast(1.0)),
         ParamSpec::required("z_ring", ParamKind::Integer, "teeth on the ring (long planets)")
             .bounded(Bound::AtLeast(1.0)),
-        ParamSpec::optional(
-            "J_sun_small",
-            ParamKind::Scalar(Some(Dim::INERTIA)),
-            "0 kg*m^2",
-            "inertia of the small sun",
-        )
-        .bounded(Bound::NonNegative),
-        ParamSpec::optional(
-            "J_sun_large",
-            ParamKind::Scalar(Some(Dim::INERTIA)),
-            "0 kg*m^2",
-            "inertia of the large sun",
-        )
-        .bounded(Bound::NonNegative),
-        ParamSpec::optional("J_ring", ParamKind::Scalar(Some(Dim::INERTIA)), "0 kg*m^2", "inertia of the ring")
-            .bounded(Bound::NonNegative),
-        ParamSpec::optional(
-            "J_carrier",
-            ParamKind::Scalar(Some(Dim::INERTIA)),
-            "0 kg*m^2",
-            "inertia of the carrier with the planets on their orbit",
-        )
-        .bounded(Bound::NonNegative),
+        member_inertia("J_sun_small", "inertia of the small sun"),
+        member_inertia("J_sun_large", "inertia of the large sun"),
+        member_inertia("J_ring", "inertia of the ring"),
+        member_inertia("J_carrier", "inertia of the carrier with the planets on their orbit"),
     ],
     outputs: &[
         PortDecl::output("sun_small_torque", "torque the set takes from the small sun, lambda_s")
@@ -107,15 +90,12 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     }
     let (k_small, k_large) =
         (z_ring as f64 / ctx.integer("z_sun_small")? as f64, z_ring as f64 / ctx.integer("z_sun_large")? as f64);
-    let member = |flange, inertia: &str| -> Result<FlangeDecl, ModelError> {
-        Ok(FlangeDecl { inertia_kg_m2: ctx.scalar(inertia)?, ..FlangeDecl::new(flange) })
-    };
     let mechanics = Mechanics {
         flanges: vec![
-            member(SUN_SMALL, "J_sun_small")?,
-            member(SUN_LARGE, "J_sun_large")?,
-            member(RING, "J_ring")?,
-            member(CARRIER, "J_carrier")?,
+            flange_with_inertia(ctx, SUN_SMALL, "J_sun_small")?,
+            flange_with_inertia(ctx, SUN_LARGE, "J_sun_large")?,
+            flange_with_inertia(ctx, RING, "J_ring")?,
+            flange_with_inertia(ctx, CARRIER, "J_carrier")?,
         ],
         couplings: vec![
             CouplingDecl::row(

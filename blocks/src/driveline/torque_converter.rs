@@ -1,7 +1,9 @@
 //! `torque_converter`: a hydrodynamic torque converter (impeller, turbine, stator on a
 //! freewheel to the housing) from its characteristic tables.
 
-use blocksim_engine::mechanics::{FlangeDecl, Mechanics};
+use blocksim_engine::mechanics::Mechanics;
+
+use super::{flange_with_inertia, member_inertia};
 use blocksim_engine::ports::{Flange, FlangeSpec, Output, PortDecl};
 use blocksim_engine::{Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec};
 
@@ -47,10 +49,8 @@ pub const SPEC: BlockSpec = BlockSpec {
             "torque ratio TR = T_t / T_p at each speed ratio",
         )
         .bounded(Bound::NonNegative),
-        ParamSpec::optional("J_impeller", ParamKind::Scalar(Some(Dim::INERTIA)), "0 kg*m^2", "impeller inertia")
-            .bounded(Bound::NonNegative),
-        ParamSpec::optional("J_turbine", ParamKind::Scalar(Some(Dim::INERTIA)), "0 kg*m^2", "turbine inertia")
-            .bounded(Bound::NonNegative),
+        member_inertia("J_impeller", "impeller inertia"),
+        member_inertia("J_turbine", "turbine inertia"),
     ],
     outputs: &[
         PortDecl::output("speed_ratio", "nu = w_t / w_p").dim(Dim::DIMENSIONLESS),
@@ -115,8 +115,8 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     }
     let mechanics = Mechanics {
         flanges: vec![
-            FlangeDecl { inertia_kg_m2: ctx.scalar("J_impeller")?, ..FlangeDecl::new(IMPELLER) },
-            FlangeDecl { inertia_kg_m2: ctx.scalar("J_turbine")?, ..FlangeDecl::new(TURBINE) },
+            flange_with_inertia(ctx, IMPELLER, "J_impeller")?,
+            flange_with_inertia(ctx, TURBINE, "J_turbine")?,
         ],
         ..Default::default()
     };
