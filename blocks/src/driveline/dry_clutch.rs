@@ -715,7 +715,7 @@ impl Block for DryClutch {
 
 #[cfg(test)]
 mod tests {
-    use super::super::testing::run;
+    use super::super::testing::{run, two_flywheels};
 
     /// A 2 kg m^2 flywheel braked by `brake` (F = 100 N, n = 1, mu = 0.5, R = 0.1 m: 5 N m),
     /// `locked` at the start or not, with the blocks `extra` and connections `connections`.
@@ -792,30 +792,12 @@ mod tests {
         // flywheels (0.2 kg m^2 at 200 rad/s, 1.5 kg m^2 at 50 rad/s): the slip falls as
         // s0 - n mu R k (1/J1 + 1/J2) (t - t0)^2 / 2 and reaches zero at
         // t0 + sqrt(2 s0 / (n mu R k (1/J1 + 1/J2))) = 0.520084 s.
-        let (_, events) = run(r#"
-            [simulation]
-            stop_time = "1 s"
-            solver = { method = "dopri5", rtol = 1e-10, atol = 1e-12 }
-            [blocks.engine]
-            type = "inertia"
-            J = "0.2 kg*m^2"
-            w0 = "200 rad/s"
-            [blocks.load]
-            type = "inertia"
-            J = "1.5 kg*m^2"
-            w0 = "50 rad/s"
-            [blocks.clutch]
-            type = "dry_clutch"
-            mu_k = 0.3
-            n = 2
-            R = "0.1 m"
-            [blocks.force]
-            type = "ramp"
-            slope = "5000 N/s"
-            start_time = "0.1 s"
-            [connections]
-            c = ["engine.flange -- clutch.flange_a", "clutch.flange_b -- load.flange", "force.out -> clutch.normal_force"]
-        "#);
+        let (_, events) = two_flywheels(
+            "stop_time = \"1 s\"\nsolver = { method = \"dopri5\", rtol = 1e-10, atol = 1e-12 }",
+            "type = \"dry_clutch\"\nmu_k = 0.3\nn = 2\nR = \"0.1 m\"",
+            "[blocks.force]\ntype = \"ramp\"\nslope = \"5000 N/s\"\nstart_time = \"0.1 s\"",
+            "\"force.out -> clutch.normal_force\"",
+        );
         let clutch =
             |prefix: &str| events.iter().find(|e| e.block == "clutch" && e.message.starts_with(prefix)).map(|e| e.t);
         assert_eq!(clutch("slipping"), Some(0.1), "it closes when the force leaves zero: {events:?}");
@@ -869,40 +851,18 @@ mod tests {
     /// (8 interfaces at 0.1 m, a 0.01 m^2 piston against 1 kN, mu 0.10 at 300 K and 0.14 at
     /// 400 K whatever the slip, drag 0.5 N m s/rad) at `pressure` and 350 K.
     fn wet(pressure: &str) -> (blocksim_engine::MemorySink, Vec<blocksim_engine::EventRecord>) {
-        run(&format!(
-            r#"
-            [simulation]
-            stop_time = "1 s"
-            solver = {{ method = "dopri5", rtol = 1e-10, atol = 1e-12 }}
-            output = {{ step = "0.25 s" }}
-            [blocks.engine]
-            type = "inertia"
-            J = "0.2 kg*m^2"
-            w0 = "200 rad/s"
-            [blocks.load]
-            type = "inertia"
-            J = "1.5 kg*m^2"
-            w0 = "50 rad/s"
-            [blocks.clutch]
-            type = "wet_clutch"
-            mu_slip = [0, 100]
-            mu_temperature = ["300 K", "400 K"]
-            mu_table = [[0.10, 0.14], [0.10, 0.14]]
-            R = "0.1 m"
-            piston_area = "0.01 m^2"
-            return_spring = "1 kN"
-            drag = "0.5 N*m*s/rad"
-            [blocks.pressure]
-            type = "constant"
-            value = "{pressure}"
-            [blocks.oil]
-            type = "constant"
-            value = "350 K"
-            [connections]
-            c = ["engine.flange -- clutch.flange_a", "clutch.flange_b -- load.flange",
-                 "pressure.out -> clutch.piston_pressure", "oil.out -> clutch.temperature"]
-            "#
-        ))
+        two_flywheels(
+            "stop_time = \"1 s\"\nsolver = { method = \"dopri5\", rtol = 1e-10, atol = 1e-12 }\n\
+             output = { step = \"0.25 s\" }",
+            "type = \"wet_clutch\"\nmu_slip = [0, 100]\nmu_temperature = [\"300 K\", \"400 K\"]\n\
+             mu_table = [[0.10, 0.14], [0.10, 0.14]]\nR = \"0.1 m\"\npiston_area = \"0.01 m^2\"\n\
+             return_spring = \"1 kN\"\ndrag = \"0.5 N*m*s/rad\"",
+            &format!(
+                "[blocks.pressure]\ntype = \"constant\"\nvalue = \"{pressure}\"\n\
+                 [blocks.oil]\ntype = \"constant\"\nvalue = \"350 K\""
+            ),
+            "\"pressure.out -> clutch.piston_pressure\", \"oil.out -> clutch.temperature\"",
+        )
     }
 
     #[test]

@@ -92,4 +92,26 @@ pub(crate) mod testing {
         result.outcome.as_ref().unwrap_or_else(|e| panic!("{e}"));
         (mem, result.events)
     }
+
+    /// Flywheels `engine` (0.2 kg m^2 at 200 rad/s) and `load` (1.5 kg m^2 at 50 rad/s)
+    /// on the flanges `flange_a` and `flange_b` of the block `clutch` (`clutch` holds the
+    /// lines of its table, its type first), with the `[simulation]` lines `simulation`, the
+    /// further blocks `extra` and the connections `connections` (TOML strings, comma
+    /// separated). Slip 150 rad/s at the start; equal speeds after it locks,
+    /// (0.2 * 200 + 1.5 * 50) / 1.7 rad/s by momentum.
+    pub fn two_flywheels(
+        simulation: &str,
+        clutch: &str,
+        extra: &str,
+        connections: &str,
+    ) -> (MemorySink, Vec<blocksim_engine::EventRecord>) {
+        run(&format!(
+            "[simulation]\n{simulation}\n\
+             [blocks.engine]\ntype = \"inertia\"\nJ = \"0.2 kg*m^2\"\nw0 = \"200 rad/s\"\n\
+             [blocks.load]\ntype = \"inertia\"\nJ = \"1.5 kg*m^2\"\nw0 = \"50 rad/s\"\n\
+             [blocks.clutch]\n{clutch}\n{extra}\n\
+             [connections]\n\
+             c = [\"engine.flange -- clutch.flange_a\", \"clutch.flange_b -- load.flange\", {connections}]\n"
+        ))
+    }
 }

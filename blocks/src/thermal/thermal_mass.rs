@@ -83,6 +83,7 @@ impl Block for ThermalMass {
 
 #[cfg(test)]
 mod tests {
+    use crate::driveline::testing::two_flywheels;
     use blocksim_engine::{MemorySink, Simulation};
 
     fn run(model: &str) -> MemorySink {
@@ -100,34 +101,13 @@ mod tests {
         // clutch until it locks: momentum conserved, so the clutch turns
         // KE_0 - KE_end = 5875 J - 1.7 (115 / 1.7)^2 / 2 J into heat, which a 500 J/K pack
         // without cooling keeps.
-        let memory = run(r#"
-            [simulation]
-            stop_time = "2 s"
-            solver = { method = "dopri5", rtol = 1e-10, atol = 1e-10 }
-            [blocks.engine]
-            type = "inertia"
-            J = "0.2 kg*m^2"
-            w0 = "200 rad/s"
-            [blocks.load]
-            type = "inertia"
-            J = "1.5 kg*m^2"
-            w0 = "50 rad/s"
-            [blocks.clutch]
-            type = "dry_clutch"
-            mu_k = 0.3
-            n = 2
-            R = "0.1 m"
-            [blocks.force]
-            type = "constant"
-            value = "2 kN"
-            [blocks.pack]
-            type = "thermal_mass"
-            C = "500 J/K"
-            cooling = false
-            [connections]
-            c = ["engine.flange -- clutch.flange_a", "clutch.flange_b -- load.flange", "force.out -> clutch.normal_force",
-                 "clutch.power_loss -> pack.heat_in"]
-        "#);
+        let (memory, _) = two_flywheels(
+            "stop_time = \"2 s\"\nsolver = { method = \"dopri5\", rtol = 1e-10, atol = 1e-10 }",
+            "type = \"dry_clutch\"\nmu_k = 0.3\nn = 2\nR = \"0.1 m\"",
+            "[blocks.force]\ntype = \"constant\"\nvalue = \"2 kN\"\n\
+             [blocks.pack]\ntype = \"thermal_mass\"\nC = \"500 J/K\"\ncooling = false",
+            "\"force.out -> clutch.normal_force\", \"clutch.power_loss -> pack.heat_in\"",
+        );
         let kinetic_start = 0.5 * 0.2 * 200.0 * 200.0 + 0.5 * 1.5 * 50.0 * 50.0;
         let w_end = (0.2 * 200.0 + 1.5 * 50.0) / 1.7;
         let heat = kinetic_start - 0.5 * 1.7 * w_end * w_end;
