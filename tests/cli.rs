@@ -110,6 +110,27 @@ fn unreadable_data_file() {
     expect_error("datafile", &text, "\"no_such.csv\"", &["no_such.csv"]);
 }
 
+/// The shipped drivelines' cycles of blocks (a driver reading the vehicle's speed and
+/// braking it, a shift fork reading its sleeve's position and pushing it, a shift
+/// controller reading the lagged engine torque and cutting the throttle) are no cycles of
+/// signals: `blocksim check` shows no algebraic loop, and the blocks evaluated twice.
+#[test]
+fn block_cycles_without_signal_cycles_are_no_algebraic_loops() {
+    for (model, twice) in [
+        ("models/amt4_us06.toml", ["vehicle#2", "unit12/sync#2", "engine#2"]),
+        ("models/truck14.toml", ["u12/sync#2", "red/sync#2", "engine#2"]),
+    ] {
+        let out = blocksim(&["check", common::model_path(model).to_str().unwrap()]);
+        let text = stdout(&out);
+        assert!(out.status.success(), "{}", stderr(&out));
+        assert!(!text.contains("algebraic loop"), "{model}:\n{text}");
+        let order = text.lines().find(|l| l.starts_with("evaluation order:")).expect("an evaluation order");
+        for name in twice {
+            assert!(order.contains(&format!(" {name} ")), "{model}: no {name} in {order}");
+        }
+    }
+}
+
 #[test]
 fn algebraic_loop_is_shown_and_solved() {
     // y = c - k y through a sum and a gain: y = c / (1 + k) = 1 / 3.

@@ -527,6 +527,23 @@ pub trait Block: Send + dyn_clone::DynClone {
         None
     }
 
+    /// Which feedthrough inputs each output reads (one list of input indices per output of
+    /// `ports`, its [`Block::ports`] with the network's appended; see
+    /// [`Ports::output_reads`]), where the block knows better than its port stages say (the
+    /// default, `None`: the inputs of [`Block::dependencies`] if declared, else every
+    /// feedthrough input of the output's stage or lower). Read once, when the system is
+    /// compiled, for the evaluation order: a cycle of connections through blocks none of
+    /// whose outputs on it read the input on it (a vehicle's speed goes to the driver,
+    /// whose brake comes back to the vehicle's wheel torque, not to its speed) is no
+    /// algebraic loop, and the engine evaluates such a block more than once instead of
+    /// solving for a torn signal. It must hold in every mode; indices of inputs that are
+    /// not feedthrough, or of a later stage, are ignored. Declared lists are checked
+    /// against perturbed inputs in the blocks' tests.
+    fn output_reads(&self, ports: &Ports) -> Option<Vec<Vec<usize>>> {
+        let _ = ports;
+        None
+    }
+
     /// Whether the block has modes that [`EventCause::ModeCheck`] may change. Read once,
     /// when the system is compiled. Blocks that return `true` get mode checks at the start
     /// and at every event instant after its events, in data-flow order, repeated until no

@@ -516,6 +516,17 @@ impl Ports {
         self
     }
 
+    /// For [`crate::Block::output_reads`]: every output reads every input, except those
+    /// listed in `narrower`, which read only the inputs given with them.
+    pub fn output_reads(&self, narrower: &[(Output, &[Input])]) -> Vec<Vec<usize>> {
+        let every: Vec<usize> = (0..self.inputs.len()).collect();
+        let mut reads = vec![every; self.outputs.len()];
+        for (output, inputs) in narrower {
+            reads[output.0] = inputs.iter().map(|i| i.0).collect();
+        }
+        reads
+    }
+
     /// The same ports with input `input`'s direct feedthrough set to `feedthrough` (a
     /// controller without a proportional term does not pass its input through).
     pub fn with_feedthrough(mut self, input: Input, feedthrough: bool) -> Self {
@@ -524,8 +535,9 @@ impl Ports {
     }
 
     /// Append the internal ports that link a mechanical block with these flanges and
-    /// couplings to the rotational network, in the layout of [`Flange::named`].
-    pub(crate) fn append_network(&mut self, mechanics: &crate::mechanics::Mechanics) {
+    /// couplings to the rotational network, in the layout of [`Flange::named`], as the
+    /// compiler does (public for the blocks' unit tests).
+    pub fn append_network(&mut self, mechanics: &crate::mechanics::Mechanics) {
         for f in &mechanics.flanges {
             self.inputs.push(Port::input(format!("@{}.phi", f.name), true).with_dim(Some(Dim::ANGLE)).internal());
             self.inputs.push(Port::input(format!("@{}.w", f.name), true).with_dim(Some(Dim::ANGULAR_SPEED)).internal());

@@ -3,7 +3,9 @@
 
 use blocksim_engine::mechanics::{FlangeDecl, Mechanics};
 use blocksim_engine::ports::{Flange, FlangeSpec, Input, Output, PortDecl};
-use blocksim_engine::{Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec};
+use blocksim_engine::{
+    Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Ports,
+};
 
 use crate::lookup::lookup_2d::Map;
 
@@ -196,6 +198,15 @@ impl Block for Engine {
         }
     }
 
+    fn output_reads(&self, ports: &Ports) -> Option<Vec<Vec<usize>>> {
+        // With the lag, the delivered torque is a state: a controller that reads it and
+        // sets the throttle (a shift's torque cut) closes no algebraic loop.
+        self.lagged().then(|| {
+            let speed: &[Input] = &[FLANGE.speed()];
+            ports.output_reads(&[(TORQUE, &[]), (SPEED, speed), (POWER, speed), (FLANGE.torque(), &[])])
+        })
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         let demand = self.demand(ctx.u);
         let torque = if self.lagged() { ctx.x[0] } else { demand };
@@ -227,6 +238,19 @@ mod tests {
 
     fn exact(x: f64, w: f64) -> f64 {
         100.0 + 1000.0 * x + 2.0 * w - x * w
+    }
+
+    #[test]
+    fn with_a_lag_outputs_read_what_they_declare() {
+        let lagged =
+            build_block(&TYPE, &format!("{MAP}\ntau = \"0.1 s\"\nidle_speed = \"80 rad/s\"\nidle_gain = \"2 N*m*s\""))
+                .unwrap();
+        for (throttle, speed) in [(0.3, 50.0), (0.9, 250.0)] {
+            super::super::testing::assert_output_reads_hold(lagged.as_ref(), &SPEC, &[420.0], &[throttle, 0.0, speed]);
+        }
+        // Without one, the torque is the demand: every output reads the throttle.
+        let direct = build_block(&TYPE, MAP).unwrap();
+        assert!(direct.output_reads(&super::super::testing::full_ports(direct.as_ref(), &SPEC)).is_none());
     }
 
     fn torque(b: &dyn Block, throttle: f64, speed: f64) -> f64 {

@@ -80,8 +80,52 @@ pub(crate) fn interpolate(xs: &[f64], ys: &[f64], x: f64) -> f64 {
 
 #[cfg(test)]
 pub(crate) mod testing {
-    //! Running small driveline models from TOML text in unit tests.
-    use blocksim_engine::{MemorySink, Sink};
+    //! Running small driveline models from TOML text in unit tests, and checking what a
+    //! block declares of itself.
+    use blocksim_engine::{Block, BlockSpec, Ctx, MemorySink, Ports, Sink};
+
+    /// The ports the compiler gives `block`: its own, then those of its flanges and
+    /// couplings.
+    pub fn full_ports(block: &dyn Block, spec: &BlockSpec) -> Ports {
+        let mut ports = block.ports(spec);
+        if let Some(mechanics) = block.mechanics() {
+            ports.append_network(&mechanics);
+        }
+        ports
+    }
+
+    /// Checks `block`'s [`Block::output_reads`] at states `x` and inputs `u` in its
+    /// current mode: every output keeps its value, bit for bit, when an input its list
+    /// leaves out changes (each input in turn, to a different value of either sign).
+    pub fn assert_output_reads_hold(block: &dyn Block, spec: &BlockSpec, x: &[f64], u: &[f64]) {
+        let ports = full_ports(block, spec);
+        let reads = block.output_reads(&ports).expect("the block declares what its outputs read");
+        assert_eq!(reads.len(), ports.outputs.len());
+        let outputs = |u: &[f64]| {
+            let mut y = vec![0.0; ports.outputs.len()];
+            block.outputs(&Ctx { t: 0.0, x, u }, &mut y);
+            y
+        };
+        let base = outputs(u);
+        for (i, input) in ports.inputs.iter().enumerate() {
+            for changed in [1.5 * u[i] + 7.25, -3.0 * u[i] - 11.5] {
+                let mut moved = u.to_vec();
+                moved[i] = changed;
+                let y = outputs(&moved);
+                for (o, output) in ports.outputs.iter().enumerate().filter(|(o, _)| !reads[*o].contains(&i)) {
+                    assert_eq!(
+                        y[o].to_bits(),
+                        base[o].to_bits(),
+                        "output `{}` changes with input `{}`, which it does not declare ({} -> {})",
+                        output.name,
+                        input.name,
+                        base[o],
+                        y[o]
+                    );
+                }
+            }
+        }
+    }
 
     /// Run `toml` (a whole model) and return the memory sink and the event log.
     pub fn run(toml: &str) -> (MemorySink, Vec<blocksim_engine::EventRecord>) {

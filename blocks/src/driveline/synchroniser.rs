@@ -9,7 +9,7 @@ use blocksim_engine::ports::{
 };
 use blocksim_engine::{
     Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, Direction, EventCause, EventCtx, ModelError, ParamKind,
-    ParamSpec, SignalUnit,
+    ParamSpec, Ports, SignalUnit,
 };
 
 use super::detent::{detent_force, DetentLaw, DetentParams};
@@ -518,6 +518,21 @@ impl Block for Synchroniser {
         x0[1] = 0.0;
     }
 
+    fn output_reads(&self, ports: &Ports) -> Option<Vec<Vec<usize>>> {
+        // The sleeve's position, velocity and phase come from its states and mode: a shift
+        // fork that reads them and pushes the sleeve closes no algebraic loop.
+        let (shaft, left, right) = (SHAFT.speed(), GEAR_LEFT.speed(), GEAR_RIGHT.speed());
+        Some(ports.output_reads(&[
+            (POSITION, &[]),
+            (VELOCITY, &[]),
+            (PHASE, &[]),
+            (SIDE, &[]),
+            (SLIP_LEFT, &[shaft, left]),
+            (SLIP_RIGHT, &[shaft, right]),
+            (DETENT_FORCE, &[]),
+        ]))
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         let force = ctx.u[FORCE];
         let (phase, side) = self.phase_code();
@@ -709,7 +724,7 @@ impl Synchroniser {
 
 #[cfg(test)]
 mod tests {
-    use super::super::testing::run;
+    use super::super::testing::{assert_output_reads_hold, run};
     use super::*;
     use blocksim_engine::library::build_block;
     use blocksim_engine::ModelErrorKind;
@@ -866,6 +881,39 @@ mod tests {
             "x_ring = \"2 mm\"\nx_dog = \"5 mm\"\nR = \"50 mm\"\ndetent_F_y = \"50 N\"\ndetent_travel = 0\ndetent_contact = 0",
         )
         .unwrap_or_else(|e| panic!("{}", e.message));
+    }
+
+    #[test]
+    fn outputs_read_what_they_declare_in_every_phase() {
+        let mut block = build_block(&TYPE, "x_ring = \"2 mm\"\nx_dog = \"5 mm\"\nR = \"50 mm\"")
+            .unwrap_or_else(|e| panic!("{}", e.message));
+        let slots = SPEC.slots();
+        let mut phases = std::collections::BTreeSet::new();
+        // Mode checks at these sleeve positions, forces and slips bring it to each phase.
+        for (x, force, slip) in [
+            (0.0, 0.0, 10.0),
+            (2e-3, 100.0, 10.0),
+            (3e-3, 100.0, 0.0),
+            (5e-3, 100.0, 0.0),
+            (-2e-3, -100.0, -10.0),
+            (-5e-3, -100.0, 0.0),
+        ] {
+            let mut u = vec![0.0; slots.inputs];
+            u[FORCE] = force;
+            u[SHAFT.speed()] = 100.0;
+            u[GEAR_LEFT.speed()] = 100.0 - slip;
+            u[GEAR_RIGHT.speed()] = 100.0 - slip;
+            u[DOG_LEFT.torque()] = 30.0;
+            u[DOG_RIGHT.torque()] = -20.0;
+            let mut states = [x, 0.0];
+            let mut messages = Vec::new();
+            block.on_event(&mut EventCtx::new(0.0, EventCause::ModeCheck, &mut states, &u, &mut messages));
+            let mut y = vec![0.0; slots.outputs];
+            block.outputs(&Ctx { t: 0.0, x: &states, u: &u }, &mut y);
+            phases.insert(y[PHASE] as i64);
+            assert_output_reads_hold(block.as_ref(), &SPEC, &states, &u);
+        }
+        assert!(phases.len() >= 3, "phases reached: {phases:?}");
     }
 
     #[test]

@@ -281,6 +281,13 @@ impl Block for Vehicle {
         vec!["distance".into()]
     }
 
+    fn output_reads(&self, ports: &Ports) -> Option<Vec<Vec<usize>>> {
+        // A driver reads the speed and brakes: the brake reaches the wheel torque and the
+        // losses, not the speed, so the two close no algebraic loop.
+        let speed: &[Input] = &[WHEEL.speed()];
+        Some(ports.output_reads(&[(SPEED, speed), (DISTANCE, &[]), (ROAD_LOAD, &[WHEEL.speed(), GRADE]), (MODE, &[])]))
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         let w = self.speed(ctx.u);
         let load = self.road_load(ctx.u);
@@ -358,7 +365,25 @@ impl Block for Vehicle {
 
 #[cfg(test)]
 mod tests {
-    use super::super::testing::run;
+    use super::super::testing::{assert_output_reads_hold, full_ports, run};
+    use super::*;
+    use blocksim_engine::library::build_block;
+
+    #[test]
+    fn outputs_read_what_they_declare_rolling_either_way_and_stopped() {
+        for (v0, grade) in [("20 m/s", "false"), ("-3 m/s", "true"), ("0 m/s", "false"), ("0 m/s", "true")] {
+            let params = format!(
+                "r = \"0.3 m\"\nm = \"1400 kg\"\nC_d = 0.3\nA = \"2 m^2\"\nv0 = \"{v0}\"\ngrade_input = {grade}"
+            );
+            let block = build_block(&TYPE, &params).unwrap_or_else(|e| panic!("{}", e.message));
+            let mut u = vec![0.0; full_ports(block.as_ref(), &SPEC).inputs.len()];
+            u[BRAKE] = 300.0;
+            u[GRADE] = 0.05;
+            u[WHEEL.speed()] = 12.0;
+            u[STANDSTILL.torque()] = 40.0;
+            assert_output_reads_hold(block.as_ref(), &SPEC, &[5.0], &u);
+        }
+    }
 
     const G: f64 = 9.81;
 

@@ -5,6 +5,16 @@
 //!
 //! A block whose ports have several stages ([`crate::block::Port::stage`]) is one node
 //! per stage, each depending on the one before; the order then names it once per stage.
+//!
+//! A cycle of block nodes need not be a cycle of signals: a vehicle's speed goes to a
+//! driver whose brake torque comes back into the vehicle, but only into its wheel torque,
+//! not its speed. Such a component is ordered by its outputs
+//! ([`crate::block::Block::output_reads`]): each output after the outputs that feed the
+//! inputs it reads, and a block evaluated once per run of its outputs in that order (the
+//! vehicle, the driver, the vehicle again), with nothing torn and nothing to solve for.
+//! Only a cycle of outputs is an algebraic loop.
+
+use std::collections::{BTreeMap, BTreeSet};
 
 use petgraph::algo::{kosaraju_scc, tarjan_scc, toposort};
 use petgraph::graph::{DiGraph, NodeIndex};
@@ -24,6 +34,16 @@ pub struct Edge {
     pub from_stage: u8,
     /// Stage of the target input.
     pub to_stage: u8,
+}
+
+/// One output of a block as the ordering of a cycle sees it: its stage and the inputs (by
+/// index among the block's) that it reads.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct OutputReads {
+    /// Its stage ([`crate::block::Port::stage`]).
+    pub stage: u8,
+    /// The feedthrough inputs it reads.
+    pub inputs: Vec<usize>,
 }
 
 /// Marks the edge from one stage of a block to its next: never torn.
@@ -51,8 +71,13 @@ pub struct Plan {
 /// The evaluation plan: components of the feedthrough graph in topological order; a
 /// component with a cycle becomes a loop whose back edges (of a depth-first search, so
 /// that removing them leaves it acyclic) are torn. `stages[b]` is the number of stages of
-/// block `b` (1 for most).
-pub fn evaluation_plan(stages: &[u8], feedthrough_edges: &[Edge]) -> Plan {
+/// block `b` (1 for most); `reads_of(b)` what block `b`'s outputs read, asked only for the
+/// blocks of a cycle (see the module doc).
+pub fn evaluation_plan(
+    stages: &[u8],
+    feedthrough_edges: &[Edge],
+    reads_of: &dyn Fn(usize) -> Vec<OutputReads>,
+) -> Plan {
     let mut g: DiGraph<usize, Edge> = DiGraph::with_capacity(stages.len(), feedthrough_edges.len());
     // first[b]: the node of stage 0 of block b; its later stages follow it.
     let mut first = Vec::with_capacity(stages.len());
@@ -89,6 +114,10 @@ pub fn evaluation_plan(stages: &[u8], feedthrough_edges: &[Edge]) -> Plan {
             continue;
         }
         scc.sort_by_key(|n| g[*n]);
+        if let Some(passes) = order_by_outputs(&g, &scc, &first, stages, reads_of) {
+            plan.order.extend(passes);
+            continue;
+        }
         let torn = back_edges(&g, &scc);
         let start = plan.order.len();
         plan.order.extend(order_without(&g, &scc, &torn));
@@ -124,6 +153,86 @@ pub fn data_flow_order(connections: &[(usize, usize)], order: &[usize]) -> Vec<u
         flow.extend(scc.into_iter().map(|n| n.index()));
     }
     flow
+}
+
+/// The evaluation of a cyclic component `scc` (block nodes sorted by block; `first[b]` the
+/// node of block b's stage 0) output by output, if its outputs form no cycle: the blocks
+/// in the order their outputs can be computed, a block once per run of its outputs, and
+/// each block last after all of its inputs from the component are current (so that its
+/// final evaluation, where a sampled block latches, sees them all). Kahn's algorithm,
+/// staying with the block it is at while that has outputs ready and going on with the
+/// lowest-numbered block that has otherwise, keeps the runs few and the order
+/// deterministic. `None` for a true algebraic loop.
+fn order_by_outputs(
+    g: &DiGraph<usize, Edge>,
+    scc: &[NodeIndex],
+    first: &[NodeIndex],
+    stages: &[u8],
+    reads_of: &dyn Fn(usize) -> Vec<OutputReads>,
+) -> Option<Vec<usize>> {
+    /// Stands for "the block with all its inputs": ordered after every source of them.
+    const COMPLETE: usize = usize::MAX;
+    let stage_of = |n: NodeIndex| n.index() - first[g[n]].index();
+    let in_component: BTreeSet<NodeIndex> = scc.iter().copied().collect();
+    let mut reads: BTreeMap<usize, Vec<OutputReads>> = BTreeMap::new();
+    // The component's outputs: those of its blocks whose stage's node is in it (later
+    // stages clamped to the last node, as the graph has them), and one COMPLETE each.
+    let mut outputs: Vec<(usize, usize)> = Vec::new();
+    for &n in scc {
+        let b = g[n];
+        let last = usize::from(stages[b].max(1) - 1);
+        let mut new_block = false;
+        let block_reads = reads.entry(b).or_insert_with(|| {
+            new_block = true;
+            reads_of(b)
+        });
+        for (o, r) in block_reads.iter().enumerate() {
+            if usize::from(r.stage).min(last) == stage_of(n) {
+                outputs.push((b, o));
+            }
+        }
+        if new_block {
+            outputs.push((b, COMPLETE));
+        }
+    }
+    let index_of: BTreeMap<(usize, usize), usize> = outputs.iter().enumerate().map(|(k, &p)| (p, k)).collect();
+    // Source output -> each output of the target that reads the connection's input.
+    let mut successors: Vec<Vec<usize>> = vec![Vec::new(); outputs.len()];
+    let mut pending = vec![0usize; outputs.len()];
+    for &n in scc {
+        for e in g.edges_directed(n, petgraph::Direction::Incoming) {
+            let edge = e.weight();
+            if edge.to_port == STAGE_EDGE || !in_component.contains(&petgraph::visit::EdgeRef::source(&e)) {
+                continue;
+            }
+            let Some(&from) = index_of.get(&(edge.from_block, edge.from_port)) else { continue };
+            let readers = reads[&edge.to_block].iter().enumerate().filter(|(_, r)| r.inputs.contains(&edge.to_port));
+            for to in readers.map(|(o, _)| o).chain([COMPLETE]).filter_map(|o| index_of.get(&(edge.to_block, o))) {
+                successors[from].push(*to);
+                pending[*to] += 1;
+            }
+        }
+    }
+    let mut ready: BTreeSet<(usize, usize)> =
+        (0..outputs.len()).filter(|&k| pending[k] == 0).map(|k| outputs[k]).collect();
+    let mut passes: Vec<usize> = Vec::new();
+    let mut done = 0;
+    loop {
+        let same_block = passes.last().and_then(|&b| ready.range((b, 0)..=(b, COMPLETE)).next().copied());
+        let Some(next) = same_block.or_else(|| ready.first().copied()) else { break };
+        ready.remove(&next);
+        done += 1;
+        if passes.last() != Some(&next.0) {
+            passes.push(next.0);
+        }
+        for &to in &successors[index_of[&next]] {
+            pending[to] -= 1;
+            if pending[to] == 0 {
+                ready.insert(outputs[to]);
+            }
+        }
+    }
+    (done == outputs.len()).then_some(passes)
 }
 
 /// Back edges of a depth-first search restricted to `scc`.
@@ -212,6 +321,11 @@ fn order_without(g: &DiGraph<usize, Edge>, scc: &[NodeIndex], torn: &[Edge]) -> 
 mod tests {
     use super::*;
 
+    /// Two outputs of stage 0, each reading inputs 0 and 1.
+    fn reads_everything(_block: usize) -> Vec<OutputReads> {
+        vec![OutputReads { stage: 0, inputs: vec![0, 1] }; 2]
+    }
+
     fn e(a: usize, b: usize) -> Edge {
         Edge { from_block: a, from_port: 0, to_block: b, to_port: 0, from_stage: 0, to_stage: 0 }
     }
@@ -227,7 +341,7 @@ mod tests {
 
     #[test]
     fn sorts_a_chain() {
-        let plan = evaluation_plan(&[1; 3], &[e(2, 1), e(1, 0)]);
+        let plan = evaluation_plan(&[1; 3], &[e(2, 1), e(1, 0)], &reads_everything);
         assert_eq!(plan.order, vec![2, 1, 0]);
         assert!(plan.loops.is_empty());
     }
@@ -235,7 +349,7 @@ mod tests {
     #[test]
     fn plans_loops_with_torn_edges() {
         // 0 -> 1 -> 2 -> 1 (loop of 1 and 2), 2 -> 3
-        let plan = evaluation_plan(&[1; 4], &[e(0, 1), e(1, 2), e(2, 1), e(2, 3)]);
+        let plan = evaluation_plan(&[1; 4], &[e(0, 1), e(1, 2), e(2, 1), e(2, 3)], &reads_everything);
         assert_eq!(plan.order.len(), 4);
         assert_eq!(plan.order[0], 0);
         assert_eq!(*plan.order.last().unwrap(), 3);
@@ -255,7 +369,7 @@ mod tests {
 
     #[test]
     fn a_self_loop_is_a_loop() {
-        let plan = evaluation_plan(&[1], &[e(0, 0)]);
+        let plan = evaluation_plan(&[1], &[e(0, 0)], &reads_everything);
         assert_eq!(plan.loops.len(), 1);
         assert_eq!(plan.loops[0].torn.len(), 1);
     }
@@ -266,7 +380,7 @@ mod tests {
         // back into stage 1 of block 0. Per block this is a cycle; per stage it is not.
         let out = Edge { from_block: 0, from_port: 0, to_block: 1, to_port: 0, from_stage: 0, to_stage: 0 };
         let back = Edge { from_block: 1, from_port: 0, to_block: 0, to_port: 1, from_stage: 0, to_stage: 1 };
-        let plan = evaluation_plan(&[2, 1], &[out, back]);
+        let plan = evaluation_plan(&[2, 1], &[out, back], &reads_everything);
         assert!(plan.loops.is_empty());
         assert_eq!(plan.order, vec![0, 1, 0]);
     }
@@ -276,9 +390,60 @@ mod tests {
         // Stage 1 of block 0 feeds block 1, which feeds stage 0 of block 0: a real loop.
         let out = Edge { from_block: 0, from_port: 1, to_block: 1, to_port: 0, from_stage: 1, to_stage: 0 };
         let back = Edge { from_block: 1, from_port: 0, to_block: 0, to_port: 0, from_stage: 0, to_stage: 0 };
-        let plan = evaluation_plan(&[2, 1], &[back, out]);
+        // Block 0: output 0 of stage 0 reads input 0, output 1 of stage 1 reads both.
+        let reads = |b: usize| match b {
+            0 => vec![OutputReads { stage: 0, inputs: vec![0] }, OutputReads { stage: 1, inputs: vec![0, 1] }],
+            _ => vec![OutputReads { stage: 0, inputs: vec![0] }],
+        };
+        let plan = evaluation_plan(&[2, 1], &[back, out], &reads);
         assert_eq!(plan.loops.len(), 1);
         assert!(plan.loops[0].torn.iter().all(|t| t.to_port != STAGE_EDGE));
         assert_eq!(plan.order.len(), 3);
+    }
+
+    /// A vehicle (block 0: output 0 its speed, reading nothing; output 1 its wheel torque,
+    /// reading input 0, the brake) and a driver (block 1: its brake, output 0, reads its
+    /// input 0, the speed): a cycle of blocks, not of signals.
+    fn vehicle_and_driver(block: usize) -> Vec<OutputReads> {
+        match block {
+            0 => vec![OutputReads { stage: 0, inputs: vec![] }, OutputReads { stage: 0, inputs: vec![0] }],
+            _ => vec![OutputReads { stage: 0, inputs: vec![0] }],
+        }
+    }
+
+    #[test]
+    fn a_block_cycle_without_a_signal_cycle_is_evaluated_in_passes() {
+        let speed = Edge { from_block: 0, from_port: 0, to_block: 1, to_port: 0, from_stage: 0, to_stage: 0 };
+        let brake = Edge { from_block: 1, from_port: 0, to_block: 0, to_port: 0, from_stage: 0, to_stage: 0 };
+        // And a consumer (block 2) of the wheel torque.
+        let torque = Edge { from_block: 0, from_port: 1, to_block: 2, to_port: 0, from_stage: 0, to_stage: 0 };
+        let plan = evaluation_plan(&[1; 3], &[speed, brake, torque], &vehicle_and_driver);
+        assert!(plan.loops.is_empty(), "{:?}", plan.loops);
+        assert_eq!(plan.order, vec![0, 1, 0, 2]);
+    }
+
+    #[test]
+    fn a_signal_cycle_is_still_a_loop() {
+        // The driver reads the wheel torque (output 1), which reads the brake: a cycle.
+        let torque = Edge { from_block: 0, from_port: 1, to_block: 1, to_port: 0, from_stage: 0, to_stage: 0 };
+        let brake = Edge { from_block: 1, from_port: 0, to_block: 0, to_port: 0, from_stage: 0, to_stage: 0 };
+        let plan = evaluation_plan(&[1; 2], &[torque, brake], &vehicle_and_driver);
+        assert_eq!(plan.loops.len(), 1);
+        assert_eq!(plan.order.len(), 2);
+    }
+
+    #[test]
+    fn a_block_is_evaluated_last_after_all_its_inputs() {
+        // As the vehicle and driver, with a second input of the vehicle (input 1, read by
+        // no output: only its derivatives) fed by the driver's second output.
+        let reads = |block: usize| match block {
+            0 => vec![OutputReads { stage: 0, inputs: vec![] }],
+            _ => vec![OutputReads { stage: 0, inputs: vec![0] }, OutputReads { stage: 0, inputs: vec![0] }],
+        };
+        let speed = Edge { from_block: 0, from_port: 0, to_block: 1, to_port: 0, from_stage: 0, to_stage: 0 };
+        let back = Edge { from_block: 1, from_port: 1, to_block: 0, to_port: 1, from_stage: 0, to_stage: 0 };
+        let plan = evaluation_plan(&[1; 2], &[speed, back], &reads);
+        assert!(plan.loops.is_empty());
+        assert_eq!(plan.order, vec![0, 1, 0]);
     }
 }

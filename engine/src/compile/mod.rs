@@ -115,6 +115,7 @@ fn compile_reusing(model: &FlatModel, library: &Library, previous: Option<&Syste
             sample_time: block.sample_time(),
             wants_major_steps: block.wants_major_steps(),
             dependencies: block.dependencies(),
+            output_reads: block.output_reads(&ports),
             ports,
         };
         n_states += ns;
@@ -226,7 +227,7 @@ fn compile_reusing(model: &FlatModel, library: &Library, previous: Option<&Syste
         .iter()
         .map(|b| b.ports.inputs.iter().chain(&b.ports.outputs).map(|p| p.stage).max().unwrap_or(0) + 1)
         .collect();
-    let plan = graph::evaluation_plan(&stages, &edges);
+    let plan = graph::evaluation_plan(&stages, &edges, &|b| infos[b].reads_of_outputs());
     // Each torn connection gets a signal slot of its own that holds Newton's guess; the
     // torn input reads the guess instead of its source.
     let mut loops = Vec::new();
@@ -384,6 +385,7 @@ fn attach_network(
         sample_time: None,
         wants_major_steps: false,
         dependencies: net.dependencies(),
+        output_reads: None,
         ports,
     };
     counts.states += ns;

@@ -119,7 +119,8 @@ impl System {
 /// states and, through its feedthrough inputs, on what those depend on; a block's
 /// derivatives on its own states and everything any of its inputs depends on. A block
 /// that declares finer [`Dependencies`] (the rotational network: each shaft's acceleration
-/// reads only the torques on its rigidly coupled group) is taken at its word.
+/// reads only the torques on its rigidly coupled group), or what its outputs read
+/// ([`crate::block::Block::output_reads`]), is taken at its word.
 pub(super) fn state_dependencies(
     info: &[BlockInfo],
     order: &[usize],
@@ -150,6 +151,18 @@ pub(super) fn state_dependencies(
             if let Some(dependencies) = &bi.dependencies {
                 for (slot, reads) in bi.outputs.clone().zip(&dependencies.outputs) {
                     let deps = reads_deps(bi, reads, &signal_deps);
+                    if signal_deps[slot].len() != deps.len() {
+                        grew = true;
+                        signal_deps[slot] = deps;
+                    }
+                }
+                continue;
+            }
+            if bi.output_reads.is_some() {
+                // Each output its block's states and the inputs it reads.
+                for (slot, output) in bi.outputs.clone().zip(bi.reads_of_outputs()) {
+                    let reads = Reads { states: (0..bi.states.len()).collect(), inputs: output.inputs };
+                    let deps = reads_deps(bi, &reads, &signal_deps);
                     if signal_deps[slot].len() != deps.len() {
                         grew = true;
                         signal_deps[slot] = deps;

@@ -54,6 +54,8 @@ pub struct BlockInfo {
     pub wants_major_steps: bool,
     /// [`Block::dependencies`], read when compiled.
     pub dependencies: Option<crate::block::Dependencies>,
+    /// [`Block::output_reads`], read when compiled.
+    pub output_reads: Option<Vec<Vec<usize>>>,
 }
 
 impl BlockInfo {
@@ -74,6 +76,7 @@ impl BlockInfo {
             sample_time,
             wants_major_steps,
             dependencies,
+            output_reads,
         } = self;
         *name == other.name
             && *type_name == other.type_name
@@ -88,6 +91,30 @@ impl BlockInfo {
             && *sample_time == other.sample_time
             && *wants_major_steps == other.wants_major_steps
             && *dependencies == other.dependencies
+            && *output_reads == other.output_reads
+    }
+
+    /// The feedthrough inputs each output reads, of the output's stage or lower: as
+    /// [`Block::output_reads`] or [`Block::dependencies`] declare, else all of them.
+    pub(crate) fn reads_of_outputs(&self) -> Vec<crate::compile::graph::OutputReads> {
+        let inputs = &self.ports.inputs;
+        let declared = self
+            .output_reads
+            .clone()
+            .or_else(|| self.dependencies.as_ref().map(|d| d.outputs.iter().map(|r| r.inputs.clone()).collect()));
+        self.ports
+            .outputs
+            .iter()
+            .enumerate()
+            .map(|(o, output)| {
+                let readable = |i: &usize| inputs.get(*i).is_some_and(|p| p.feedthrough && p.stage <= output.stage);
+                let inputs = match declared.as_ref().and_then(|d| d.get(o)) {
+                    Some(reads) => reads.iter().copied().filter(readable).collect(),
+                    None => (0..inputs.len()).filter(readable).collect(),
+                };
+                crate::compile::graph::OutputReads { stage: output.stage, inputs }
+            })
+            .collect()
     }
 }
 
