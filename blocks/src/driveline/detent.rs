@@ -79,9 +79,11 @@ pub(crate) struct DetentLaw {
     balls: f64,
     preload_n: f64,
     rate_n_m: f64,
-    /// alpha_b / 2.
-    half_angle_rad: f64,
-    mu: f64,
+    /// tan(alpha_b / 2), computed once: the synchroniser evaluates the law at every
+    /// evaluation point.
+    tan_half_angle: f64,
+    /// X - mu_b of eq. 16, computed once.
+    x_minus_mu: f64,
     travel_m: f64,
     contact_m: f64,
 }
@@ -143,44 +145,39 @@ impl DetentLaw {
                 format!("the contact width must lie between 0 and the travel {travel_m} m, not {contact_m} m"),
             ));
         }
+        let half_angle_rad = angle / 2.0;
         let law = DetentLaw {
             balls: balls as f64,
             preload_n,
             rate_n_m,
-            half_angle_rad: angle / 2.0,
-            mu,
+            tan_half_angle: half_angle_rad.tan(),
+            x_minus_mu: x_minus_mu(half_angle_rad, mu),
             travel_m,
             contact_m,
         };
-        if law.denominator() <= 0.0 {
+        if law.x_minus_mu <= 0.0 {
             return Err(ctx.error(
                 names.mu,
                 format!(
                     "with alpha_b = {:.3} deg and mu_b = {mu} the groove is self-locking (X - mu_b = {:.4} <= 0 in eq. 16): \
                      no axial force pushes the ball out; use a flatter groove (larger alpha_b) or less friction",
                     angle.to_degrees(),
-                    law.denominator()
+                    law.x_minus_mu
                 ),
             ));
         }
         Ok(law)
     }
 
-    /// X - mu_b of eq. 16.
-    fn denominator(&self) -> f64 {
-        let (s, c) = self.half_angle_rad.sin_cos();
-        (s - self.mu * c) / (self.mu * s + c) - self.mu
-    }
-
     /// Spring force on each ball with the sleeve at `|x| = distance` on the flank.
     pub(crate) fn spring_force(&self, distance_m: f64) -> f64 {
-        let lift = distance_m.clamp(0.0, self.travel_m) / self.half_angle_rad.tan();
+        let lift = distance_m.clamp(0.0, self.travel_m) / self.tan_half_angle;
         self.preload_n + self.rate_n_m * lift
     }
 
     /// Eq. 16 on the flank: the axial force that pushes the balls out at `|x| = distance`.
     fn push_out_force(&self, distance_m: f64) -> f64 {
-        self.balls * self.spring_force(distance_m) / self.denominator()
+        self.balls * self.spring_force(distance_m) / self.x_minus_mu
     }
 
     /// The largest force the detent resists with (at the crest): the force the sleeve
@@ -193,6 +190,13 @@ impl DetentLaw {
     pub(crate) fn reach(&self) -> f64 {
         self.travel_m + self.contact_m
     }
+}
+
+/// X - mu_b of eq. 16 for a groove of half flank angle `half_angle_rad` and ball
+/// friction `mu`.
+fn x_minus_mu(half_angle_rad: f64, mu: f64) -> f64 {
+    let (s, c) = half_angle_rad.sin_cos();
+    (s - mu * c) / (mu * s + c) - mu
 }
 
 /// Force with which the detent resists the displacement `x` (odd in x, positive for

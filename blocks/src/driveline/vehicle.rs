@@ -134,7 +134,8 @@ struct Vehicle {
     /// rho C_d A / 2 (kg/m).
     drag_factor: f64,
     gravity: f64,
-    grade_rad: f64,
+    /// sin and cos of the `grade` parameter, computed once.
+    grade_sin_cos: (f64, f64),
     grade_input: bool,
     mode: Mode,
     /// When it last moved off: it does not stop again at that instant.
@@ -190,7 +191,7 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
         rolling_coefficient,
         drag_factor: density * drag * area / 2.0,
         gravity,
-        grade_rad,
+        grade_sin_cos: grade_rad.sin_cos(),
         grade_input,
         mode,
         moved_off_at: f64::NAN,
@@ -224,12 +225,12 @@ impl Vehicle {
     }
 
     fn road_load(&self, u: &[f64]) -> RoadLoad {
-        let grade = if self.grade_input { u[GRADE] } else { self.grade_rad };
+        let (sin, cos) = if self.grade_input { u[GRADE].sin_cos() } else { self.grade_sin_cos };
         let weight = self.mass_kg * self.gravity;
         let v = self.speed(u) * self.radius_m;
         RoadLoad {
-            gradient_n: weight * grade.sin(),
-            rolling_n: self.rolling_coefficient * weight * grade.cos(),
+            gradient_n: weight * sin,
+            rolling_n: self.rolling_coefficient * weight * cos,
             aerodynamic_n: self.drag_factor * v * v.abs(),
         }
     }
