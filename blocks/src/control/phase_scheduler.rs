@@ -111,7 +111,14 @@ impl PhaseScheduler {
 
 impl Block for PhaseScheduler {
     fn mode_name(&self) -> Option<Cow<'static, str>> {
-        Some(Cow::Owned(format!("phase {}", self.phase)))
+        // Asked at every mode check (each sample hit of a 1 ms controller): the common
+        // names without an allocation.
+        const NAMES: [&str; 8] =
+            ["phase 0", "phase 1", "phase 2", "phase 3", "phase 4", "phase 5", "phase 6", "phase 7"];
+        Some(match NAMES.get(self.phase) {
+            Some(name) => Cow::Borrowed(name),
+            None => Cow::Owned(format!("phase {}", self.phase)),
+        })
     }
 
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
@@ -170,6 +177,24 @@ mod tests {
     use super::super::test_util::{build, build_error, event, outputs};
     use super::*;
     use blocksim_engine::EventCause;
+
+    #[test]
+    fn mode_names_count_the_phases() {
+        for phase in 0..12 {
+            let b = PhaseScheduler {
+                boundaries: vec![1.0],
+                edge: EdgeDetector {
+                    trigger: super::super::Trigger::Rising,
+                    threshold: 0.5,
+                    last: None,
+                    crossed: None,
+                },
+                started: f64::NAN,
+                phase,
+            };
+            assert_eq!(b.mode_name().as_deref(), Some(format!("phase {phase}").as_str()));
+        }
+    }
 
     /// Drive the block from event to event as the loop does, with a trigger input that
     /// is 1 from `trigger_at` on; returns (time, phase after).
