@@ -5,9 +5,14 @@
 //! One interface, three factorisations, chosen by the size and storage of the Jacobian
 //! (ARCHITECTURE.md, "Linear algebra by size"; timings from solvers/tests/linalg.rs,
 //! `crossover_timings`, in defaults.rs):
-//! - small dense matrices: nalgebra's LU, faster than faer's there (less dispatch and
-//!   blocking overhead), up to [`FAER_DENSE_LU_MIN_DIMENSION_REAL`] for f64 and
-//!   [`FAER_DENSE_LU_MIN_DIMENSION_COMPLEX`] for [`C64`];
+//! - small dense matrices, up to [`FAER_DENSE_LU_MIN_DIMENSION_REAL`] for f64 and
+//!   [`FAER_DENSE_LU_MIN_DIMENSION_COMPLEX`] for [`C64`]: `SmallDenseLu`, nalgebra's LU
+//!   algorithm operation for operation (so its factors and solutions are nalgebra's, bit
+//!   for bit) on storage kept between factorisations, skipping the entries that are
+//!   exactly zero. A driveline's Jacobian is mostly zeros even where its declared pattern
+//!   is dense (a locked clutch or an open synchroniser zeroes whole blocks): amt4_us06's
+//!   35 x 35 iteration matrix has about 80 nonzeros of 546 in its pattern and about 150 in
+//!   its LU factors, so its solves cost a tenth of nalgebra's dense ones;
 //! - larger dense ones: faer's LU with partial pivoting (blocked, SIMD);
 //! - a Jacobian stored on a pattern that [`Sparsity::favours_sparse_lu`] (more than
 //!   [`crate::defaults::SPARSE_LU_MIN_DIMENSION`] states, little predicted fill): faer's
@@ -15,8 +20,8 @@
 //!   elimination tree, supernodes) is computed once per sparsity pattern and reused by
 //!   every numeric refactorisation.
 //!
-//! faer's work memory is allocated at the first factorisation (and again only when the
-//! pattern changes); nalgebra's LU allocates its matrix at each factorisation.
+//! Work memory is allocated at the first factorisation (and, for sparse LU, again only
+//! when the pattern changes), never per factorisation or solve.
 
 use std::sync::{Arc, Mutex};
 
@@ -26,7 +31,7 @@ use faer::perm::PermRef;
 use faer::sparse::linalg::lu::{self as sparse_lu, LuRef, NumericLu, SymbolicLu};
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, MatRef, Par};
-use nalgebra::{ComplexField, DMatrix, DVectorViewMut, Dyn, LU};
+use nalgebra::ComplexField;
 
 use crate::defaults::{FAER_DENSE_LU_MIN_DIMENSION_COMPLEX, FAER_DENSE_LU_MIN_DIMENSION_REAL};
 use crate::jacobian::{Jacobian, Sparsity};
@@ -57,8 +62,8 @@ impl Scalar for C64 {
 /// Which factorisation an [`IterationMatrix`] uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum LuBackend {
-    /// nalgebra's dense LU with partial pivoting.
-    NalgebraDense,
+    /// Dense LU with partial pivoting in nalgebra's arithmetic, skipping zeros.
+    SmallDense,
     /// faer's dense LU with partial pivoting.
     FaerDense,
     /// faer's sparse LU with partial pivoting and a reused symbolic analysis.
@@ -73,7 +78,7 @@ pub struct IterationMatrix<T: Scalar> {
     forced: Option<LuBackend>,
     /// The factorisation that is current, if any.
     current: Option<LuBackend>,
-    small: Option<LU<T, Dyn, Dyn>>,
+    small: Option<SmallDenseLu<T>>,
     dense: Option<DenseLu<T>>,
     sparse: Option<SparseLu<T>>,
     /// The last sparse pattern found too dense for sparse LU (not analysed again).
@@ -100,7 +105,7 @@ impl<T: Scalar> IterationMatrix<T> {
         if let Some(b) = self.forced {
             return b;
         }
-        let dense = if self.n <= T::FAER_DENSE_MIN_DIMENSION { LuBackend::NalgebraDense } else { LuBackend::FaerDense };
+        let dense = if self.n <= T::FAER_DENSE_MIN_DIMENSION { LuBackend::SmallDense } else { LuBackend::FaerDense };
         let Some(p) = jac.shared_sparsity() else {
             return dense;
         };
@@ -125,18 +130,9 @@ impl<T: Scalar> IterationMatrix<T> {
         let backend = self.choose(jac);
         let shift_at = |i: usize| if algebraic.is_some_and(|m| m[i]) { T::from_real(0.0) } else { shift };
         match backend {
-            LuBackend::NalgebraDense => {
-                let mut a = DMatrix::<T>::zeros(self.n, self.n);
-                for_each_entry(jac, |i, j, v| a[(i, j)] = T::from_real(-v));
-                for i in 0..self.n {
-                    a[(i, i)] += shift_at(i);
-                }
-                let lu = LU::new(a);
-                if !lu.is_invertible() {
-                    self.small = None;
-                    return Err(Singular);
-                }
-                self.small = Some(lu);
+            LuBackend::SmallDense => {
+                let n = self.n;
+                self.small.get_or_insert_with(|| SmallDenseLu::new(n)).factor(jac, shift_at)?;
             }
             LuBackend::FaerDense => {
                 let n = self.n;
@@ -168,14 +164,9 @@ impl<T: Scalar> IterationMatrix<T> {
     /// Solve (shift M - J) y = b in place. Fails if nothing is factored.
     pub fn solve_in_place(&self, b: &mut [T]) -> Result<(), Singular> {
         match self.current.ok_or(Singular)? {
-            LuBackend::NalgebraDense => {
-                let lu = self.small.as_ref().ok_or(Singular)?;
-                let mut view = DVectorViewMut::from_slice(b, self.n);
-                if lu.solve_mut(&mut view) {
-                    Ok(())
-                } else {
-                    Err(Singular)
-                }
+            LuBackend::SmallDense => {
+                self.small.as_ref().ok_or(Singular)?.solve(b);
+                Ok(())
             }
             LuBackend::FaerDense => self.dense.as_ref().ok_or(Singular)?.solve(b),
             LuBackend::FaerSparse => self.sparse.as_ref().ok_or(Singular)?.solve(b),
@@ -258,9 +249,152 @@ fn for_each_entry(jac: &Jacobian, mut f: impl FnMut(usize, usize, f64)) {
     }
 }
 
+/// Exactly zero (either sign; both parts for a complex number).
+fn is_zero<T: Scalar>(v: T) -> bool {
+    v == T::from_real(0.0)
+}
+
 fn is_regular_pivot<T: Scalar>(pivot: T) -> bool {
     let m = ComplexField::modulus(pivot);
     m > 0.0 && m.is_finite()
+}
+
+/// The rows `lo..hi` of `column` that hold its nonzeros among `rows` (empty if none).
+fn nonzero_span<T: Scalar>(column: &[T], rows: std::ops::Range<usize>) -> (usize, usize) {
+    let entries = &column[rows.clone()];
+    match entries.iter().position(|&v| !is_zero(v)) {
+        None => (rows.start, rows.start),
+        Some(first) => {
+            let last = entries.iter().rposition(|&v| !is_zero(v)).unwrap_or(first);
+            (rows.start + first, rows.start + last + 1)
+        }
+    }
+}
+
+/// `y = a * x + y`, as nalgebra's `axpy` computes it.
+fn axpy<T: Scalar>(a: T, x: &[T], y: &mut [T]) {
+    for (y, &x) in y.iter_mut().zip(x) {
+        *y = a * x + *y;
+    }
+}
+
+/// Dense LU with partial pivoting, P A = L U, in buffers kept between factorisations:
+/// the algorithm of nalgebra's `LU` (Golub & Van Loan, algorithm 3.4.1: the pivot is the
+/// first entry of largest 1-norm in its column, multipliers are scaled by the reciprocal
+/// of the pivot, then a rank-one update of the trailing columns) with the same operations
+/// in the same order, so that factors and solutions are nalgebra's bit for bit (up to the
+/// sign of zeros). It skips products with an exact zero, which change no sum: a rank-one
+/// update only touches the columns whose pivot-row entry is nonzero, on the rows from the
+/// first to the last nonzero multiplier; a solve only the rows from the first to the last
+/// nonzero of each column of a factor (its envelope, Duff, Erisman & Reid, chapter 10).
+/// A dense matrix costs what it does in nalgebra; a driveline's, whose zeros mostly stay
+/// zeros through elimination, much less.
+struct SmallDenseLu<T: Scalar> {
+    n: usize,
+    /// The factors L (unit lower, below the diagonal) and U, column-major.
+    lu: Vec<T>,
+    /// The row interchanges (i, pivot row) of the elimination, in order.
+    swaps: Vec<(usize, usize)>,
+    /// Rows `lo..hi` of the nonzeros of each column of L below the diagonal, and of U
+    /// above it.
+    lower: Vec<(usize, usize)>,
+    upper: Vec<(usize, usize)>,
+}
+
+impl<T: Scalar> SmallDenseLu<T> {
+    fn new(n: usize) -> Self {
+        SmallDenseLu {
+            n,
+            lu: vec![T::from_real(0.0); n * n],
+            swaps: Vec::with_capacity(n),
+            lower: vec![(0, 0); n],
+            upper: vec![(0, 0); n],
+        }
+    }
+
+    /// Factors `shift_at(i)` on the diagonal minus `jac`.
+    fn factor(&mut self, jac: &Jacobian, shift_at: impl Fn(usize) -> T) -> Result<(), Singular> {
+        let n = self.n;
+        let lu = &mut self.lu;
+        lu.iter_mut().for_each(|v| *v = T::from_real(0.0));
+        for_each_entry(jac, |i, j, v| lu[j * n + i] = T::from_real(-v));
+        for i in 0..n {
+            lu[i * n + i] += shift_at(i);
+        }
+        self.factor_in_place()
+    }
+
+    /// Factors the matrix in `lu` in place. Singular when a column has no nonzero pivot
+    /// (nalgebra's `LU::is_invertible` is false then).
+    fn factor_in_place(&mut self) -> Result<(), Singular> {
+        let n = self.n;
+        let lu = &mut self.lu;
+        self.swaps.clear();
+        for i in 0..n {
+            let column = &lu[i * n..(i + 1) * n];
+            // nalgebra's icamax: the first of the largest 1-norms (|re| + |im|).
+            let mut pivot = i;
+            let mut largest = ComplexField::norm1(column[i]);
+            for (r, &v) in column.iter().enumerate().skip(i + 1) {
+                let size = ComplexField::norm1(v);
+                if size > largest {
+                    largest = size;
+                    pivot = r;
+                }
+            }
+            let diagonal = column[pivot];
+            if is_zero(diagonal) {
+                return Err(Singular);
+            }
+            if pivot != i {
+                self.swaps.push((i, pivot));
+                for j in 0..n {
+                    lu.swap(j * n + i, j * n + pivot);
+                }
+            }
+            let (left, right) = lu.split_at_mut((i + 1) * n);
+            let multipliers = &mut left[i * n..];
+            let inverse = T::from_real(1.0) / diagonal;
+            multipliers[i + 1..].iter_mut().for_each(|m| *m *= inverse);
+            let (lo, hi) = nonzero_span(multipliers, i + 1..n);
+            for column in right.chunks_exact_mut(n) {
+                let a = -column[i];
+                if !is_zero(a) {
+                    axpy(a, &multipliers[lo..hi], &mut column[lo..hi]);
+                }
+            }
+        }
+        for j in 0..n {
+            let column = &lu[j * n..(j + 1) * n];
+            self.lower[j] = nonzero_span(column, j + 1..n);
+            self.upper[j] = nonzero_span(column, 0..j);
+        }
+        Ok(())
+    }
+
+    /// Solves in place with the factors (nalgebra's `LU::solve_mut`: the interchanges,
+    /// forward substitution with L column by column, back substitution with U).
+    fn solve(&self, b: &mut [T]) {
+        let n = self.n;
+        for &(i, pivot) in &self.swaps {
+            b.swap(i, pivot);
+        }
+        for j in 0..n {
+            let c = b[j];
+            let (lo, hi) = self.lower[j];
+            if !is_zero(c) {
+                axpy(-c, &self.lu[j * n + lo..j * n + hi], &mut b[lo..hi]);
+            }
+        }
+        for j in (0..n).rev() {
+            let c = b[j] / self.lu[j * n + j];
+            b[j] = c;
+            let (lo, hi) = self.upper[j];
+            if !is_zero(c) {
+                axpy(-c, &self.lu[j * n + lo..j * n + hi], &mut b[lo..hi]);
+            }
+        }
+    }
 }
 
 /// faer's dense LU with partial pivoting, in buffers kept between factorisations.
@@ -484,7 +618,7 @@ mod tests {
     #[test]
     fn algebraic_rows_drop_the_shift_and_singular_is_reported() {
         let jac = Jacobian::zeros(1);
-        for backend in [LuBackend::NalgebraDense, LuBackend::FaerDense, LuBackend::FaerSparse] {
+        for backend in [LuBackend::SmallDense, LuBackend::FaerDense, LuBackend::FaerSparse] {
             let mut m = IterationMatrix::<f64>::with_backend(1, backend);
             assert_eq!(m.factor(&jac, Some(&[true]), 2.0), Err(Singular), "{backend:?}");
             assert!(m.solve_in_place(&mut [1.0]).is_err());
@@ -515,8 +649,7 @@ mod tests {
         assert_eq!(m.backend(), Some(LuBackend::FaerSparse));
         // Dense storage: by size and scalar.
         m.factor(&dense, None, 1.0).unwrap();
-        let expected =
-            if n > FAER_DENSE_LU_MIN_DIMENSION_REAL { LuBackend::FaerDense } else { LuBackend::NalgebraDense };
+        let expected = if n > FAER_DENSE_LU_MIN_DIMENSION_REAL { LuBackend::FaerDense } else { LuBackend::SmallDense };
         assert_eq!(m.backend(), Some(expected));
         let mut mc = IterationMatrix::<C64>::new(n);
         mc.factor(&dense, None, C64::new(1.0, 1.0)).unwrap();
@@ -525,7 +658,7 @@ mod tests {
         assert_eq!(mc.backend(), Some(LuBackend::FaerSparse));
         let mut small = IterationMatrix::<f64>::new(3);
         small.factor(&Jacobian::zeros(3), None, 1.0).unwrap();
-        assert_eq!(small.backend(), Some(LuBackend::NalgebraDense));
+        assert_eq!(small.backend(), Some(LuBackend::SmallDense));
         // A sparse pattern with too much fill is factored densely.
         let full = Jacobian::with_sparsity(&Sparsity::dense(n));
         m.factor(&full, None, 1.0).unwrap();

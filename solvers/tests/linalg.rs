@@ -1,4 +1,4 @@
-//! The three factorisations behind `IterationMatrix` (nalgebra dense, faer dense, faer
+//! The three factorisations behind `IterationMatrix` (small dense in nalgebra's arithmetic, faer dense, faer
 //! sparse) against each other, singular matrices, column colouring of finite-difference
 //! Jacobians, and (ignored by default, run in release) the timings that set
 //! the constants of `defaults.rs` (`FAER_DENSE_LU_MIN_DIMENSION_*`, `SPARSE_LU_MAX_FILL`):
@@ -7,11 +7,14 @@
 
 use std::time::Instant;
 
+#[path = "../benches/common/recorded_jacobians.rs"]
+mod recorded_jacobians;
+
 use blocksim_solvers::defaults::{SPARSE_LU_MAX_FILL, SPARSE_LU_MIN_DIMENSION};
 use blocksim_solvers::linalg::{predicted_lu_fill, IterationMatrix, LuBackend, Scalar, Singular, C64};
 use blocksim_solvers::{Jacobian, JacobianEvaluator, OdeSystem, RhsError, SolverStats, Sparsity};
 
-const BACKENDS: [LuBackend; 3] = [LuBackend::NalgebraDense, LuBackend::FaerDense, LuBackend::FaerSparse];
+const BACKENDS: [LuBackend; 3] = [LuBackend::SmallDense, LuBackend::FaerDense, LuBackend::FaerSparse];
 
 /// xorshift64*: reproducible test matrices without a dependency.
 struct Rng(u64);
@@ -97,7 +100,7 @@ fn check_agreement<T: Scalar>(n: usize, density: f64, shift: T, algebraic: bool,
     let mask: Vec<bool> = (0..n).map(|i| algebraic && i % 4 == 3).collect();
     let mask = algebraic.then_some(&mask[..]);
     let b: Vec<T> = (0..n).map(|_| T::from_real(rng.signed()) * shift + T::from_real(rng.signed())).collect();
-    let reference = solve_with(LuBackend::NalgebraDense, &dense, mask, shift, &b).unwrap();
+    let reference = solve_with(LuBackend::SmallDense, &dense, mask, shift, &b).unwrap();
     let scale = reference.iter().map(|v| v.modulus()).fold(0.0, f64::max);
     for backend in BACKENDS {
         for jac in [&sparse, &dense] {
@@ -121,6 +124,73 @@ fn the_three_factorisations_agree_on_random_matrices() {
                 check_agreement(n, density, C64::new(1.5, -3.0), algebraic, &mut rng);
                 check_agreement(n, density, C64::new(0.0, 7.0), algebraic, &mut rng);
             }
+        }
+    }
+}
+
+/// nalgebra's LU of the dense `shift M - J` and its solution of `b`.
+fn nalgebra_solution<T: Scalar>(jac: &Jacobian, mask: Option<&[bool]>, shift: T, b: &[T]) -> Vec<T> {
+    let n = jac.dimension();
+    let a = nalgebra::DMatrix::<T>::from_fn(n, n, |i, j| {
+        let diagonal = if i == j && !mask.is_some_and(|m| m[i]) { shift } else { T::from_real(0.0) };
+        diagonal - T::from_real(jac.get(i, j))
+    });
+    let lu = nalgebra::LU::new(a);
+    assert!(lu.is_invertible());
+    let mut y = nalgebra::DVector::from_column_slice(b);
+    assert!(lu.solve_mut(&mut y));
+    y.as_slice().to_vec()
+}
+
+/// The small dense LU reproduces nalgebra's arithmetic: the same solution bit for bit.
+fn check_bitwise_nalgebra<T: Scalar>(jac: &Jacobian, mask: Option<&[bool]>, shift: T, rng: &mut Rng) {
+    let n = jac.dimension();
+    let b: Vec<T> = (0..n).map(|_| T::from_real(rng.signed()) * shift + T::from_real(rng.signed())).collect();
+    let expected = nalgebra_solution(jac, mask, shift, &b);
+    let mut m = IterationMatrix::<T>::with_backend(n, LuBackend::SmallDense);
+    // Twice: the second factorisation reuses the buffers of the first.
+    for _ in 0..2 {
+        m.factor(jac, mask, shift).unwrap();
+        let mut y = b.clone();
+        m.solve_in_place(&mut y).unwrap();
+        assert!(y == expected, "n {n}: differs from nalgebra's LU");
+    }
+}
+
+#[test]
+fn the_small_dense_lu_is_nalgebras_bit_for_bit() {
+    let mut rng = Rng(0x5DEE_CE66_D1CE_4E5B);
+    for &n in &[1, 2, 5, 12, 35, 48] {
+        for &density in &[0.05, 0.2, 1.0] {
+            for algebraic in [false, true] {
+                let pattern = random_pattern(n, density, &mut rng);
+                // Signed values without a dominant diagonal, so that rows are interchanged.
+                let mut jac = Jacobian::zeros(n);
+                for j in 0..n {
+                    for &i in pattern.column(j) {
+                        jac.set(i, j, 3.0 * rng.signed());
+                    }
+                }
+                let mask: Vec<bool> = (0..n).map(|i| algebraic && i % 4 == 3).collect();
+                let mask = algebraic.then_some(&mask[..]);
+                check_bitwise_nalgebra(&jac, mask, 0.5f64, &mut rng);
+                check_bitwise_nalgebra(&jac, mask, C64::new(0.5, -2.0), &mut rng);
+            }
+        }
+    }
+    // A driveline's Jacobians (mostly zeros) at ode14x's shifts for 1 ms steps.
+    let recording = recorded_jacobians::amt4_us06();
+    assert_eq!(recording.jacobians.len(), 4);
+    // Its declared pattern is too dense for sparse LU, so it is stored and factored densely.
+    assert!(!recording.pattern.favours_sparse_lu());
+    for (t, jac) in &recording.jacobians {
+        let outside = (0..35).flat_map(|j| (0..35).map(move |i| (i, j)));
+        let mut outside = outside.filter(|&(i, j)| recording.pattern.position(i, j).is_none());
+        assert!(outside.all(|(i, j)| jac.get(i, j) == 0.0), "t = {t}: an entry outside the pattern");
+    }
+    for (_, jac) in &recording.jacobians {
+        for shift in [1e3, 2e3] {
+            check_bitwise_nalgebra(jac, None, shift, &mut rng);
         }
     }
 }
@@ -326,27 +396,27 @@ fn factor_and_solve_us<T: Scalar>(backend: LuBackend, jac: &Jacobian, shift: T, 
 fn crossover_timings() {
     let mut rng = Rng(3);
     println!("dense LU, factor + solve, fastest us (real | complex):");
-    println!("     n   nalgebra      faer  ratio |  nalgebra      faer  ratio");
+    println!("     n      small      faer  ratio |     small      faer  ratio");
     for &n in &[4, 8, 12, 16, 20, 24, 32, 48, 64, 100, 200, 400] {
         let (_, dense) = random_jacobian(&Sparsity::dense(n), &mut rng);
         let reps = (200_000 / (n * n)).clamp(5, 2000);
         let shift = C64::new(2.0, 3.0);
         let (a, b) = (
-            factor_and_solve_us(LuBackend::NalgebraDense, &dense, 2.0, reps),
+            factor_and_solve_us(LuBackend::SmallDense, &dense, 2.0, reps),
             factor_and_solve_us(LuBackend::FaerDense, &dense, 2.0, reps),
         );
         let (c, d) = (
-            factor_and_solve_us(LuBackend::NalgebraDense, &dense, shift, reps),
+            factor_and_solve_us(LuBackend::SmallDense, &dense, shift, reps),
             factor_and_solve_us(LuBackend::FaerDense, &dense, shift, reps),
         );
         println!("{n:>6} {a:>10.1} {b:>9.1} {:>6.2} | {c:>9.1} {d:>9.1} {:>6.2}", a / b, c / d);
     }
     println!("\ntridiagonal, real, fastest us: where sparse LU starts to pay");
-    println!("     n   nalgebra  faer dense  faer sparse");
+    println!("     n      small  faer dense  faer sparse");
     for &n in &[8, 12, 16, 20, 24, 32] {
         let (sparse, dense) = random_jacobian(&banded_pattern(n, 1), &mut rng);
         let reps = 2000;
-        let a = factor_and_solve_us(LuBackend::NalgebraDense, &dense, 2.0, reps);
+        let a = factor_and_solve_us(LuBackend::SmallDense, &dense, 2.0, reps);
         let b = factor_and_solve_us(LuBackend::FaerDense, &dense, 2.0, reps);
         let c = factor_and_solve_us(LuBackend::FaerSparse, &sparse, 2.0, reps);
         println!("{n:>6} {a:>10.1} {b:>11.1} {c:>12.1}");
