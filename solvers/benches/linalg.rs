@@ -11,7 +11,7 @@
 //! Cases: amt4_us06's recorded Jacobians (35 states, about 80 nonzeros; `data/`) at
 //! ode14x's shift for a 1 ms step, with faer's sparse LU on the declared pattern (546
 //! entries) and on the nonzeros; dense random matrices; a driveline chain (shafts coupled
-//! to their neighbours: angle and speed states, a band of half-width 3, 4 to 7 entries per
+//! to their neighbours: angle and speed states, a band of half-width 3 with 4 entries per
 //! column), n = 10 to 60. Group `lu_factor` times a factorisation, `lu_solve` one solve
 //! with it (the implicit solvers do several per factorisation: ode14x about 20).
 

@@ -70,21 +70,32 @@ pub const DEFAULT_NEWTON_ITERATIONS: u32 = 1;
 pub const DEFAULT_MAX_ORDER: u32 = 5;
 
 /// Systems with more states than this use sparse LU when the Jacobian is sparse enough
-/// ([`SPARSE_LU_MAX_FILL`]); smaller ones a dense LU. Measured (`crossover_timings`,
-/// release), factor + solve of a tridiagonal matrix: sparse LU ties nalgebra's dense LU
-/// at n = 20 (1.4 us), is slower below (0.7 vs 0.3 us at n = 8) and faster above (1.7 vs
-/// 2.0 us at 24, 2.2 vs 3.7 us at 32).
+/// ([`SPARSE_LU_MAX_FILL`]); smaller ones a dense LU. Measured (solvers/benches/linalg.rs,
+/// release, one run, this 2-core machine) on a driveline chain (angle and speed states,
+/// 4 entries per column), the small dense LU against faer's sparse LU: factor 1.2 vs
+/// 1.9 us and solve 0.26 vs 0.31 us at n = 20, a tie at 35 (factor 3.2 vs 2.6 us, solve
+/// 0.31 vs 0.31 us); above, sparse LU factors faster (4.8 vs 2.9 us at 48, 10.5 vs
+/// 5.0 us at 60) and solves within 10% (0.48 vs 0.43 us, 0.73 vs 0.79 us). The crossover
+/// could move up to about 35, where the two tie at the implicit solvers' several solves
+/// per factorisation; it stays at 20 so that models of 21 to 35 states keep the
+/// arithmetic (and round-off) they have.
 pub const SPARSE_LU_MIN_DIMENSION: usize = 20;
 
 /// Dense real iteration matrices with more states than this use faer's LU, smaller ones
-/// nalgebra's. Measured by solvers/tests/linalg.rs (`crossover_timings`, release, this
-/// 2-core machine), factor + solve: nalgebra 1.4-1.6x faster up to n = 24, even at 48,
-/// faer 1.4x faster at 64, 1.9x at 100, 2.7x at 200, 3.9x at 400.
+/// the small dense LU (nalgebra's arithmetic, skipping exact zeros). Measured first
+/// against nalgebra's own LU (solvers/tests/linalg.rs, `crossover_timings`, factor +
+/// solve: nalgebra 1.4-1.6x faster up to n = 24, even at 48, faer 1.4x faster at 64,
+/// 1.9x at 100, 2.7x at 200, 3.9x at 400); the small dense LU, on a dense random matrix
+/// (solvers/benches/linalg.rs): factor 12 vs faer's 8 us and solve 0.67 vs 1.09 us at
+/// n = 48, 26 vs 15 us and 1.0 vs 1.6 us at 60, so that with the implicit solvers'
+/// several solves per factorisation the two tie near 60. Matrices that are mostly zeros
+/// (driveline Jacobians) are factored 2-3x faster than by faer at 35 to 60.
 pub const FAER_DENSE_LU_MIN_DIMENSION_REAL: usize = 48;
 
 /// As [`FAER_DENSE_LU_MIN_DIMENSION_REAL`], for the complex matrices of Radau IIA, where
-/// faer pays off much earlier: nalgebra 1.1-1.4x faster up to n = 8, faer 1.1x faster at
-/// 12, 1.5x at 20, 3x at 48, 4x at 100, 6-8x at 200-400.
+/// faer pays off much earlier (measured against nalgebra's LU, whose arithmetic the small
+/// dense LU has): nalgebra 1.1-1.4x faster up to n = 8, faer 1.1x faster at 12, 1.5x at
+/// 20, 3x at 48, 4x at 100, 6-8x at 200-400.
 pub const FAER_DENSE_LU_MIN_DIMENSION_COMPLEX: usize = 10;
 
 /// Sparse LU is used (above [`SPARSE_LU_MIN_DIMENSION`] states) when the LU factors of

@@ -9,10 +9,10 @@
 //!   [`FAER_DENSE_LU_MIN_DIMENSION_COMPLEX`] for [`C64`]: `SmallDenseLu`, nalgebra's LU
 //!   algorithm operation for operation (so its factors and solutions are nalgebra's, bit
 //!   for bit) on storage kept between factorisations, skipping the entries that are
-//!   exactly zero. A driveline's Jacobian is mostly zeros even where its declared pattern
-//!   is dense (a locked clutch or an open synchroniser zeroes whole blocks): amt4_us06's
-//!   35 x 35 iteration matrix has about 80 nonzeros of 546 in its pattern and about 150 in
-//!   its LU factors, so its solves cost a tenth of nalgebra's dense ones;
+//!   exactly zero. A driveline's Jacobian can be mostly exact zeros where its declared
+//!   pattern is dense: amt4_us06's 35 x 35 Jacobians have 75-100 nonzeros of the 546 in
+//!   their pattern and 100-200 off the diagonal of their LU factors, which factor 3-4x
+//!   and solve 2-4x faster than in nalgebra's LU (solvers/benches/linalg.rs);
 //! - larger dense ones: faer's LU with partial pivoting (blocked, SIMD);
 //! - a Jacobian stored on a pattern that [`Sparsity::favours_sparse_lu`] (more than
 //!   [`crate::defaults::SPARSE_LU_MIN_DIMENSION`] states, little predicted fill): faer's
@@ -287,7 +287,7 @@ fn axpy<T: Scalar>(a: T, x: &[T], y: &mut [T]) {
 /// update only touches the columns whose pivot-row entry is nonzero, on the rows from the
 /// first to the last nonzero multiplier; a solve only the rows from the first to the last
 /// nonzero of each column of a factor (its envelope, Duff, Erisman & Reid, chapter 10).
-/// A dense matrix costs what it does in nalgebra; a driveline's, whose zeros mostly stay
+/// A dense matrix costs about what it does in nalgebra; a driveline's, whose zeros mostly stay
 /// zeros through elimination, much less.
 struct SmallDenseLu<T: Scalar> {
     n: usize,

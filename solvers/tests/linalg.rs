@@ -1,7 +1,9 @@
-//! The three factorisations behind `IterationMatrix` (small dense in nalgebra's arithmetic, faer dense, faer
-//! sparse) against each other, singular matrices, column colouring of finite-difference
-//! Jacobians, and (ignored by default, run in release) the timings that set
-//! the constants of `defaults.rs` (`FAER_DENSE_LU_MIN_DIMENSION_*`, `SPARSE_LU_MAX_FILL`):
+//! The three factorisations behind `IterationMatrix` (small dense in nalgebra's
+//! arithmetic, faer dense, faer sparse) against each other and against nalgebra's LU,
+//! singular matrices, column colouring of finite-difference Jacobians, and (ignored by
+//! default, run in release) the timings that set the constants of `defaults.rs`
+//! (`FAER_DENSE_LU_MIN_DIMENSION_*`, `SPARSE_LU_MAX_FILL`; factor and solve separately at
+//! n = 10 to 60: solvers/benches/linalg.rs):
 //!
 //! `cargo test --release -p blocksim-solvers --test linalg -- --ignored --nocapture`
 
