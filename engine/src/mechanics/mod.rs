@@ -46,9 +46,11 @@
 //! or slipping under load: `CouplingState::applied`), or that hold it at rest, are a
 //! warning at the start and a line in the event log when it happens mid-run.
 
+mod kkt;
 pub(crate) mod network;
 mod sparse;
 
+pub use kkt::{SolvePath, DENSE_MAX_UNKNOWNS};
 pub use network::{BuiltNetwork, NetworkBuilder, NetworkError, RotationalNetwork, TiedCoupling};
 
 use crate::ports::{Coupling, Flange, Ports, COUPLING_OUTPUTS};

@@ -4,6 +4,7 @@
 use std::cell::RefCell;
 use std::collections::{HashMap, HashSet};
 
+use super::kkt::{ModeSolver, RhsLayout, SolvePath};
 use super::sparse::{LuFailure, RowEchelon, SparseLu, Triplets};
 use super::{CouplingKind, MechanicalPorts, Mechanics};
 use crate::block::Reads;
@@ -270,6 +271,8 @@ impl NetworkBuilder {
         let coupling_inputs = n_flanges;
         let n = shafts.len();
         let m: usize = self.elements.iter().map(|e| e.mechanics.couplings.len()).sum();
+        // Per shaft, the global flanges whose torques act on it.
+        let mut torque_inputs: Vec<Vec<usize>> = vec![Vec::new(); n];
         for e in &self.elements {
             for (i, f) in e.mechanics.flanges.iter().enumerate() {
                 let g = e.first_flange + i;
@@ -277,7 +280,7 @@ impl NetworkBuilder {
                 let shaft = &mut shafts[s];
                 shaft.flanges.push(format!("{}.{}", e.name, f.name));
                 shaft.inertia_kg_m2 += f.inertia_kg_m2;
-                shaft.torque_inputs.push(g);
+                torque_inputs[s].push(g);
                 for (value, slot, what) in [
                     (f.initial_speed_rad_s, &mut shaft.initial_speed_rad_s, "speed"),
                     (f.initial_angle_rad, &mut shaft.initial_angle_rad, "angle"),
@@ -354,8 +357,10 @@ impl NetworkBuilder {
             engaged: engaged.clone(),
             efficiency: vec![1.0; m],
             active: vec![false; m],
-            lu: SparseLu::default(),
-            work: RefCell::new(Vec::new()),
+            rhs_layout: RhsLayout::new(&torque_inputs, (0..m).map(|k| n_flanges + COUPLING_OUTPUTS * k + 2).collect()),
+            solve_path: SolvePath::BySize,
+            reuse_last_solve: true,
+            solver: RefCell::new(ModeSolver::default()),
             initial_speeds: Vec::new(),
             applied: engaged.clone(),
             trains: Vec::new(),
@@ -447,8 +452,6 @@ struct Shaft {
     /// `block.flange` of every flange on it.
     flanges: Vec<String>,
     inertia_kg_m2: f64,
-    /// Global flange indices whose torques act on it.
-    torque_inputs: Vec<usize>,
     initial_speed_rad_s: Option<InitialValue>,
     initial_angle_rad: Option<InitialValue>,
 }
@@ -529,10 +532,16 @@ pub struct RotationalNetwork {
     efficiency: Vec<f64>,
     /// Engaged and independent of the other engaged ones.
     active: Vec<bool>,
-    /// LU factors of `[J F'; G 0]` in this mode, over shafts then couplings.
-    lu: SparseLu,
-    /// The solve's work vector, n + m long: evaluations (`&self`) reuse it.
-    work: RefCell<Vec<f64>>,
+    /// Where the right-hand side of `[J F'; G 0] [dw; lambda] = [tau; b]` comes from
+    /// among the inputs.
+    rhs_layout: RhsLayout,
+    /// How the mode's equations are factored, and whether an evaluation at the inputs of
+    /// the last one takes its solution ([`RotationalNetwork::set_solve`]).
+    solve_path: SolvePath,
+    reuse_last_solve: bool,
+    /// The factors of `[J F'; G 0]` in this mode, over shafts then couplings, and the
+    /// last solution: evaluations (`&self`) update it.
+    solver: RefCell<ModeSolver>,
     initial_speeds: Vec<f64>,
     /// Released couplings still passing torque ([`super::CouplingState::applied`]).
     applied: Vec<bool>,
@@ -965,9 +974,9 @@ impl RotationalNetwork {
     fn factor(&mut self) -> Result<(), NetworkError> {
         self.find_active();
         let k = self.kkt(false, &|j| self.active[j], &|i| self.shafts[i].inertia_kg_m2);
-        self.lu = SparseLu::factor(&k).map_err(|failure| self.factor_error(failure))?;
-        let size = self.size();
-        self.work.get_mut().resize(size, 0.0);
+        let solver = ModeSolver::factor(&k, self.shafts.len(), &self.active, self.solve_path, self.reuse_last_solve)
+            .map_err(|failure| self.factor_error(failure))?;
+        *self.solver.get_mut() = solver;
         Ok(())
     }
 
@@ -1036,39 +1045,29 @@ impl RotationalNetwork {
         Ok(change)
     }
 
-    /// Torque balance right-hand side entry `j` at inputs `u`.
-    fn rhs(&self, j: usize, u: &[f64]) -> f64 {
+    /// Accelerations (into `dw`) and coupling torques (into `lambda`) at inputs `u`: one
+    /// solve with the mode's factors, or the last one's solution when `u` gives the same
+    /// right-hand side (the stage-1 outputs and the derivatives at one point).
+    fn solve(&self, u: &[f64], dw: Option<&mut [f64]>, lambda: Option<&mut [f64]>) {
         let n = self.shafts.len();
-        if j < n {
-            self.shafts[j].torque_inputs.iter().map(|&g| u[g]).sum()
-        } else {
-            let k = j - n;
-            if self.active[k] {
-                u[self.torque_input_shaft.len() + COUPLING_OUTPUTS * k + 2]
-            } else {
-                0.0
-            }
+        let mut solver = self.solver.borrow_mut();
+        let x = solver.solve(&self.rhs_layout, u, &self.active);
+        if let Some(dw) = dw {
+            dw.copy_from_slice(&x[..n]);
+        }
+        if let Some(lambda) = lambda {
+            lambda.copy_from_slice(&x[n..]);
         }
     }
 
-    /// Accelerations (into `dw`) and coupling torques (into `lambda`): one solve with the
-    /// mode's factors, in the work vector sized when they were made.
-    fn solve(&self, u: &[f64], mut dw: Option<&mut [f64]>, mut lambda: Option<&mut [f64]>) {
-        let n = self.shafts.len();
-        let mut work = self.work.borrow_mut();
-        self.lu.solve(
-            |j| self.rhs(j, u),
-            &mut work,
-            |i, x| {
-                if i < n {
-                    if let Some(dw) = dw.as_deref_mut() {
-                        dw[i] = x;
-                    }
-                } else if let Some(lambda) = lambda.as_deref_mut() {
-                    lambda[i - n] = x;
-                }
-            },
-        );
+    /// Solve every mode's equations by `path` from now on, and let an evaluation at the
+    /// inputs of the last one take its solution if `reuse_last` (both the default: the
+    /// results are the same to round-off by either path, bit for bit with reuse or
+    /// without). For benchmarks and for tests comparing the paths.
+    pub fn set_solve(&mut self, path: SolvePath, reuse_last: bool) -> Result<(), NetworkError> {
+        self.solve_path = path;
+        self.reuse_last_solve = reuse_last;
+        self.factor()
     }
 
     /// Shafts, couplings and degrees of freedom, for `blocksim check`.
@@ -1142,8 +1141,6 @@ impl RotationalNetwork {
 }
 
 impl RotationalNetwork {
-    /// Its ports, all internal: shaft angles, speeds and coupling torques out, flange
-    /// torques and coupling states in.
     /// Per shaft, the lowest-numbered shaft of the group any of the couplings (engaged or
     /// not) may join it to: the shafts whose accelerations one solve couples.
     fn coupled_groups(&self) -> Vec<usize> {
@@ -1166,7 +1163,9 @@ impl RotationalNetwork {
         (0..parent.len()).map(|i| root(&mut parent, i)).collect()
     }
 
-    pub(crate) fn network_ports(&self) -> Ports {
+    /// Its ports, all internal: shaft angles, speeds and coupling torques out, flange
+    /// torques and coupling states in.
+    pub fn network_ports(&self) -> Ports {
         let mut p = Ports::default();
         for s in &self.shafts {
             p.outputs.push(Port::output(format!("@phi[{}]", s.label())).with_dim(Some(Dim::ANGLE)).internal());
