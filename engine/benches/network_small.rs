@@ -4,8 +4,8 @@
 //! stage-1 outputs, its derivatives) on models/amt4.toml's driveline in its start mode,
 //! once as it was (the sparse LU, solved at every call) and by each solve path with the
 //! last solution reused; `solve/` times one solve (new inputs every time) of gear chains
-//! of 2 to 32 shafts by the sparse LU and by the dense solution operator, which places
-//! `DENSE_MAX_UNKNOWNS` (the unknowns are the shafts and the engaged gears: 2 N - 1).
+//! of 2 to 32 shafts by the sparse LU and by the dense solution operator (the unknowns
+//! are the shafts and the engaged gears: 2 N - 1).
 //!
 //! ```sh
 //! cargo bench -p blocksim-engine --bench network_small
@@ -75,7 +75,6 @@ fn small_networks(c: &mut Criterion) {
         ("sparse, every call (before)", SolvePath::Sparse, false),
         ("sparse, reused", SolvePath::Sparse, true),
         ("dense, reused", SolvePath::Dense, true),
-        ("by size, reused", SolvePath::BySize, true),
     ];
     for (name, path, reuse) in configurations {
         let mut network = amt4.clone();

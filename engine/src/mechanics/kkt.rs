@@ -4,10 +4,10 @@
 //! - the right-hand side from the block's inputs (each shaft's flange torques summed, each
 //!   active coupling's prescribed acceleration; a coupling left out has the identity row
 //!   and right-hand side 0, so its torque is 0);
-//! - its solution by the mode's factors: a dense solution operator (the inverse restricted
-//!   to the shafts and the active couplings, one column-oriented matrix-vector product)
-//!   for a small network, the sparse LU of `sparse.rs` for a large one, whose cost grows
-//!   with the factors' entries, not with the square of the size;
+//! - its solution by the mode's factors: the sparse LU of `sparse.rs`, whose cost grows
+//!   with the factors' entries, not with the square of the size, or on request
+//!   ([`SolvePath::Dense`]) a dense solution operator (the inverse restricted to the
+//!   shafts and the active couplings, one column-oriented matrix-vector product);
 //! - the last right-hand side and its solution, kept: an evaluation point asks for the
 //!   same solve up to three times (the network's stage-0 outputs with its stage-1 inputs
 //!   still those of the previous point, its stage-1 outputs, its derivatives), and a
@@ -15,22 +15,20 @@
 
 use super::sparse::{LuFailure, SparseLu, Triplets};
 
-/// Largest number of unknowns (shafts and active couplings) the dense solution operator
-/// serves (32 KB of operator at most): its `r^2` multiply-adds in one contiguous,
-/// vectorisable sweep cost less than the sparse factors' two triangular sweeps (indirect,
-/// dependent updates) at every size measured, 0.45 of their time at 7 unknowns, 0.59 at
-/// 47 and 0.65 at 63 (`engine/benches/network_small.rs`, group `solve/`: gear chains of
-/// 4, 24 and 32 shafts); above, the sparse LU's linear cost takes over.
-pub const DENSE_MAX_UNKNOWNS: usize = 64;
-
 /// Which factors the network solves its equations with.
+///
+/// The dense operator is faster on small networks (0.45 of the sparse solve's time at 7
+/// unknowns, 0.65 at 63: `engine/benches/network_small.rs`, group `solve/`), but not the
+/// default: its round-off differs from the factors', and the mode logic sees it. Shafts a
+/// locked coupling joins get accelerations from two different dot products, equal only
+/// to round-off, where the factors' sweeps give them the same bits; their slip then
+/// drifts by round-off instead of staying exactly 0, and models/at6.toml's shift
+/// elements lock and break away at other times (its golden file no longer matches,
+/// amt4's synchroniser heat moves by 3e-5 of its value).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum SolvePath {
-    /// The dense solution operator up to [`DENSE_MAX_UNKNOWNS`] unknowns, the sparse LU
-    /// above.
-    #[default]
-    BySize,
     /// The sparse LU at every size.
+    #[default]
     Sparse,
     /// The dense solution operator at every size (its memory grows with the square).
     Dense,
@@ -177,11 +175,7 @@ impl ModeSolver {
         let lu = SparseLu::factor(a)?;
         let kept: Vec<usize> =
             (0..shafts).chain(active.iter().enumerate().filter(|(_, &on)| on).map(|(k, _)| shafts + k)).collect();
-        let dense = match path {
-            SolvePath::BySize => kept.len() <= DENSE_MAX_UNKNOWNS,
-            SolvePath::Sparse => false,
-            SolvePath::Dense => true,
-        };
+        let dense = path == SolvePath::Dense;
         let size = lu.dimension();
         let factors = match dense.then(|| DenseOperator::new(&lu, kept)) {
             // An inverse overflowing where its factors did not (next to singular) stays

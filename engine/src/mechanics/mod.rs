@@ -50,7 +50,7 @@ mod kkt;
 pub(crate) mod network;
 mod sparse;
 
-pub use kkt::{SolvePath, DENSE_MAX_UNKNOWNS};
+pub use kkt::SolvePath;
 pub use network::{BuiltNetwork, NetworkBuilder, NetworkError, RotationalNetwork, TiedCoupling};
 
 use crate::ports::{Coupling, Flange, Ports, COUPLING_OUTPUTS};

@@ -358,7 +358,7 @@ impl NetworkBuilder {
             efficiency: vec![1.0; m],
             active: vec![false; m],
             rhs_layout: RhsLayout::new(&torque_inputs, (0..m).map(|k| n_flanges + COUPLING_OUTPUTS * k + 2).collect()),
-            solve_path: SolvePath::BySize,
+            solve_path: SolvePath::Sparse,
             reuse_last_solve: true,
             solver: RefCell::new(ModeSolver::default()),
             initial_speeds: Vec::new(),
@@ -1061,9 +1061,9 @@ impl RotationalNetwork {
     }
 
     /// Solve every mode's equations by `path` from now on, and let an evaluation at the
-    /// inputs of the last one take its solution if `reuse_last` (both the default: the
-    /// results are the same to round-off by either path, bit for bit with reuse or
-    /// without). For benchmarks and for tests comparing the paths.
+    /// inputs of the last one take its solution if `reuse_last` (the default: the sparse
+    /// LU, reusing; reuse or not gives the same bits, the dense path other round-off, see
+    /// [`SolvePath`]). For benchmarks and for tests comparing the paths.
     pub fn set_solve(&mut self, path: SolvePath, reuse_last: bool) -> Result<(), NetworkError> {
         self.solve_path = path;
         self.reuse_last_solve = reuse_last;
