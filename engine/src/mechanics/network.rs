@@ -1267,11 +1267,13 @@ impl Block for RotationalNetwork {
         let mut newly = Vec::new();
         let mut released = Vec::new();
         let mut changed = false;
-        let was_active = self.active.clone();
+        let mut applied_changed = false;
         for k in 0..m {
             let engaged = ev.u[nf + COUPLING_OUTPUTS * k] > 0.5;
             let eff = ev.u[nf + COUPLING_OUTPUTS * k + 1];
-            self.applied[k] = engaged || ev.u[nf + COUPLING_OUTPUTS * k + 3] > 0.5;
+            let applied = engaged || ev.u[nf + COUPLING_OUTPUTS * k + 3] > 0.5;
+            applied_changed |= applied != self.applied[k];
+            self.applied[k] = applied;
             // A block's bug, not the model's: taking some other factor in its place would
             // be wrong physics, and comparing the raw value would see a change at every
             // mode check.
@@ -1295,6 +1297,11 @@ impl Block for RotationalNetwork {
                 }
             }
         }
+        // The trains' states follow from the couplings' flags alone: a mode check that
+        // finds them as they were (every sample hit of a controller) has nothing to do.
+        if !changed && !applied_changed {
+            return;
+        }
         // A train's shift elements have left a member free or hold it at rest: said in the
         // event log when it happens (a neutral, a gear or a shift between two is not).
         let problems = self.update_trains();
@@ -1304,6 +1311,7 @@ impl Block for RotationalNetwork {
             }
             return;
         }
+        let was_active = self.active.clone();
         // A coupling that engages mid-run can close an inconsistent loop as well.
         let tie_up = if newly.is_empty() { Ok(()) } else { self.check_tie_up() };
         if let Err(e) = tie_up.and_then(|_| self.factor()) {
