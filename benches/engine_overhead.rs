@@ -57,9 +57,9 @@ impl OdeSystem for HandClutch {
         dx[0] = w_e;
         dx[1] = w_l;
         dx[2] = w_g;
-        // Times the inverse inertia, as the network's solve computes it.
-        dx[3] = (T_E - T_C) * (1.0 / J_E);
-        dx[4] = (T_C - spring) * (1.0 / J_L);
+        // Over the inertia, as the network's sparse LU divides by its pivot.
+        dx[3] = (T_E - T_C) / J_E;
+        dx[4] = (T_C - spring) / J_L;
         dx[5] = 0.0;
         Ok(())
     }
