@@ -129,18 +129,20 @@ pub(super) fn state_dependencies(
     n_signals: usize,
 ) -> Sparsity {
     let mut signal_deps: Vec<Vec<usize>> = vec![Vec::new(); n_signals];
-    let merge = |into: &mut Vec<usize>, from: &[usize]| {
-        into.extend_from_slice(from);
-        into.sort_unstable();
-        into.dedup();
+    // Sorted and deduplicated once, after all are in: a rigid gear chain's every shaft
+    // reads every flange torque, and sorting after each would cost the cube of its length.
+    let sorted = |mut deps: Vec<usize>| {
+        deps.sort_unstable();
+        deps.dedup();
+        deps
     };
     // What `reads` of block `bi` depends on: its states, and what its inputs depend on.
     let reads_deps = |bi: &BlockInfo, reads: &Reads, signal_deps: &[Vec<usize>]| {
         let mut deps: Vec<usize> = reads.states.iter().map(|k| bi.states.start + k).collect();
         for &k in &reads.inputs {
-            merge(&mut deps, &signal_deps[input_slots[bi.inputs.start + k]]);
+            deps.extend_from_slice(&signal_deps[input_slots[bi.inputs.start + k]]);
         }
-        deps
+        sorted(deps)
     };
     // In evaluation order one pass suffices; inside algebraic loops a source may come
     // later, so repeat until nothing grows (sets only grow, so this ends).
@@ -173,10 +175,10 @@ pub(super) fn state_dependencies(
             let mut deps: Vec<usize> = bi.states.clone().collect();
             for (k, i) in bi.inputs.clone().enumerate() {
                 if bi.ports.inputs[k].feedthrough {
-                    let src = signal_deps[input_slots[i]].clone();
-                    merge(&mut deps, &src);
+                    deps.extend_from_slice(&signal_deps[input_slots[i]]);
                 }
             }
+            let deps = sorted(deps);
             for slot in bi.outputs.clone() {
                 if signal_deps[slot].len() != deps.len() {
                     grew = true;
@@ -200,8 +202,9 @@ pub(super) fn state_dependencies(
         }
         let mut deps: Vec<usize> = bi.states.clone().collect();
         for i in bi.inputs.clone() {
-            merge(&mut deps, &signal_deps[input_slots[i]]);
+            deps.extend_from_slice(&signal_deps[input_slots[i]]);
         }
+        let deps = sorted(deps);
         for &j in &deps {
             columns[j].extend(bi.states.clone());
         }
