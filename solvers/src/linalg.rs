@@ -249,6 +249,15 @@ fn for_each_entry(jac: &Jacobian, mut f: impl FnMut(usize, usize, f64)) {
     }
 }
 
+/// `shift_at(i)` on the diagonal minus `jac`, into the column-major `n x n` buffer `a`.
+fn fill_iteration_matrix<T: Scalar>(a: &mut [T], n: usize, jac: &Jacobian, shift_at: impl Fn(usize) -> T) {
+    a.iter_mut().for_each(|v| *v = T::from_real(0.0));
+    for_each_entry(jac, |i, j, v| a[j * n + i] = T::from_real(-v));
+    for i in 0..n {
+        a[i * n + i] += shift_at(i);
+    }
+}
+
 /// Exactly zero (either sign; both parts for a complex number).
 fn is_zero<T: Scalar>(v: T) -> bool {
     v == T::from_real(0.0)
@@ -314,13 +323,7 @@ impl<T: Scalar> SmallDenseLu<T> {
 
     /// Factors `shift_at(i)` on the diagonal minus `jac`.
     fn factor(&mut self, jac: &Jacobian, shift_at: impl Fn(usize) -> T) -> Result<(), Singular> {
-        let n = self.n;
-        let lu = &mut self.lu;
-        lu.iter_mut().for_each(|v| *v = T::from_real(0.0));
-        for_each_entry(jac, |i, j, v| lu[j * n + i] = T::from_real(-v));
-        for i in 0..n {
-            lu[i * n + i] += shift_at(i);
-        }
+        fill_iteration_matrix(&mut self.lu, self.n, jac, shift_at);
         self.factor_in_place()
     }
 
@@ -428,12 +431,7 @@ impl<T: Scalar> DenseLu<T> {
 
     fn factor(&mut self, jac: &Jacobian, shift_at: impl Fn(usize) -> T) -> Result<(), Singular> {
         let n = self.n;
-        let lu = &mut self.lu;
-        lu.iter_mut().for_each(|v| *v = T::from_real(0.0));
-        for_each_entry(jac, |i, j, v| lu[j * n + i] = T::from_real(-v));
-        for i in 0..n {
-            lu[i * n + i] += shift_at(i);
-        }
+        fill_iteration_matrix(&mut self.lu, n, jac, shift_at);
         dense_factor::lu_in_place(
             MatMut::from_column_major_slice_mut(&mut self.lu, n, n),
             &mut self.perm,
