@@ -144,6 +144,17 @@ pub(super) fn state_dependencies(
         }
         sorted(deps)
     };
+    // Blocks that declare what their outputs read: each output its block's states and
+    // those inputs, read once.
+    let declared_reads: Vec<Option<Vec<Reads>>> = info
+        .iter()
+        .map(|bi| {
+            bi.output_reads.as_ref().map(|_| {
+                let states: Vec<usize> = (0..bi.states.len()).collect();
+                bi.reads_of_outputs().into_iter().map(|o| Reads { states: states.clone(), inputs: o.inputs }).collect()
+            })
+        })
+        .collect();
     // In evaluation order one pass suffices; inside algebraic loops a source may come
     // later, so repeat until nothing grows (sets only grow, so this ends).
     loop {
@@ -160,11 +171,9 @@ pub(super) fn state_dependencies(
                 }
                 continue;
             }
-            if bi.output_reads.is_some() {
-                // Each output its block's states and the inputs it reads.
-                for (slot, output) in bi.outputs.clone().zip(bi.reads_of_outputs()) {
-                    let reads = Reads { states: (0..bi.states.len()).collect(), inputs: output.inputs };
-                    let deps = reads_deps(bi, &reads, &signal_deps);
+            if let Some(reads_of_outputs) = &declared_reads[b] {
+                for (slot, reads) in bi.outputs.clone().zip(reads_of_outputs) {
+                    let deps = reads_deps(bi, reads, &signal_deps);
                     if signal_deps[slot].len() != deps.len() {
                         grew = true;
                         signal_deps[slot] = deps;
