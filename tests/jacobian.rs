@@ -133,3 +133,31 @@ fn a_chain_of_inertias_has_a_banded_jacobian() {
     assert_eq!(sparsity.dimension(), 2 * n);
     assert_eq!(sparsity.nnz(), 7 * n - 4);
 }
+
+/// A rigid train of N inertias joined by gears is one coupled group: phi_i' = w_i, and
+/// every w_i' reads the torques on the whole train, which read all 2 N angles and speeds,
+/// so N + 2 N^2 entries: the shared lists and shortcuts that keep its compile time
+/// linear (engine/src/compile/system/jacobian.rs) leave out none and add none.
+#[test]
+fn a_rigid_gear_train_is_one_dense_block() {
+    let n = 40;
+    let mut text = String::from("[simulation]\nstop_time = \"1 ms\"\n");
+    for i in 0..n {
+        text += &format!("[blocks.j{i}]\ntype = \"inertia\"\nJ = \"0.01 kg*m^2\"\nw0 = \"{} rad/s\"\n", 10 + i % 3);
+    }
+    let mut joins = Vec::new();
+    for i in 0..n - 1 {
+        text += &format!("[blocks.g{i}]\ntype = \"gear\"\nratio = {}\n", if i % 2 == 0 { 2.0 } else { 0.5 });
+        joins.push(format!("\"j{i}.flange_b -- g{i}.flange_a\", \"g{i}.flange_b -- j{}.flange_a\"", i + 1));
+    }
+    text += &format!("[connections]\ntrain = [{}]\n", joins.join(", "));
+    let sim = blocksim_engine::Simulation::from_text(&text, "train.toml", &[], &blocksim_blocks::library())
+        .unwrap_or_else(|e| panic!("{}", e.render()));
+    let sparsity = sim.system().sparsity();
+    assert_eq!(sparsity.dimension(), 2 * n);
+    assert_eq!(sparsity.nnz(), n + 2 * n * n);
+    for j in 0..2 * n {
+        let rows = sparsity.column(j);
+        assert!((n..2 * n).all(|w| rows.contains(&w)), "every acceleration reads state {j}");
+    }
+}

@@ -411,13 +411,17 @@ pub struct Reads {
     pub inputs: Vec<usize>,
 }
 
-/// A block's [`Reads`]: one per output, one per state's derivative.
+/// A block's [`Reads`]: one per output, one per state's derivative, each an index into
+/// the distinct `reads`, so that the many outputs that read the same inputs (the shafts of
+/// one rigidly coupled group) share one list instead of a copy each.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct Dependencies {
-    /// One per output of [`Block::ports`], in order.
-    pub outputs: Vec<Reads>,
-    /// One per state, in order.
-    pub derivatives: Vec<Reads>,
+    /// The distinct lists.
+    pub reads: Vec<Reads>,
+    /// One index into `reads` per output of [`Block::ports`], in order.
+    pub outputs: Vec<usize>,
+    /// One index into `reads` per state, in order.
+    pub derivatives: Vec<usize>,
 }
 
 /// A block instance in a compiled system.

@@ -126,9 +126,18 @@ fn compile_reusing(model: &FlatModel, library: &Library, previous: Option<&Syste
         blocks.push(block);
     }
 
+    // Only the model's blocks can be named in connections, not the network block; the
+    // model's blocks are `infos`' first, in order.
+    let by_name: std::collections::HashMap<&str, usize> = model
+        .blocks
+        .iter()
+        .enumerate()
+        .filter(|(_, b)| b.name != NETWORK_BLOCK)
+        .map(|(i, b)| (b.name.as_str(), i))
+        .collect();
     for f in &model.flanges {
-        let a = flange(&network, &infos, &f.a, sources)?;
-        let b = flange(&network, &infos, &f.b, sources)?;
+        let a = flange(&network, &infos, &by_name, &f.a, sources)?;
+        let b = flange(&network, &infos, &by_name, &f.b, sources)?;
         network.connect(a, b);
     }
     let mut counts = Counts { states: n_states, signals: n_signals, inputs: n_inputs, zero_crossings: n_zc };
@@ -136,9 +145,6 @@ fn compile_reusing(model: &FlatModel, library: &Library, previous: Option<&Syste
         attach_network(network, model, &mut infos, &mut blocks, &mut counts)?;
     let Counts { states: n_states, signals: n_signals, inputs: n_inputs, zero_crossings: n_zc } = counts;
 
-    // Only the model's blocks can be named in connections, not the network block.
-    let by_name: std::collections::HashMap<&str, usize> =
-        infos.iter().enumerate().filter(|(_, b)| b.name != NETWORK_BLOCK).map(|(i, b)| (b.name.as_str(), i)).collect();
     let find_block = |ep: &Endpoint| -> Result<usize, ModelError> {
         by_name.get(ep.block.as_str()).copied().ok_or_else(|| {
             ModelError::at(ModelErrorKind::BadConnection, sources, ep.span, format!("no block named `{}`", ep.block))
@@ -410,10 +416,11 @@ pub const NETWORK_BLOCK: &str = "rotational_network";
 fn flange(
     network: &NetworkBuilder,
     infos: &[BlockInfo],
+    by_name: &std::collections::HashMap<&str, usize>,
     ep: &Endpoint,
     sources: &crate::source::SourceMap,
 ) -> Result<usize, ModelError> {
-    let b = infos.iter().position(|b| b.name == ep.block).ok_or_else(|| {
+    let b = by_name.get(ep.block.as_str()).copied().ok_or_else(|| {
         let help = suggestion(&ep.block, infos.iter().map(|b| b.name.as_str()));
         ModelError::at(ModelErrorKind::BadConnection, sources, ep.span, format!("no block named `{}`", ep.block))
             .with_help_opt(help)

@@ -1213,15 +1213,23 @@ impl Block for RotationalNetwork {
                 group_inputs[group[shaft]].extend(first..first + COUPLING_STATE_SLOTS.len());
             }
         }
-        let reads_group = |shaft: usize| Reads { states: Vec::new(), inputs: group_inputs[group[shaft]].clone() };
-        let state = |k: usize| Reads { states: vec![k], inputs: Vec::new() };
-        let mut outputs: Vec<Reads> = (0..2 * n).map(state).collect();
-        outputs.extend(
-            self.couplings.iter().map(|c| c.terms.first().map_or_else(Reads::default, |&(s, _)| reads_group(s))),
-        );
-        let mut derivatives: Vec<Reads> = (0..n).map(|i| state(n + i)).collect();
-        derivatives.extend((0..n).map(reads_group));
-        Some(crate::block::Dependencies { outputs, derivatives })
+        // reads[k] is state k alone; then one list per group, and one empty one.
+        let mut reads: Vec<Reads> = (0..2 * n).map(|k| Reads { states: vec![k], inputs: Vec::new() }).collect();
+        let mut group_reads = vec![usize::MAX; n];
+        for shaft in 0..n {
+            let root = group[shaft];
+            if group_reads[root] == usize::MAX {
+                group_reads[root] = reads.len();
+                reads.push(Reads { states: Vec::new(), inputs: std::mem::take(&mut group_inputs[root]) });
+            }
+        }
+        let nothing = reads.len();
+        reads.push(Reads::default());
+        let mut outputs: Vec<usize> = (0..2 * n).collect();
+        outputs.extend(self.couplings.iter().map(|c| c.terms.first().map_or(nothing, |&(s, _)| group_reads[group[s]])));
+        let mut derivatives: Vec<usize> = (n..2 * n).collect();
+        derivatives.extend((0..n).map(|shaft| group_reads[group[shaft]]));
+        Some(crate::block::Dependencies { reads, outputs, derivatives })
     }
 
     fn num_states(&self) -> usize {

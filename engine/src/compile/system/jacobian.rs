@@ -3,10 +3,13 @@
 //! chain rule through the signal graph from every block's partials, when they all supply
 //! them (else the solvers use finite differences over the pattern).
 
+use std::borrow::Cow;
+use std::rc::Rc;
+
 use blocksim_solvers::{Jacobian, Sparsity};
 
 use super::{BlockInfo, System};
-use crate::block::{Ctx, Partials, Reads};
+use crate::block::{Ctx, Dependencies, Partials, Reads};
 
 /// Buffers of the analytic Jacobian, and whether every block can supply partials.
 #[derive(Clone)]
@@ -36,7 +39,8 @@ impl System {
         }
         let n = self.n_states;
         self.eval_outputs(t, x);
-        self.analytic.signal_sens.iter_mut().for_each(|v| *v = 0.0);
+        self.analytic.signal_sens.clear();
+        self.analytic.signal_sens.resize(self.signals.len() * n, 0.0);
         // Outputs in evaluation order: their feedthrough inputs are already known.
         for k in 0..self.plan.order.len() {
             let b = self.plan.order[k];
@@ -110,17 +114,29 @@ impl System {
         let info = &self.info[b];
         let ctx = Ctx { t, x: &x[info.states.clone()], u: &self.input_buf[info.inputs.clone()] };
         let p = &mut self.analytic.partials[b];
-        p.clear();
+        if (p.n_states, p.n_inputs, p.n_outputs) == (info.states.len(), info.inputs.len(), info.outputs.len()) {
+            p.clear();
+        } else {
+            *p = Partials::new(info.states.len(), info.inputs.len(), info.outputs.len());
+        }
         self.blocks[b].partials(&ctx, p)
     }
 }
 
 /// Which derivatives may depend on which states: a block's outputs depend on its own
-/// states and, through its feedthrough inputs, on what those depend on; a block's
-/// derivatives on its own states and everything any of its inputs depends on. A block
-/// that declares finer [`Dependencies`] (the rotational network: each shaft's acceleration
-/// reads only the torques on its rigidly coupled group), or what its outputs read
-/// ([`crate::block::Block::output_reads`]), is taken at its word.
+/// states and, through the feedthrough inputs they read, on what those depend on; a
+/// block's derivatives on its own states and everything any of its inputs depends on.
+/// What an output reads is [`BlockInfo::reads_of_outputs`]: an output of an early stage
+/// reads no input of a later one (a coupling's state does not read the torque the network
+/// solves for it), and a block that declares what its outputs read
+/// ([`crate::block::Block::output_reads`]) or finer [`Dependencies`] (the rotational
+/// network: each shaft's acceleration reads only the torques on its rigidly coupled
+/// group) is taken at its word.
+///
+/// Dependency lists are shared, not copied, between the outputs that read the same
+/// inputs (every shaft of a rigid gear train reads all of the train's torques), and
+/// merged by marking, not sorting: a train of N gears costs N^2, the size of its
+/// dense Jacobian block, not more.
 pub(super) fn state_dependencies(
     info: &[BlockInfo],
     order: &[usize],
@@ -128,70 +144,30 @@ pub(super) fn state_dependencies(
     n_states: usize,
     n_signals: usize,
 ) -> Sparsity {
-    let mut signal_deps: Vec<Vec<usize>> = vec![Vec::new(); n_signals];
-    // Sorted and deduplicated once, after all are in: a rigid gear chain's every shaft
-    // reads every flange torque, and sorting after each would cost the cube of its length.
-    let sorted = |mut deps: Vec<usize>| {
-        deps.sort_unstable();
-        deps.dedup();
-        deps
-    };
-    // What `reads` of block `bi` depends on: its states, and what its inputs depend on.
-    let reads_deps = |bi: &BlockInfo, reads: &Reads, signal_deps: &[Vec<usize>]| {
-        let mut deps: Vec<usize> = reads.states.iter().map(|k| bi.states.start + k).collect();
-        for &k in &reads.inputs {
-            deps.extend_from_slice(&signal_deps[input_slots[bi.inputs.start + k]]);
-        }
-        sorted(deps)
-    };
-    // Blocks that declare what their outputs read: each output its block's states and
-    // those inputs, read once.
-    let declared_reads: Vec<Option<Vec<Reads>>> = info
+    let empty: Rc<[usize]> = Rc::from(Vec::new());
+    let mut signal_deps: Vec<Rc<[usize]>> = vec![empty; n_signals];
+    let dependencies: Vec<Cow<Dependencies>> = info
         .iter()
-        .map(|bi| {
-            bi.output_reads.as_ref().map(|_| {
-                let states: Vec<usize> = (0..bi.states.len()).collect();
-                bi.reads_of_outputs().into_iter().map(|o| Reads { states: states.clone(), inputs: o.inputs }).collect()
-            })
-        })
+        .map(|bi| bi.dependencies.as_ref().map_or_else(|| Cow::Owned(undeclared_dependencies(bi)), Cow::Borrowed))
         .collect();
+    let mut union = Union::new(n_states);
+    // Per read of the block at hand, its merged list once merged.
+    let mut merged: Vec<Option<Rc<[usize]>>> = Vec::new();
     // In evaluation order one pass suffices; inside algebraic loops a source may come
     // later, so repeat until nothing grows (sets only grow, so this ends).
     loop {
         let mut grew = false;
         for &b in order {
-            let bi = &info[b];
-            if let Some(dependencies) = &bi.dependencies {
-                for (slot, reads) in bi.outputs.clone().zip(&dependencies.outputs) {
-                    let deps = reads_deps(bi, reads, &signal_deps);
-                    if signal_deps[slot].len() != deps.len() {
-                        grew = true;
-                        signal_deps[slot] = deps;
-                    }
-                }
-                continue;
-            }
-            if let Some(reads_of_outputs) = &declared_reads[b] {
-                for (slot, reads) in bi.outputs.clone().zip(reads_of_outputs) {
-                    let deps = reads_deps(bi, reads, &signal_deps);
-                    if signal_deps[slot].len() != deps.len() {
-                        grew = true;
-                        signal_deps[slot] = deps;
-                    }
-                }
-                continue;
-            }
-            let mut deps: Vec<usize> = bi.states.clone().collect();
-            for (k, i) in bi.inputs.clone().enumerate() {
-                if bi.ports.inputs[k].feedthrough {
-                    deps.extend_from_slice(&signal_deps[input_slots[i]]);
-                }
-            }
-            let deps = sorted(deps);
-            for slot in bi.outputs.clone() {
+            let (bi, declared) = (&info[b], &dependencies[b]);
+            merged.clear();
+            merged.resize(declared.reads.len(), None);
+            for (slot, &r) in bi.outputs.clone().zip(&declared.outputs) {
+                let deps = merged[r]
+                    .get_or_insert_with(|| union.of(bi, &declared.reads[r], input_slots, &signal_deps))
+                    .clone();
                 if signal_deps[slot].len() != deps.len() {
                     grew = true;
-                    signal_deps[slot] = deps.clone();
+                    signal_deps[slot] = deps;
                 }
             }
         }
@@ -200,23 +176,69 @@ pub(super) fn state_dependencies(
         }
     }
     let mut columns: Vec<Vec<usize>> = vec![Vec::new(); n_states];
-    for bi in info.iter().filter(|b| !b.states.is_empty()) {
-        if let Some(dependencies) = &bi.dependencies {
-            for (state, reads) in bi.states.clone().zip(&dependencies.derivatives) {
-                for j in reads_deps(bi, reads, &signal_deps) {
-                    columns[j].push(state);
-                }
+    for (bi, declared) in info.iter().zip(&dependencies).filter(|(b, _)| !b.states.is_empty()) {
+        merged.clear();
+        merged.resize(declared.reads.len(), None);
+        for (state, &r) in bi.states.clone().zip(&declared.derivatives) {
+            let deps = merged[r].get_or_insert_with(|| union.of(bi, &declared.reads[r], input_slots, &signal_deps));
+            for &j in deps.iter() {
+                columns[j].push(state);
             }
-            continue;
-        }
-        let mut deps: Vec<usize> = bi.states.clone().collect();
-        for i in bi.inputs.clone() {
-            deps.extend_from_slice(&signal_deps[input_slots[i]]);
-        }
-        let deps = sorted(deps);
-        for &j in &deps {
-            columns[j].extend(bi.states.clone());
         }
     }
     Sparsity::from_columns(n_states, &columns)
+}
+
+/// What a block that declares no [`Dependencies`] reads: each output its states and the
+/// inputs [`BlockInfo::reads_of_outputs`] gives it, each derivative everything.
+fn undeclared_dependencies(bi: &BlockInfo) -> Dependencies {
+    let states: Vec<usize> = (0..bi.states.len()).collect();
+    let mut reads: Vec<Reads> =
+        bi.reads_of_outputs().into_iter().map(|o| Reads { states: states.clone(), inputs: o.inputs }).collect();
+    let outputs = (0..reads.len()).collect();
+    let everything = reads.len();
+    reads.push(Reads { states, inputs: (0..bi.inputs.len()).collect() });
+    Dependencies { reads, outputs, derivatives: vec![everything; bi.states.len()] }
+}
+
+/// Merges dependency lists by marking the states seen, so a merge costs the lists'
+/// lengths and a sort of what it finds, not a sort of everything it was given.
+struct Union {
+    /// Per state, the merge that last saw it.
+    seen: Vec<usize>,
+    merge: usize,
+    found: Vec<usize>,
+}
+
+impl Union {
+    fn new(n_states: usize) -> Self {
+        Union { seen: vec![0; n_states], merge: 0, found: Vec::new() }
+    }
+
+    /// What `reads` of block `bi` depends on: its states, and what its inputs depend on;
+    /// sorted. A union that is its longest input list (a gear's torque reads its group's
+    /// torques and speeds: all of the group's states) is that list, shared, found by
+    /// looking the other lists' states up in it: each gear of a rigid train of N costs
+    /// log N, not N.
+    fn of(&mut self, bi: &BlockInfo, reads: &Reads, input_slots: &[usize], signal_deps: &[Rc<[usize]>]) -> Rc<[usize]> {
+        let own = || reads.states.iter().map(|k| bi.states.start + k);
+        let inputs = || reads.inputs.iter().map(|&k| &signal_deps[input_slots[bi.inputs.start + k]]);
+        if let Some(longest) = inputs().max_by_key(|deps| deps.len()) {
+            let within = |state: usize| longest.binary_search(&state).is_ok();
+            let others_within = inputs().all(|deps| Rc::ptr_eq(deps, longest) || deps.iter().all(|&s| within(s)));
+            if own().all(within) && others_within {
+                return longest.clone();
+            }
+        }
+        self.merge += 1;
+        self.found.clear();
+        for state in own().chain(inputs().flat_map(|deps| deps.iter().copied())) {
+            if self.seen[state] != self.merge {
+                self.seen[state] = self.merge;
+                self.found.push(state);
+            }
+        }
+        self.found.sort_unstable();
+        Rc::from(self.found.as_slice())
+    }
 }

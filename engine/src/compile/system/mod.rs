@@ -2,6 +2,7 @@
 //! allocates: inputs are gathered into one buffer by precomputed slot indices.
 
 use std::ops::Range;
+use std::sync::OnceLock;
 
 use blocksim_solvers::{Jacobian, OdeSystem, RhsError, Sparsity};
 
@@ -98,10 +99,9 @@ impl BlockInfo {
     /// [`Block::output_reads`] or [`Block::dependencies`] declare, else all of them.
     pub(crate) fn reads_of_outputs(&self) -> Vec<crate::compile::graph::OutputReads> {
         let inputs = &self.ports.inputs;
-        let declared = self
-            .output_reads
-            .clone()
-            .or_else(|| self.dependencies.as_ref().map(|d| d.outputs.iter().map(|r| r.inputs.clone()).collect()));
+        let declared = self.output_reads.clone().or_else(|| {
+            self.dependencies.as_ref().map(|d| d.outputs.iter().map(|&r| d.reads[r].inputs.clone()).collect())
+        });
         self.ports
             .outputs
             .iter()
@@ -329,8 +329,8 @@ pub struct System {
     pub(crate) logged: Vec<(SignalInfo, usize)>,
     /// Per state: algebraic (M_ii = 0, `derivatives` gives a residual).
     pub(crate) algebraic: Vec<bool>,
-    /// Which derivatives may depend on which states, from the signal graph.
-    pub(crate) sparsity: Sparsity,
+    /// Which derivatives may depend on which states ([`System::sparsity`]), once asked.
+    sparsity: OnceLock<Sparsity>,
     analytic: AnalyticJacobian,
     /// The connections between blocks this system was compiled from, for
     /// [`System::has_shape`].
@@ -353,7 +353,7 @@ pub(crate) struct Wiring {
 /// not depend on its parameter values.
 struct Layout {
     plan: Plan,
-    sparsity: Sparsity,
+    sparsity: OnceLock<Sparsity>,
     loops: Vec<LoopInfo>,
     /// Per block input, the signal slot it reads (torn inputs: their guess's).
     input_slots: Vec<usize>,
@@ -375,18 +375,9 @@ impl System {
         n_zero_crossings: usize,
         logged: Vec<(SignalInfo, usize)>,
     ) -> Self {
-        // Dependencies follow the real connections, not the guesses of torn ones.
-        let mut real_slots = input_slots.clone();
-        for l in &loops {
-            for torn in &l.torn {
-                for s in real_slots.iter_mut().filter(|s| **s == torn.guess_slot) {
-                    *s = torn.source_slot;
-                }
-            }
-        }
-        let sparsity = state_dependencies(&info, &order, &real_slots, n_states, n_signals);
         let plan = Plan::new(&info, order, &loops);
-        let layout = Layout { plan, sparsity, loops, input_slots, n_states, n_signals, n_zero_crossings };
+        let layout =
+            Layout { plan, sparsity: OnceLock::new(), loops, input_slots, n_states, n_signals, n_zero_crossings };
         Self::assemble(blocks, info, layout, logged)
     }
 
@@ -434,13 +425,14 @@ impl System {
                 algebraic[info.states.start + k] = a;
             }
         }
-        let partials = info.iter().map(|b| Partials::new(b.states.len(), b.inputs.len(), b.outputs.len())).collect();
         let entries = n_signals.saturating_mul(n_states);
         let analytic = AnalyticJacobian {
             // Sensitivities do not flow through the guesses of torn loop connections.
             available: (entries > ANALYTIC_JACOBIAN_MAX_ENTRIES || !loops.is_empty()).then_some(false),
-            partials,
-            signal_sens: if entries > ANALYTIC_JACOBIAN_MAX_ENTRIES { Vec::new() } else { vec![0.0; entries] },
+            // Sized when first asked for: a model that never asks (an explicit solver; a
+            // block that declines) never holds a network's dense partials.
+            partials: vec![Partials::default(); info.len()],
+            signal_sens: Vec::new(),
         };
         let newton = Newton::new(loops.iter().map(|l| l.torn.len()).max().unwrap_or(0));
         let indices: Vec<usize> = (0..n_states).filter(|&i| algebraic[i]).collect();
@@ -517,9 +509,22 @@ impl System {
         &self.algebraic
     }
 
-    /// Which derivatives may depend on which states, from the signal graph.
+    /// Which derivatives may depend on which states, from the signal graph: worked out
+    /// when first asked (an implicit solver's Jacobian), since explicit solvers never ask
+    /// and a rigid gear train's pattern is a dense block, the square of its length.
     pub fn sparsity(&self) -> &Sparsity {
-        &self.sparsity
+        self.sparsity.get_or_init(|| {
+            // Dependencies follow the real connections, not the guesses of torn ones.
+            let mut real_slots = self.input_slots.clone();
+            for l in &self.loops {
+                for torn in &l.torn {
+                    for s in real_slots.iter_mut().filter(|s| **s == torn.guess_slot) {
+                        *s = torn.source_slot;
+                    }
+                }
+            }
+            state_dependencies(&self.info, &self.plan.order, &real_slots, self.n_states, self.signals.len())
+        })
     }
 
     /// What compiling noticed that is allowed but likely not meant (a changed initial
@@ -828,7 +833,7 @@ impl OdeSystem for System {
     }
 
     fn jacobian_sparsity(&self) -> Option<&Sparsity> {
-        Some(&self.sparsity)
+        Some(self.sparsity())
     }
 
     fn jacobian(&mut self, t: f64, x: &[f64], jac: &mut Jacobian) -> Result<bool, RhsError> {
