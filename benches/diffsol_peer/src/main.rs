@@ -27,7 +27,7 @@
 use std::time::{Duration, Instant};
 
 use blocksim_engine::Simulation;
-use blocksim_solvers::{new_integrator, Jacobian, Method, OdeSystem, RhsError, SolverOptions, Sparsity};
+use blocksim_solvers::{new_integrator, Jacobian, Method, OdeSystem, RhsError, SolverOptions, SolverStats, Sparsity};
 use diffsol::{NalgebraLU, NalgebraMat, OdeBuilder, OdeEquations, OdeSolverMethod, OdeSolverStopReason, Op};
 
 /// Tolerances of the bdf case of benches/engine_overhead.rs (y2 ends near 1e-13, so atol
@@ -59,6 +59,20 @@ struct Work {
     jacobians: u64,
     lu: u64,
     y: [f64; 3],
+}
+
+impl Work {
+    /// What blocksim's solver counted, ending at `y`.
+    fn of_blocksim(s: &SolverStats, y: [f64; 3]) -> Work {
+        Work {
+            steps: s.steps,
+            rejected: s.rejected_steps,
+            rhs: s.rhs_evals,
+            jacobians: s.jacobian_evals,
+            lu: s.lu_decompositions,
+            y,
+        }
+    }
 }
 
 /// The test set's scd: -log10 of the largest relative error over the components.
@@ -107,15 +121,7 @@ impl FromToml {
         result.outcome.as_ref().unwrap_or_else(|e| panic!("robertson.toml: {e}"));
         // After a run the system holds the state it ended in, its outputs evaluated there.
         self.sim.system().logged_values(&mut self.logged);
-        let s = result.stats;
-        Work {
-            steps: s.steps,
-            rejected: s.rejected_steps,
-            rhs: s.rhs_evals,
-            jacobians: s.jacobian_evals,
-            lu: s.lu_decompositions,
-            y: self.columns.map(|c| self.logged[c]),
-        }
+        Work::of_blocksim(&result.stats, self.columns.map(|c| self.logged[c]))
     }
 }
 
@@ -161,16 +167,8 @@ fn hand_run(options: &SolverOptions) -> Work {
     while integrator.t() < T_END {
         integrator.step(&mut sys, T_END).expect("step");
     }
-    let s = integrator.stats();
     let x = integrator.x();
-    Work {
-        steps: s.steps,
-        rejected: s.rejected_steps,
-        rhs: s.rhs_evals,
-        jacobians: s.jacobian_evals,
-        lu: s.lu_decompositions,
-        y: [x[0], x[1], x[2]],
-    }
+    Work::of_blocksim(&integrator.stats(), [x[0], x[1], x[2]])
 }
 
 /// diffsol's BDF at `rtol`, `atol`: the problem built once, each call a new solver from
