@@ -18,8 +18,6 @@
 
 mod common;
 
-use std::time::Duration;
-
 use blocksim_engine::compile;
 use blocksim_solvers::OdeSystem;
 use common::{builder, chain, declarations, Joint};
@@ -77,16 +75,9 @@ fn network_chain(c: &mut Criterion) {
     }
 }
 
-fn config() -> Criterion {
-    Criterion::default()
-        .sample_size(10)
-        .warm_up_time(Duration::from_millis(300))
-        .measurement_time(Duration::from_secs(1))
-}
-
 criterion_group! {
     name = benches;
-    config = config();
+    config = common::config();
     targets = network_chain
 }
 criterion_main!(benches);

@@ -13,8 +13,6 @@
 
 mod common;
 
-use std::time::Duration;
-
 use blocksim_engine::mechanics::{Mechanics, RotationalNetwork, SolvePath};
 use blocksim_engine::ports::Ports;
 use blocksim_engine::{Block, BuildCtx, Ctx, FlatModel, Library, Simulation};
@@ -116,16 +114,9 @@ fn small_networks(c: &mut Criterion) {
     solve.finish();
 }
 
-fn config() -> Criterion {
-    Criterion::default()
-        .sample_size(10)
-        .warm_up_time(Duration::from_millis(300))
-        .measurement_time(Duration::from_secs(1))
-}
-
 criterion_group! {
     name = benches;
-    config = config();
+    config = common::config();
     targets = small_networks
 }
 criterion_main!(benches);

@@ -87,3 +87,12 @@ pub fn builder(model: &FlatModel, declared: &[(String, Mechanics, Ports)]) -> Ne
     }
     network
 }
+
+/// Criterion settings of the network benchmarks: few samples, short runs (each point is
+/// one evaluation or compile; the sizes, not the samples, make the picture).
+pub fn config() -> criterion::Criterion {
+    criterion::Criterion::default()
+        .sample_size(10)
+        .warm_up_time(std::time::Duration::from_millis(300))
+        .measurement_time(std::time::Duration::from_secs(1))
+}
