@@ -233,17 +233,7 @@ mod tests {
     fn chain(n: usize) -> (Triplets, Vec<bool>) {
         let m = n;
         let mut a = Triplets::new(n + m);
-        for i in 0..n {
-            a.add(i, i, 1.0 + (i % 3) as f64);
-        }
-        for k in 0..n - 1 {
-            let r = if k.is_multiple_of(2) { 2.0 } else { 0.5 };
-            let row = n + k;
-            a.add(row, k, 1.0);
-            a.add(row, k + 1, -r);
-            a.add(k, row, 1.0);
-            a.add(k + 1, row, -r * 0.9);
-        }
+        super::super::sparse::add_gear_chain(&mut a, n, 0.9, |i| 1.0 + (i % 3) as f64);
         a.add(n + m - 1, n + m - 1, 1.0);
         let mut active = vec![true; m];
         active[m - 1] = false;

@@ -410,26 +410,33 @@ impl RowEchelon {
     }
 }
 
+/// Test matrices: into `a`, the inertias `inertia(i)` of `n` shafts on the diagonal and
+/// `n - 1` gears `w_k - r w_{k+1} = 0` (r alternating 2 and 1/2) as rows `n + k` of
+/// `[J F'; G 0]`, their force columns with efficiency `eta` on the second term.
+#[cfg(test)]
+pub(super) fn add_gear_chain(a: &mut Triplets, n: usize, eta: f64, inertia: impl Fn(usize) -> f64) {
+    for i in 0..n {
+        a.add(i, i, inertia(i));
+    }
+    for k in 0..n - 1 {
+        let r = if k.is_multiple_of(2) { 2.0 } else { 0.5 };
+        let row = n + k;
+        a.add(row, k, 1.0);
+        a.add(row, k + 1, -r);
+        a.add(k, row, 1.0);
+        a.add(k + 1, row, -r * eta);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     /// `[J F'; G 0]` of a chain of `n` shafts (inertias `1 + i % 3`) joined by `n - 1`
-    /// gears `w_i - r w_{i+1} = 0`, the force rows with efficiency `eta` on the second
-    /// term, and a massless middle shaft.
+    /// gears, the force rows with efficiency `eta`, and a massless middle shaft.
     fn gear_chain(n: usize, eta: f64) -> Triplets {
         let mut a = Triplets::new(2 * n - 1);
-        for i in 0..n {
-            a.add(i, i, if i == n / 2 { 0.0 } else { 1.0 + (i % 3) as f64 });
-        }
-        for k in 0..n - 1 {
-            let r = if k.is_multiple_of(2) { 2.0 } else { 0.5 };
-            let row = n + k;
-            a.add(row, k, 1.0);
-            a.add(row, k + 1, -r);
-            a.add(k, row, 1.0);
-            a.add(k + 1, row, -r * eta);
-        }
+        add_gear_chain(&mut a, n, eta, |i| if i == n / 2 { 0.0 } else { 1.0 + (i % 3) as f64 });
         a
     }
 
