@@ -239,9 +239,10 @@ impl System {
         self.evaluated.pass_dirty[b] || self.evaluated.input_moved[b]
     }
 
-    /// Evaluate block `b` (`sample`: its sample-hit outputs instead) and note which of its
-    /// outputs changed.
-    fn reevaluate_block(&mut self, b: usize, t: f64, x: &[f64], sample: bool) {
+    /// Evaluate the block at place `k` of the order (`sample`: its sample-hit outputs
+    /// instead) and note which of its outputs changed.
+    fn reevaluate_place(&mut self, k: usize, t: f64, x: &[f64], sample: bool) {
+        let b = self.plan.order[k];
         let outputs = self.info[b].outputs.clone();
         let n = outputs.len();
         self.evaluated.before[..n].copy_from_slice(&self.signals[outputs.clone()]);
@@ -251,7 +252,7 @@ impl System {
             let ctx = Ctx { t, x: &x[info.states.clone()], u: &self.input_buf[info.inputs.clone()] };
             self.blocks[b].sample_outputs(&ctx, &mut self.signals[outputs.clone()]);
         } else {
-            self.eval_block(b, t, x);
+            self.eval_place(k, t, x);
         }
         for (k, slot) in outputs.enumerate() {
             if self.signals[slot].to_bits() != self.evaluated.before[k].to_bits() {
@@ -284,9 +285,8 @@ impl System {
                 }
                 k = range.end;
             } else {
-                let b = self.plan.order[k];
-                if self.stale(b) {
-                    self.reevaluate_block(b, t, x, false);
+                if self.stale(self.plan.order[k]) {
+                    self.reevaluate_place(k, t, x, false);
                 }
                 k += 1;
             }
@@ -309,7 +309,7 @@ impl System {
             if !(hits[b] || self.stale(b)) {
                 continue;
             }
-            self.reevaluate_block(b, t, x, hits[b] && self.plan.final_eval[k]);
+            self.reevaluate_place(k, t, x, hits[b] && self.plan.final_eval[k]);
             if let Some(l) = self.plan.in_loop[k] {
                 for p in self.loops[l].range.clone() {
                     self.evaluated.mark(self.plan.order[p]);

@@ -375,7 +375,7 @@ impl System {
         n_zero_crossings: usize,
         logged: Vec<(SignalInfo, usize)>,
     ) -> Self {
-        let plan = Plan::new(&info, order, &loops);
+        let plan = Plan::new(&info, order, &loops, &input_slots);
         let layout =
             Layout { plan, sparsity: OnceLock::new(), loops, input_slots, n_states, n_signals, n_zero_crossings };
         Self::assemble(blocks, info, layout, logged)
@@ -601,11 +601,19 @@ impl System {
         x
     }
 
+    /// Copy every input of block `b` from the signal buffer.
     fn gather(&mut self, b: usize) {
         let inputs = self.info[b].inputs.clone();
         let signals = &self.signals;
         for (u, &slot) in self.input_buf[inputs.clone()].iter_mut().zip(&self.input_slots[inputs]) {
             *u = signals[slot];
+        }
+    }
+
+    /// Copy the (input, slot) pairs `entries` of [`plan::Gathers`].
+    fn gather_entries(input_buf: &mut [f64], signals: &[f64], entries: &[(usize, usize)]) {
+        for &(input, slot) in entries {
+            input_buf[input] = signals[slot];
         }
     }
 
@@ -673,14 +681,17 @@ impl System {
                 self.solve_loop(l, t, x);
                 k = self.loops[l].range.end;
             } else {
-                self.eval_block(self.plan.order[k], t, x);
+                self.eval_place(k, t, x);
                 k += 1;
             }
         }
     }
 
-    fn eval_block(&mut self, b: usize, t: f64, x: &[f64]) {
-        self.gather(b);
+    /// Evaluate the block at place `k` of the evaluation order, gathering the inputs
+    /// that evaluation reads ([`plan::Gathers`]).
+    fn eval_place(&mut self, k: usize, t: f64, x: &[f64]) {
+        let b = self.plan.order[k];
+        Self::gather_entries(&mut self.input_buf, &self.signals, self.plan.gathers.at_place(k));
         let info = &self.info[b];
         let ctx = Ctx { t, x: &x[info.states.clone()], u: &self.input_buf[info.inputs.clone()] };
         self.blocks[b].outputs(&ctx, &mut self.signals[info.outputs.clone()]);
@@ -688,7 +699,7 @@ impl System {
 
     fn eval_range(&mut self, range: Range<usize>, t: f64, x: &[f64]) {
         for k in range {
-            self.eval_block(self.plan.order[k], t, x);
+            self.eval_place(k, t, x);
         }
     }
 
@@ -717,9 +728,10 @@ impl System {
         }
     }
 
-    /// Block `b`'s derivatives at (t, x) into `dx` (its states' part).
+    /// Block `b`'s derivatives at (t, x) into `dx` (its states' part), the outputs
+    /// current (its feedthrough inputs gathered: [`plan::Gathers`]).
     fn block_derivatives(&mut self, b: usize, t: f64, x: &[f64], dx: &mut [f64]) {
-        self.gather(b);
+        Self::gather_entries(&mut self.input_buf, &self.signals, self.plan.gathers.not_feedthrough(b));
         let info = &self.info[b];
         let ctx = Ctx { t, x: &x[info.states.clone()], u: &self.input_buf[info.inputs.clone()] };
         self.blocks[b].derivatives(&ctx, dx);
@@ -733,7 +745,7 @@ impl System {
             if self.info[b].zero_crossings.is_empty() {
                 continue;
             }
-            self.gather(b);
+            Self::gather_entries(&mut self.input_buf, &self.signals, self.plan.gathers.not_feedthrough(b));
             let info = &self.info[b];
             let ctx = Ctx { t, x: &x[info.states.clone()], u: &self.input_buf[info.inputs.clone()] };
             self.blocks[b].zero_crossings(&ctx, &mut z[info.zero_crossings.clone()]);

@@ -1,6 +1,9 @@
 //! The system's evaluation plan, fixed when it is compiled: the order blocks are
-//! evaluated in (once per port stage), where the algebraic loops start, and the subsets
-//! of blocks the loop visits at mode checks, sample hits, major steps and derivatives.
+//! evaluated in (once per port stage), where the algebraic loops start, the subsets of
+//! blocks the loop visits at mode checks, sample hits, major steps and derivatives, and
+//! which inputs each evaluation gathers.
+
+use std::ops::Range;
 
 use super::{BlockInfo, LoopInfo};
 
@@ -24,12 +27,88 @@ pub(crate) struct Plan {
     pub(crate) major_step_blocks: Vec<usize>,
     /// Blocks with continuous states, in evaluation order.
     pub(crate) state_blocks: Vec<usize>,
+    /// Which inputs each evaluation copies from the signal buffer.
+    pub(crate) gathers: Gathers,
+}
+
+/// The inputs an evaluation copies into the input buffer, as (input, signal slot) pairs.
+///
+/// `Block::outputs` reads only feedthrough inputs, and of those only the ones of the
+/// stage it is evaluated for are current (`Ctx::u`). So an evaluation at a place in the
+/// order gathers the feedthrough inputs whose sources have been evaluated before that
+/// place (or have no source block: absent inputs, the guesses of torn connections);
+/// an input whose source comes later would only be copied stale. A block with several
+/// stages (the rotational network: its angles and speeds, then its torques) so gathers
+/// nothing at its first place and everything at its last.
+///
+/// Derivatives and zero-crossing functions are evaluated after a pass over all outputs,
+/// in which each block's last evaluation gathered every feedthrough input after its
+/// source (sources of feedthrough inputs come first in the order; a block an
+/// incremental pass reaches is evaluated again there, its last place included). They
+/// gather only the inputs that are not feedthrough, whose sources may come later.
+#[derive(Clone, Default)]
+pub(crate) struct Gathers {
+    entries: Vec<(usize, usize)>,
+    /// Per place in the order: its entries.
+    at_place: Vec<Range<usize>>,
+    /// Per block: its inputs that are not feedthrough.
+    not_feedthrough: Vec<Range<usize>>,
+}
+
+impl Gathers {
+    /// For `info`'s blocks evaluated in `order`, reading signal slots `input_slots` (per
+    /// block input).
+    fn new(info: &[BlockInfo], order: &[usize], input_slots: &[usize]) -> Self {
+        let n_slots = input_slots.iter().map(|&s| s + 1).max().unwrap_or(0);
+        let mut source = vec![usize::MAX; n_slots];
+        for (b, block) in info.iter().enumerate() {
+            for slot in block.outputs.clone().filter(|&s| s < n_slots) {
+                source[slot] = b;
+            }
+        }
+        let mut first_place = vec![usize::MAX; info.len()];
+        for (k, &b) in order.iter().enumerate().rev() {
+            first_place[b] = k;
+        }
+        let mut gathers = Gathers::default();
+        let feedthrough = |b: usize, i: usize| info[b].ports.inputs[i - info[b].inputs.start].feedthrough;
+        for (k, &b) in order.iter().enumerate() {
+            let start = gathers.entries.len();
+            for i in info[b].inputs.clone() {
+                let slot = input_slots[i];
+                let evaluated_before = source[slot] == usize::MAX || first_place[source[slot]] < k;
+                if feedthrough(b, i) && evaluated_before {
+                    gathers.entries.push((i, slot));
+                }
+            }
+            gathers.at_place.push(start..gathers.entries.len());
+        }
+        for b in 0..info.len() {
+            let start = gathers.entries.len();
+            for i in info[b].inputs.clone().filter(|&i| !feedthrough(b, i)) {
+                gathers.entries.push((i, input_slots[i]));
+            }
+            gathers.not_feedthrough.push(start..gathers.entries.len());
+        }
+        gathers
+    }
+
+    /// The (input, slot) pairs the evaluation at place `k` of the order copies.
+    pub(crate) fn at_place(&self, k: usize) -> &[(usize, usize)] {
+        &self.entries[self.at_place[k].clone()]
+    }
+
+    /// The (input, slot) pairs of block `b`'s inputs that are not feedthrough.
+    pub(crate) fn not_feedthrough(&self, b: usize) -> &[(usize, usize)] {
+        &self.entries[self.not_feedthrough[b].clone()]
+    }
 }
 
 impl Plan {
-    /// The plan for blocks `info` evaluated in `order` with algebraic `loops`; mode checks
-    /// in evaluation order until [`Plan::order_mode_checks`] says otherwise.
-    pub(crate) fn new(info: &[BlockInfo], order: Vec<usize>, loops: &[LoopInfo]) -> Self {
+    /// The plan for blocks `info` evaluated in `order` with algebraic `loops`, their inputs
+    /// reading signal slots `input_slots`; mode checks in evaluation order until
+    /// [`Plan::order_mode_checks`] says otherwise.
+    pub(crate) fn new(info: &[BlockInfo], order: Vec<usize>, loops: &[LoopInfo], input_slots: &[usize]) -> Self {
         // A block with several stages appears once per stage in `order`; its final
         // evaluation (all outputs valid) is the last.
         let mut final_eval = vec![false; order.len()];
@@ -51,6 +130,7 @@ impl Plan {
             sampled_blocks: select(&|b| b.sample_time.is_some()),
             major_step_blocks: select(&|b| b.wants_major_steps),
             state_blocks: select(&|b| !b.states.is_empty()),
+            gathers: Gathers::new(info, &order, input_slots),
             order,
             final_eval,
             loop_at,
