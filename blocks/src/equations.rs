@@ -498,6 +498,12 @@ impl Block for Equations {
         true
     }
 
+    /// Whether an output or derivative expression names `time`.
+    fn reads_time(&self) -> bool {
+        let exprs = self.outputs.iter().map(|(_, e)| e).chain(&self.derivatives);
+        exprs.flat_map(|e| e.loads()).any(|slot| matches!(slot, Slot::Time))
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         let banks = [ctx.x, ctx.u, &self.discrete[..]];
         for (yi, (_, e)) in y.iter_mut().zip(&self.outputs) {

@@ -497,6 +497,17 @@ pub trait Block: Send + dyn_clone::DynClone {
     /// residuals). Called after all outputs at the same point, so every input is current.
     fn derivatives(&self, _ctx: &Ctx, _dx: &mut [f64]) {}
 
+    /// Whether [`Block::outputs`] or [`Block::derivatives`] read the time (`ctx.t`)
+    /// itself, not only through the block's states, inputs, mode and discrete state. Read
+    /// once, when the system is compiled. `true`, the default, is always right. A block
+    /// that returns `false` is not evaluated again at a new time if its states and inputs
+    /// are those of the point the system last evaluated (a fixed-step implicit solver's
+    /// first Newton iterate at the end of a step is the state at its start; a variable-step
+    /// method's stages leave idle parts of a driveline where they were).
+    fn reads_time(&self) -> bool {
+        true
+    }
+
     /// Number of zero-crossing functions, for a block whose spec declares none
     /// ([`BlockSpec::zero_crossings`]) because their number depends on its parameters;
     /// ignored when the spec declares them. Read once, when the system is compiled.

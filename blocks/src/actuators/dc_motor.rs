@@ -147,6 +147,10 @@ impl Block for DcMotor {
         x0.copy_from_slice(&self.initial);
     }
 
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         y[Y_CURRENT] = ctx.x[X_CURRENT];
         y[Y_TORQUE] = self.torque_constant * ctx.x[X_CURRENT];

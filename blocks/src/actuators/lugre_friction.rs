@@ -147,6 +147,10 @@ impl Block for LugreFriction {
         x0[0] = self.z0;
     }
 
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         let (z, w) = (ctx.x[0], ctx.u[SPEED]);
         let rate = self.bristle_rate(z, w);

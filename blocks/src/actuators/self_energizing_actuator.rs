@@ -283,6 +283,10 @@ impl SelfEnergizingActuator {
 }
 
 impl Block for SelfEnergizingActuator {
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         let angle = ctx.u[IN_ANGLE];
         let position = self.lead * angle;

@@ -241,6 +241,10 @@ impl Block for Integrator {
         x0[0] = self.x0;
     }
 
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         y[OUT] = ctx.x[0];
     }

@@ -94,6 +94,10 @@ impl Block for LinearSystem {
         x0.copy_from_slice(self.x0.as_slice());
     }
 
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         for (i, yi) in y.iter_mut().enumerate() {
             let mut acc = 0.0;

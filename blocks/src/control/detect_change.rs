@@ -83,6 +83,10 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
 }
 
 impl Block for DetectChange {
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, _ctx: &Ctx, y: &mut [f64]) {
         y[OUT] = if self.pulse_at.is_nan() { 0.0 } else { 1.0 };
         y[COUNT] = self.count as f64;

@@ -121,6 +121,10 @@ impl Block for Driver {
         x0[0] = self.integral0;
     }
 
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         let d = self.demand(ctx);
         y[THROTTLE] = (d - self.half_band).clamp(0.0, 1.0);

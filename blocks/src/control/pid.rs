@@ -459,6 +459,10 @@ impl Block for Pid {
         }
     }
 
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         y[OUT] = match &self.sampled {
             Some(s) => s.held,

@@ -204,6 +204,10 @@ impl ShiftSchedule {
 }
 
 impl Block for ShiftSchedule {
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, _ctx: &Ctx, y: &mut [f64]) {
         y[GEAR] = self.gear as f64;
     }

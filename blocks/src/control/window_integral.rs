@@ -124,6 +124,10 @@ impl Block for WindowIntegral {
         vec!["integral".into()]
     }
 
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         y[VALUE] = if self.is_open() { ctx.x[0] } else { self.last };
         y[WINDOWS] = self.windows as f64;

@@ -41,6 +41,10 @@ impl Block for Memory {
     fn infer_units(&self, inputs: &[Option<SignalUnit>], outputs: &mut [Option<SignalUnit>]) {
         outputs[OUT.index()] = crate::units::first_known(inputs);
     }
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, _ctx: &Ctx, y: &mut [f64]) {
         y[OUT] = self.stored;
     }

@@ -43,6 +43,10 @@ impl Block for ZeroOrderHold {
     fn infer_units(&self, inputs: &[Option<SignalUnit>], outputs: &mut [Option<SignalUnit>]) {
         outputs[OUT.index()] = crate::units::first_known(inputs);
     }
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, _ctx: &Ctx, y: &mut [f64]) {
         y[OUT] = self.held;
     }

@@ -60,6 +60,10 @@ impl Block for Differential {
         Some(self.mechanics.clone())
     }
 
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         y[TORQUE] = -ctx.u[BEVEL.torque()];
         y[SPEED_DIFFERENCE] = ctx.u[LEFT.speed()] - ctx.u[RIGHT.speed()];

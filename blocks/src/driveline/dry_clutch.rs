@@ -610,6 +610,10 @@ impl Block for DryClutch {
         Some(self.mechanics.clone())
     }
 
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         let force = self.actuation.force(ctx.u);
         let slip = self.slip(ctx.u);

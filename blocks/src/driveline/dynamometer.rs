@@ -141,6 +141,10 @@ impl Block for Dynamometer {
         }
     }
 
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         let (_, _, torque) = self.control(ctx);
         let w = ctx.u[FLANGE.speed()];

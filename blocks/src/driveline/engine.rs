@@ -207,6 +207,10 @@ impl Block for Engine {
         })
     }
 
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         let demand = self.demand(ctx.u);
         let torque = if self.lagged() { ctx.x[0] } else { demand };

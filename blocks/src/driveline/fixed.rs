@@ -41,6 +41,10 @@ impl Block for Fixed {
         Some(self.mechanics.clone())
     }
 
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         // The coupling takes lambda from the shaft; the ground applies -lambda.
         y[TORQUE] = -ctx.u[GROUND.torque()];

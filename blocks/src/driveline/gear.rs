@@ -139,6 +139,10 @@ impl Block for Gear {
         Some(self.mechanics.clone())
     }
 
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         let s = Gear::mesh_state(ctx.u);
         let factor = self.mesh.factor();

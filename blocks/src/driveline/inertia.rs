@@ -75,6 +75,10 @@ impl Block for Inertia {
         Some(self.mechanics.clone())
     }
 
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         y[W] = ctx.u[BODY.speed()];
         y[PHI] = ctx.u[BODY.angle()];

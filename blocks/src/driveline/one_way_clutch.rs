@@ -201,6 +201,10 @@ impl Block for OneWayClutch {
         Some(self.mechanics.clone())
     }
 
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         let overrun = self.overrun(ctx.u);
         // Not clamped at F = 0 while slipping: the force's own crossing ends the mode, and

@@ -280,6 +280,10 @@ impl Block for Planetary {
         Some(self.mechanics.clone())
     }
 
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         let s = Planetary::mesh_state(ctx.u);
         let factor = self.mesh.factor();

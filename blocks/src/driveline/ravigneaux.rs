@@ -245,6 +245,10 @@ impl Block for Ravigneaux {
         Some(self.mechanics.clone())
     }
 
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         let mut taken = [0.0; 4];
         let mut loss = 0.0;

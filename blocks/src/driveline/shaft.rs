@@ -109,6 +109,10 @@ impl Block for Shaft {
         Some(self.mechanics.clone())
     }
 
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         let twist = ctx.u[FLANGE_A.angle()] - ctx.u[FLANGE_B.angle()];
         let rate = ctx.u[FLANGE_A.speed()] - ctx.u[FLANGE_B.speed()];

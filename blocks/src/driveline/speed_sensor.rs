@@ -39,6 +39,10 @@ impl Block for SpeedSensor {
         Some(self.mechanics.clone())
     }
 
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         y[W] = ctx.u[FLANGE.speed()];
         y[PHI] = ctx.u[FLANGE.angle()];

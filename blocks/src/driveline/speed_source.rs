@@ -54,6 +54,10 @@ impl Block for SpeedSource {
         Some(self.mechanics.clone())
     }
 
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         let w = ctx.u[FLANGE.speed()];
         y[TORQUE] = -ctx.u[DRIVE.torque()];

@@ -533,6 +533,10 @@ impl Block for Synchroniser {
         ]))
     }
 
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         let force = ctx.u[FORCE];
         let (phase, side) = self.phase_code();

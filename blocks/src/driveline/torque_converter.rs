@@ -128,6 +128,10 @@ impl Block for TorqueConverter {
         Some(self.mechanics.clone())
     }
 
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         let (w_p, w_t) = (ctx.u[IMPELLER.speed()], ctx.u[TURBINE.speed()]);
         let nu = if w_p == 0.0 { 0.0 } else { w_t / w_p };

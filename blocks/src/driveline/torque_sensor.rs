@@ -45,6 +45,10 @@ impl Block for TorqueSensor {
         Some(self.mechanics.clone())
     }
 
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         y[TORQUE] = ctx.u[MEASURE.torque()];
         y[FLANGE_A.torque()] = 0.0;

@@ -38,6 +38,10 @@ impl Block for TorqueSource {
         Some(self.mechanics.clone())
     }
 
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         let tau = ctx.u[TAU];
         y[POWER] = tau * ctx.u[FLANGE.speed()];

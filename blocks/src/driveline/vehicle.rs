@@ -289,6 +289,10 @@ impl Block for Vehicle {
         Some(ports.output_reads(&[(SPEED, speed), (DISTANCE, &[]), (ROAD_LOAD, &[WHEEL.speed(), GRADE]), (MODE, &[])]))
     }
 
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         let w = self.speed(ctx.u);
         let load = self.road_load(ctx.u);

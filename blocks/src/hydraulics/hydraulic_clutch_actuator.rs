@@ -284,6 +284,10 @@ impl Block for ClutchActuator {
         x0[S_P] = self.p0_pa;
     }
 
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         y[NORMAL_FORCE] = if self.contact { self.pack_n_m * (ctx.x[S_X] - self.contact_m) } else { 0.0 };
         y[X] = ctx.x[S_X];

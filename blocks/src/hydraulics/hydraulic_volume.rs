@@ -216,6 +216,10 @@ impl Block for HydraulicVolume {
         x0[0] = self.p0_pa;
     }
 
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         y[P] = ctx.x[0];
     }

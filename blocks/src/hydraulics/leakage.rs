@@ -115,6 +115,10 @@ impl Leakage {
 }
 
 impl Block for Leakage {
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         y[Q] = self.flow(ctx.u).0;
     }

@@ -106,6 +106,10 @@ impl Block for Orifice {
         Ports::declared(spec).without(AREA, self.area_input)
     }
 
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         y[Q] = self.flow(ctx.u).0;
     }

@@ -188,6 +188,10 @@ impl Block for Piston {
         x0[S_V] = self.v0_m_s;
     }
 
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         y[X] = ctx.x[S_X];
         y[V] = ctx.x[S_V];

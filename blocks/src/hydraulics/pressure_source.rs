@@ -66,6 +66,10 @@ impl Block for PressureSource {
         Ports::declared(spec).without(P_COMMAND, self.constant_pa.is_none())
     }
 
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         y[P] = self.constant_pa.unwrap_or_else(|| ctx.u[P_COMMAND]);
     }

@@ -98,6 +98,10 @@ impl Solenoid {
 }
 
 impl Block for Solenoid {
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         y[FORCE] = self.force(ctx.u[CURRENT], ctx.u[X]);
     }

@@ -116,6 +116,10 @@ impl SpoolPort {
 }
 
 impl Block for SpoolPort {
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         let (area, _) = self.area(ctx.u[X]);
         let (q_unit, _) = orifice_flow(ctx.u[P_A] - ctx.u[P_B], self.unit_coefficient, self.transition_pa);

@@ -34,6 +34,10 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
 }
 
 impl Block for Tank {
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, _ctx: &Ctx, y: &mut [f64]) {
         y[P] = self.pressure_pa;
     }

@@ -103,6 +103,10 @@ impl Block for Logic {
         Ports { inputs: Port::numbered(&spec.inputs[INPUT_PATTERN], n), ..Ports::declared(spec) }
     }
 
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, _ctx: &Ctx, y: &mut [f64]) {
         y[OUT] = if self.result { 1.0 } else { 0.0 };
     }

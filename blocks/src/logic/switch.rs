@@ -101,6 +101,10 @@ impl Block for Switch {
     fn infer_units(&self, inputs: &[Option<SignalUnit>], outputs: &mut [Option<SignalUnit>]) {
         outputs[OUT.index()] = inputs[IN1.index()].or(inputs[IN2.index()]);
     }
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         y[OUT] = if self.pass_in1 { ctx.u[IN1] } else { ctx.u[IN2] };
     }

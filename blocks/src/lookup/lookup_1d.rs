@@ -130,6 +130,10 @@ impl Block for Lookup1d {
     fn infer_units(&self, _inputs: &[Option<SignalUnit>], outputs: &mut [Option<SignalUnit>]) {
         outputs[OUT.index()] = Some(self.unit);
     }
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         y[OUT] = match &self.method {
             Method::Linear { extrapolate } => {

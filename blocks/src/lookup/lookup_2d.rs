@@ -135,6 +135,10 @@ impl Block for Lookup2d {
         ports
     }
 
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         y[OUT] = self.at(ctx.u[IN1], ctx.u[IN2]);
     }

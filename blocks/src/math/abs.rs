@@ -40,6 +40,10 @@ impl Block for Abs {
     fn infer_units(&self, inputs: &[Option<SignalUnit>], outputs: &mut [Option<SignalUnit>]) {
         outputs[OUT.index()] = crate::units::first_known(inputs);
     }
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         y[OUT] = if self.negative { -ctx.u[IN] } else { ctx.u[IN] };
     }

@@ -35,6 +35,10 @@ impl Block for Divide {
             outputs[OUT.index()] = Some(a.per(b));
         }
     }
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         y[OUT] = ctx.u[DIVIDEND] / ctx.u[DIVISOR];
     }

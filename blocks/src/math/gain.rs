@@ -35,6 +35,10 @@ impl Block for Gain {
     fn infer_units(&self, inputs: &[Option<SignalUnit>], outputs: &mut [Option<SignalUnit>]) {
         outputs[OUT.index()] = inputs[IN.index()].map(|u| u.times(self.k_unit));
     }
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         y[OUT] = self.k * ctx.u[IN];
     }

@@ -73,6 +73,10 @@ impl Block for Select {
         Ports { inputs: Port::numbered(&spec.inputs[0], self.n), ..Ports::declared(spec) }
     }
 
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         y[OUT] = ctx.u[Input::nth(self.selected)];
     }

@@ -72,6 +72,10 @@ impl Block for Product {
         outputs[OUT.index()] = unit;
     }
 
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         let mut p = 1.0;
         for (&div, &u) in self.divide.iter().zip(ctx.u) {

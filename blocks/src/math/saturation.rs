@@ -103,6 +103,10 @@ impl Block for Saturation {
     fn infer_units(&self, inputs: &[Option<SignalUnit>], outputs: &mut [Option<SignalUnit>]) {
         outputs[OUT.index()] = crate::units::first_known(inputs);
     }
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         y[OUT] = match self.mode {
             Region::Below => self.lower,

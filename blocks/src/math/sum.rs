@@ -64,6 +64,10 @@ impl Block for Sum {
         Ports { inputs: Port::numbered(&spec.inputs[0], self.signs.len()), ..Ports::declared(spec) }
     }
 
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         y[OUT] = self.signs.iter().zip(ctx.u).map(|(s, u)| s * u).sum();
     }

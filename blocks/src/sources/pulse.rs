@@ -104,6 +104,10 @@ impl Block for Pulse {
     fn infer_units(&self, _inputs: &[Option<SignalUnit>], outputs: &mut [Option<SignalUnit>]) {
         outputs[OUT.index()] = Some(self.unit);
     }
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, _ctx: &Ctx, y: &mut [f64]) {
         y[OUT] = if self.high { self.base + self.amplitude } else { self.base };
     }

@@ -60,6 +60,10 @@ impl Block for Step {
     fn infer_units(&self, _inputs: &[Option<SignalUnit>], outputs: &mut [Option<SignalUnit>]) {
         outputs[OUT.index()] = Some(self.unit);
     }
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, _ctx: &Ctx, y: &mut [f64]) {
         y[OUT] = if self.after { self.final_value } else { self.initial };
     }

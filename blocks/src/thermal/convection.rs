@@ -39,6 +39,10 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
 }
 
 impl Block for Convection {
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         y[HEAT] = self.conductance_w_k * (ctx.u[SURFACE_T] - self.fluid_k);
     }

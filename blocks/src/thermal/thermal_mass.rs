@@ -71,6 +71,10 @@ impl Block for ThermalMass {
     fn initial_states(&self, x0: &mut [f64]) {
         x0[0] = self.initial_k;
     }
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         y[T] = ctx.x[0];
         y[ENERGY] = self.heat_capacity_j_k * (ctx.x[0] - self.initial_k);

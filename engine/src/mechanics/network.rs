@@ -1250,6 +1250,10 @@ impl Block for RotationalNetwork {
         }
     }
 
+    fn reads_time(&self) -> bool {
+        false
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         let n = self.shafts.len();
         y[..2 * n].copy_from_slice(&ctx.x[..2 * n]);

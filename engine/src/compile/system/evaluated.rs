@@ -10,7 +10,12 @@
 //!   those blocks (the owners of the changed states) and the blocks whose inputs then
 //!   change need evaluating again, in evaluation order: every other block would compute
 //!   what it holds. A block's derivatives likewise: those of a block that did not change
-//!   and whose inputs did not are the ones computed at the previous point.
+//!   and whose inputs did not are the ones computed at the previous point;
+//! - at a new time, the same holds with the blocks that read the time among the changed
+//!   ones: a block that declares it does not (`Block::reads_time`) computes from its
+//!   states and inputs alone, so with those unmoved it would compute what it holds. The
+//!   first Newton iterate of a fixed-step implicit step is the state at the step's start
+//!   (models/amt4_us06.toml: about half the evaluations of most blocks see nothing move).
 //!
 //! Algebraic loops too: a Newton solve ends on an evaluation at the solution it returns,
 //! so a solve of the same loop with the same inputs starting there accepts it at once. A
@@ -24,6 +29,10 @@ use crate::block::Ctx;
 /// full rather than incrementally (a finite-difference Jacobian perturbs one group of
 /// columns at a time, restoring the last).
 const MAX_MOVED_STATES_FRACTION: f64 = 0.25;
+
+/// Above this fraction of the blocks reading the time ([`crate::Block::reads_time`]), a
+/// point at a new time is evaluated in full rather than incrementally.
+const MAX_TIME_READERS_FRACTION: f64 = 0.5;
 
 /// The point the signal buffer was evaluated at, and which blocks changed since.
 #[derive(Clone)]
@@ -53,6 +62,10 @@ pub(super) struct Evaluated {
     /// The derivatives last computed, and where.
     dx: Vec<f64>,
     dx_at: DerivativesAt,
+    /// The blocks whose outputs or derivatives read the time itself
+    /// ([`crate::Block::reads_time`]), if few enough that a point at a new time is worth
+    /// evaluating incrementally; `None`: a new time is evaluated in full.
+    time_readers: Option<Vec<usize>>,
 }
 
 /// Where [`Evaluated::dx`] was computed.
@@ -87,6 +100,7 @@ impl Evaluated {
         inputs: &[std::ops::Range<usize>],
         input_slots: &[usize],
         feedthrough: &[bool],
+        reads_time: &[bool],
     ) -> Self {
         let n_states = state_owner.len();
         let n_blocks = inputs.len();
@@ -121,6 +135,10 @@ impl Evaluated {
             state_owner,
             dx: vec![0.0; n_states],
             dx_at: DerivativesAt::Unknown,
+            time_readers: {
+                let readers: Vec<usize> = (0..n_blocks).filter(|&b| reads_time[b]).collect();
+                (readers.len() as f64 <= MAX_TIME_READERS_FRACTION * n_blocks as f64).then_some(readers)
+            },
         }
     }
 
@@ -128,7 +146,9 @@ impl Evaluated {
     /// the 0.0 one to every block, `atan2`, `1/x`), marking the owners of the states that
     /// differ as changed when the time is the same.
     pub(super) fn prepare(&mut self, t: f64, x: &[f64]) -> Holds {
-        if self.t.is_none_or(|at| at.to_bits() != t.to_bits()) || self.x.len() != x.len() {
+        let Some(at) = self.t else { return Holds::Nothing };
+        let new_time = at.to_bits() != t.to_bits();
+        if self.x.len() != x.len() || (new_time && self.time_readers.is_none()) {
             return Holds::Nothing;
         }
         let moved = self.x.iter().zip(x).filter(|(held, new)| held.to_bits() != new.to_bits()).count();
@@ -137,6 +157,14 @@ impl Evaluated {
             // the same time): most blocks change, and a pass that checks every block's
             // inputs costs more than it saves. A full evaluation gives the same values.
             return Holds::Nothing;
+        }
+        if new_time {
+            // Only the blocks reading the time see it move (with the states that did).
+            for &b in self.time_readers.iter().flatten() {
+                self.dirty[b] = true;
+                self.any_dirty = true;
+            }
+            self.t = Some(t);
         }
         for (i, (held, new)) in self.x.iter().zip(x).enumerate() {
             if held.to_bits() != new.to_bits() {
@@ -382,18 +410,21 @@ mod tests {
     }
 
     const ID: ParamSpec = ParamSpec::required("id", ParamKind::Integer, "counter index");
+    const INVARIANT: ParamSpec =
+        ParamSpec::optional("invariant", ParamKind::Integer, "0", "1: outputs and derivatives do not read the time");
 
     /// `x' = (u - x) / tau`, `y = x` (u is not feedthrough).
     #[derive(Clone)]
     struct Lag {
         id: usize,
         tau: f64,
+        invariant: bool,
     }
     const LAG: BlockSpec = BlockSpec {
         type_name: "lag",
         category: "test",
         summary: "first-order lag",
-        params: &[ID, ParamSpec::required("tau", ParamKind::Scalar(None), "time constant")],
+        params: &[ID, ParamSpec::required("tau", ParamKind::Scalar(None), "time constant"), INVARIANT],
         inputs: &[PortDecl::input("u", "target")],
         outputs: &[PortDecl::output("y", "state")],
         ..BlockSpec::EMPTY
@@ -402,6 +433,9 @@ mod tests {
     const LAG_Y: Output = Output::named(&LAG, "y");
 
     impl Block for Lag {
+        fn reads_time(&self) -> bool {
+            !self.invariant
+        }
         fn num_states(&self) -> usize {
             1
         }
@@ -425,6 +459,7 @@ mod tests {
         b: f64,
         c: f64,
         level: f64,
+        invariant: bool,
     }
     const AFFINE: BlockSpec = BlockSpec {
         type_name: "affine2",
@@ -435,6 +470,7 @@ mod tests {
             ParamSpec::required("a", ParamKind::Scalar(None), "gain of u1"),
             ParamSpec::required("b", ParamKind::Scalar(None), "gain of u2"),
             ParamSpec::required("c", ParamKind::Scalar(None), "offset"),
+            INVARIANT,
         ],
         inputs: &[PortDecl::input("u1", "first").feedthrough(), PortDecl::input("u2", "second").feedthrough()],
         outputs: &[PortDecl::output("y", "sum")],
@@ -445,6 +481,9 @@ mod tests {
     const Y: Output = Output::named(&AFFINE, "y");
 
     impl Block for Affine {
+        fn reads_time(&self) -> bool {
+            !self.invariant
+        }
         fn has_modes(&self) -> bool {
             true
         }
@@ -493,6 +532,34 @@ mod tests {
         }
     }
 
+    /// `y = t` and `x' = t`: outputs and derivatives read the time.
+    #[derive(Clone)]
+    struct Clock {
+        id: usize,
+    }
+    const CLOCK: BlockSpec = BlockSpec {
+        type_name: "clock",
+        category: "test",
+        summary: "the time, and its integral",
+        params: &[ID],
+        outputs: &[PortDecl::output("y", "time")],
+        ..BlockSpec::EMPTY
+    };
+    const CLOCK_Y: Output = Output::named(&CLOCK, "y");
+
+    impl Block for Clock {
+        fn num_states(&self) -> usize {
+            1
+        }
+        fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
+            count(self.id);
+            y[CLOCK_Y] = ctx.t;
+        }
+        fn derivatives(&self, ctx: &Ctx, dx: &mut [f64]) {
+            dx[0] = ctx.t;
+        }
+    }
+
     fn id(ctx: &BuildCtx) -> Result<usize, ModelError> {
         Ok(ctx.integer("id")? as usize)
     }
@@ -501,17 +568,22 @@ mod tests {
         let mut library = Library::new();
         library.register(BlockType {
             spec: &LAG,
-            build: |ctx| Ok(Box::new(Lag { id: id(ctx)?, tau: ctx.scalar("tau")? })),
+            build: |ctx| Ok(Box::new(Lag { id: id(ctx)?, tau: ctx.scalar("tau")?, invariant: invariant(ctx)? })),
         });
         library.register(BlockType {
             spec: &AFFINE,
             build: |ctx| {
                 let (a, b, c) = (ctx.scalar("a")?, ctx.scalar("b")?, ctx.scalar("c")?);
-                Ok(Box::new(Affine { id: id(ctx)?, a, b, c, level: 0.0 }))
+                Ok(Box::new(Affine { id: id(ctx)?, a, b, c, level: 0.0, invariant: invariant(ctx)? }))
             },
         });
         library.register(BlockType { spec: &HOLD, build: |ctx| Ok(Box::new(Hold { id: id(ctx)?, held: 0.25 })) });
+        library.register(BlockType { spec: &CLOCK, build: |ctx| Ok(Box::new(Clock { id: id(ctx)? })) });
         library
+    }
+
+    fn invariant(ctx: &BuildCtx) -> Result<bool, ModelError> {
+        Ok(ctx.integer("invariant")? == 1)
     }
 
     /// Block ids: lag1 0, gain1 1, hold 2, lag2 3, a 4, b 5 (a and b a loop), flip 6.
@@ -633,5 +705,56 @@ mod tests {
         let bits = |v: &[f64]| v.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
         full.eval_outputs(0.1, &x);
         assert_eq!(bits(&sys.signals), bits(&full.signals));
+    }
+
+    /// Block ids: clock 0 (reads the time), g1 1, lag1 2, g2 3, lag2 4, spares 5 and 6:
+    /// clock -> g1 -> lag1 (a derivative only) -> g2 -> lag2, every block but the clock
+    /// declaring that it does not read the time.
+    fn timed_system() -> System {
+        let mut m = ModelBuilder::new("timed");
+        m.block("clock", "clock").param("id", 0);
+        let invariant = [("g1", 1, "affine2"), ("lag1", 2, "lag"), ("g2", 3, "affine2"), ("lag2", 4, "lag")];
+        for (name, id, type_name) in invariant.into_iter().chain([("spare1", 5, "lag"), ("spare2", 6, "lag")]) {
+            let b = m.block(name, type_name).param("id", id as i64).param("invariant", 1);
+            if type_name == "lag" {
+                b.param("tau", 0.4);
+            } else {
+                b.param("a", 2.0).param("b", 1.0).param("c", 0.1);
+            }
+        }
+        m.connect("clock.y", "g1.u1").connect("clock.y", "g1.u2").connect("g1.y", "lag1.u");
+        m.connect("lag1.y", "g2.u1").connect("lag1.y", "g2.u2").connect("g2.y", "lag2.u");
+        m.connect("spare1.y", "spare1.u").connect("spare2.y", "spare2.u");
+        crate::compile::compile(&m.build(), &library()).unwrap_or_else(|e| panic!("{}", e.render()))
+    }
+
+    #[test]
+    fn a_new_time_evaluates_the_blocks_reading_it_and_what_they_reach() {
+        let mut sys = timed_system();
+        let x = sys.initial_states();
+        sys.eval_outputs(0.5, &x);
+        // The states of the last point at a new time: the clock and g1 only, and every
+        // output and derivative as a full evaluation there has them (the clock's
+        // derivative reads the time, lag1's reads g1).
+        let reference = sys.clone();
+        let calls = matches_full(&mut sys, &reference, 0.6, &x);
+        assert_eq!(&calls[..7], &[1, 1, 0, 0, 0, 0, 0], "{calls:?}");
+        // A new time with lag1 moved as well: it and g2 too, lag2 and the spares not.
+        let reference = sys.clone();
+        let mut moved = x.clone();
+        moved[sys.info[block(&sys, "lag1")].states.start] += 1e-3;
+        let calls = matches_full(&mut sys, &reference, 0.7, &moved);
+        assert_eq!(&calls[..7], &[1, 1, 1, 1, 0, 0, 0], "{calls:?}");
+    }
+
+    #[test]
+    fn a_new_time_is_evaluated_in_full_when_most_blocks_read_it() {
+        // Every block of `system` reads the time (the default).
+        let mut sys = system();
+        let x = sys.initial_states();
+        sys.eval_outputs(0.5, &x);
+        take();
+        sys.eval_outputs(0.6, &x);
+        assert!(take()[..7].iter().all(|&n| n >= 1));
     }
 }

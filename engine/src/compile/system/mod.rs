@@ -53,6 +53,8 @@ pub struct BlockInfo {
     pub sample_time: Option<SampleTime>,
     /// [`Block::wants_major_steps`], read when compiled.
     pub wants_major_steps: bool,
+    /// [`Block::reads_time`], read when compiled.
+    pub reads_time: bool,
     /// [`Block::dependencies`], read when compiled.
     pub dependencies: Option<crate::block::Dependencies>,
     /// [`Block::output_reads`], read when compiled.
@@ -76,6 +78,7 @@ impl BlockInfo {
             has_modes,
             sample_time,
             wants_major_steps,
+            reads_time,
             dependencies,
             output_reads,
         } = self;
@@ -91,6 +94,7 @@ impl BlockInfo {
             && *has_modes == other.has_modes
             && *sample_time == other.sample_time
             && *wants_major_steps == other.wants_major_steps
+            && *reads_time == other.reads_time
             && *dependencies == other.dependencies
             && *output_reads == other.output_reads
     }
@@ -451,8 +455,16 @@ impl System {
         }
         let inputs: Vec<Range<usize>> = info.iter().map(|b| b.inputs.clone()).collect();
         let feedthrough: Vec<bool> = info.iter().flat_map(|b| b.ports.inputs.iter().map(|p| p.feedthrough)).collect();
-        let evaluated =
-            Box::new(Evaluated::new(n_signals, max_outputs, state_owner, &inputs, &input_slots, &feedthrough));
+        let reads_time: Vec<bool> = info.iter().map(|b| b.reads_time).collect();
+        let evaluated = Box::new(Evaluated::new(
+            n_signals,
+            max_outputs,
+            state_owner,
+            &inputs,
+            &input_slots,
+            &feedthrough,
+            &reads_time,
+        ));
         let dae = DaeState {
             indices,
             eliminate: false,
@@ -797,6 +809,28 @@ impl System {
         let slot = self.signals.iter().position(|v| !v.is_finite())?;
         let b = self.info.iter().position(|i| i.outputs.contains(&slot))?;
         Some((b, slot - self.info[b].outputs.start))
+    }
+
+    /// The blocks that declare they do not read the time ([`Block::reads_time`]) yet give
+    /// other outputs or derivatives at `later_t` than at `t`, with the states `x` and the
+    /// inputs the signal buffer holds: their names. For the tests of the declarations.
+    pub fn undeclared_time_readers(&self, t: f64, x: &[f64], later_t: f64) -> Vec<String> {
+        let bits = |v: &[f64]| v.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        let mut found = Vec::new();
+        for (b, info) in self.info.iter().enumerate().filter(|(_, info)| !info.reads_time) {
+            let u: Vec<f64> = self.input_slots[info.inputs.clone()].iter().map(|&slot| self.signals[slot]).collect();
+            let at = |t: f64| {
+                let ctx = Ctx { t, x: &x[info.states.clone()], u: &u };
+                let (mut y, mut dx) = (vec![0.0; info.outputs.len()], vec![0.0; info.states.len()]);
+                self.blocks[b].outputs(&ctx, &mut y);
+                self.blocks[b].derivatives(&ctx, &mut dx);
+                (bits(&y), bits(&dx))
+            };
+            if at(t) != at(later_t) {
+                found.push(info.name.clone());
+            }
+        }
+        found
     }
 
     /// The signal slot that drives input `i` (global input index).
