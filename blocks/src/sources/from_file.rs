@@ -1,5 +1,6 @@
 //! `from_file`: signals interpolated from a CSV table read when the model is built.
 
+use std::cell::Cell;
 use std::path::Path;
 
 use blocksim_engine::error::nearest;
@@ -89,6 +90,8 @@ struct FromFile {
     breakpoint_events: bool,
     /// Mode for `previous`: the row in effect (0 before the first breakpoint).
     row: usize,
+    /// The last [`FromFile::passed`]: the next time is most often in the same interval.
+    last_passed: Cell<usize>,
 }
 
 /// A column to read: its index in the file, its name and its unit.
@@ -203,6 +206,7 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
         extrapolate_linear,
         breakpoint_events,
         row: 0,
+        last_passed: Cell::new(0),
     }))
 }
 
@@ -266,8 +270,16 @@ impl FromFile {
     }
 
     /// Number of breakpoints at or before `t`.
+    /// The number of breakpoints at or before `t`.
     fn passed(&self, t: f64) -> usize {
-        self.times.partition_point(|&ti| ti <= t)
+        let (times, hint) = (&self.times, self.last_passed.get());
+        let holds = (hint == 0 || times[hint - 1] <= t) && times.get(hint).is_none_or(|&next| next > t);
+        if holds {
+            return hint;
+        }
+        let passed = times.partition_point(|&ti| ti <= t);
+        self.last_passed.set(passed);
+        passed
     }
 }
 
@@ -337,6 +349,30 @@ mod tests {
 
     const US06: &str = "/work/shared/data/us06.csv";
     const MPH: f64 = 0.447_04;
+
+    /// The remembered interval gives what a search of the breakpoints gives, whichever
+    /// way and however far the time moves (breakpoints exactly, beyond both ends, NaN).
+    #[test]
+    fn the_remembered_interval_gives_what_a_search_gives() {
+        let times = vec![0.0, 1.0, 2.5, 4.0, 4.5];
+        let block = FromFile {
+            names: vec!["v".into()],
+            dims: vec![None],
+            values: vec![0.0; times.len()],
+            times: times.clone(),
+            interpolation: Interpolation::Linear,
+            extrapolate_linear: false,
+            breakpoint_events: false,
+            row: 0,
+            last_passed: Cell::new(0),
+        };
+        let sweep = (0..120).map(|k| -0.5 + 0.05 * k as f64);
+        let jumps = [-1.0, 0.0, 0.5, 1.0, 3.0, 2.5, 0.2, 4.5, 9.0, f64::NAN, 4.0, f64::NEG_INFINITY, f64::INFINITY];
+        let near = [1.0 - 1e-16, 2.5 - 4e-16, 2.5, 4.5, 4.5 - 1e-15, 0.0, -0.0, -1e-300];
+        for t in sweep.clone().chain(sweep.rev()).chain(jumps).chain(near) {
+            assert_eq!(block.passed(t), times.partition_point(|&ti| ti <= t), "t = {t}");
+        }
+    }
 
     fn built(body: &str) -> Box<dyn Block> {
         build_block(&TYPE, body).unwrap_or_else(|e| panic!("{e}"))
