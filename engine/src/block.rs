@@ -493,6 +493,15 @@ pub trait Block: Send + dyn_clone::DynClone {
     /// read inputs that are not declared feedthrough.
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]);
 
+    /// [`Block::outputs`] where the block is evaluated for its port stage `stage`: the
+    /// outputs of that stage and lower must be right, later ones are evaluated again
+    /// before they are read (`u8::MAX`: all outputs). A block whose later stages cost
+    /// more than its first (the rotational network: its speeds are states, its torques a
+    /// solve) skips them; the default evaluates all.
+    fn outputs_of_stage(&self, ctx: &Ctx, _stage: u8, y: &mut [f64]) {
+        self.outputs(ctx, y);
+    }
+
     /// Time derivatives of the continuous states into `dx` (for algebraic states: their
     /// residuals). Called after all outputs at the same point, so every input is current.
     fn derivatives(&self, _ctx: &Ctx, _dx: &mut [f64]) {}

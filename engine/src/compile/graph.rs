@@ -46,6 +46,9 @@ pub struct OutputReads {
     pub inputs: Vec<usize>,
 }
 
+/// The stage of a place that evaluates whichever outputs are ready ([`Plan::stages`]).
+pub const ALL_STAGES: u8 = u8::MAX;
+
 /// Marks the edge from one stage of a block to its next: never torn.
 const STAGE_EDGE: usize = usize::MAX;
 
@@ -64,6 +67,10 @@ pub struct LoopPlan {
 pub struct Plan {
     /// Block indices in evaluation order, a block with several stages once per stage.
     pub order: Vec<usize>,
+    /// Per place in `order`: the stage of the block it evaluates, or [`ALL_STAGES`] where
+    /// the block is evaluated once per run of its outputs (a cyclic component ordered
+    /// output by output).
+    pub stages: Vec<u8>,
     /// The algebraic loops, in order.
     pub loops: Vec<LoopPlan>,
 }
@@ -100,27 +107,35 @@ pub fn evaluation_plan(
     for e in feedthrough_edges {
         g.add_edge(node(e.from_block, e.from_stage), node(e.to_block, e.to_stage), *e);
     }
-    if let Ok(order) = toposort(&g, None) {
-        return Plan { order: order.into_iter().map(|n| g[n]).collect(), loops: Vec::new() };
-    }
+    // Stages are few (u8 ports): the node's offset from its block's first.
+    let stage_of = |n: NodeIndex| (n.index() - first[g[n]].index()) as u8;
     let mut plan = Plan::default();
+    let place = |plan: &mut Plan, n: NodeIndex| {
+        plan.order.push(g[n]);
+        plan.stages.push(stage_of(n));
+    };
+    if let Ok(order) = toposort(&g, None) {
+        order.into_iter().for_each(|n| place(&mut plan, n));
+        return plan;
+    }
     // tarjan_scc lists components in reverse topological order.
     let mut components = tarjan_scc(&g);
     components.reverse();
     for mut scc in components {
         let single = scc.len() == 1 && g.find_edge(scc[0], scc[0]).is_none();
         if single {
-            plan.order.push(g[scc[0]]);
+            place(&mut plan, scc[0]);
             continue;
         }
         scc.sort_by_key(|n| g[*n]);
         if let Some(passes) = order_by_outputs(&g, &scc, &first, stages, reads_of) {
+            plan.stages.extend(passes.iter().map(|_| ALL_STAGES));
             plan.order.extend(passes);
             continue;
         }
         let torn = back_edges(&g, &scc);
         let start = plan.order.len();
-        plan.order.extend(order_without(&g, &scc, &torn));
+        order_without(&g, &scc, &torn).into_iter().for_each(|n| place(&mut plan, n));
         plan.loops.push(LoopPlan { range: start..plan.order.len(), torn });
     }
     plan
@@ -292,14 +307,14 @@ fn back_edges(g: &DiGraph<usize, Edge>, scc: &[NodeIndex]) -> Vec<Edge> {
     torn
 }
 
-/// Topological order of `scc` without the `torn` edges.
-fn order_without(g: &DiGraph<usize, Edge>, scc: &[NodeIndex], torn: &[Edge]) -> Vec<usize> {
+/// Topological order of `scc`'s nodes without the `torn` edges.
+fn order_without(g: &DiGraph<usize, Edge>, scc: &[NodeIndex], torn: &[Edge]) -> Vec<NodeIndex> {
     let is_torn = |e: &Edge| {
         e.to_port != STAGE_EDGE
             && torn.iter().any(|t| t.from_block == e.from_block && t.to_block == e.to_block && t.to_port == e.to_port)
     };
-    let mut sub: DiGraph<usize, ()> = DiGraph::new();
-    let local: Vec<NodeIndex> = scc.iter().map(|&n| sub.add_node(g[n])).collect();
+    let mut sub: DiGraph<NodeIndex, ()> = DiGraph::new();
+    let local: Vec<NodeIndex> = scc.iter().map(|&n| sub.add_node(n)).collect();
     for (i, &n) in scc.iter().enumerate() {
         for e in g.edges(n) {
             let t = petgraph::visit::EdgeRef::target(&e);
@@ -313,7 +328,7 @@ fn order_without(g: &DiGraph<usize, Edge>, scc: &[NodeIndex], torn: &[Edge]) -> 
     match toposort(&sub, None) {
         Ok(order) => order.into_iter().map(|n| sub[n]).collect(),
         // Cannot happen: removing the back edges of a DFS leaves a DAG.
-        Err(_) => scc.iter().map(|&n| g[n]).collect(),
+        Err(_) => scc.to_vec(),
     }
 }
 

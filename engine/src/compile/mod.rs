@@ -255,10 +255,11 @@ fn compile_reusing(model: &FlatModel, library: &Library, previous: Option<&Syste
             description: loop_description(&infos, &lp.torn, &blocks),
         });
     }
-    let order = plan.order;
+    let (order, stages) = (plan.order, plan.stages);
 
     let logged = logged_signals(model, &infos)?;
-    let mut system = System::new(blocks, infos, order, loops, input_slots, n_states, n_signals + n_guess, n_zc, logged);
+    let n_signals = n_signals + n_guess;
+    let mut system = System::new(blocks, infos, order, stages, loops, input_slots, n_states, n_signals, n_zc, logged);
     system.mechanics_summary = mechanics_summary;
     system.network_layout = network_layout;
     system.warnings.extend(warnings);

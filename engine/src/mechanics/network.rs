@@ -1255,9 +1255,17 @@ impl Block for RotationalNetwork {
     }
 
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
+        self.outputs_of_stage(ctx, u8::MAX, y);
+    }
+
+    /// Stage 0, the angles and speeds, are the states; the coupling torques of stage 1
+    /// are a solve.
+    fn outputs_of_stage(&self, ctx: &Ctx, stage: u8, y: &mut [f64]) {
         let n = self.shafts.len();
         y[..2 * n].copy_from_slice(&ctx.x[..2 * n]);
-        self.solve(ctx.u, None, Some(&mut y[2 * n..]));
+        if stage > 0 {
+            self.solve(ctx.u, None, Some(&mut y[2 * n..]));
+        }
     }
 
     fn derivatives(&self, ctx: &Ctx, dx: &mut [f64]) {

@@ -372,6 +372,7 @@ impl System {
         blocks: Vec<Box<dyn Block>>,
         info: Vec<BlockInfo>,
         order: Vec<usize>,
+        stages: Vec<u8>,
         loops: Vec<LoopInfo>,
         input_slots: Vec<usize>,
         n_states: usize,
@@ -379,7 +380,7 @@ impl System {
         n_zero_crossings: usize,
         logged: Vec<(SignalInfo, usize)>,
     ) -> Self {
-        let plan = Plan::new(&info, order, &loops, &input_slots);
+        let plan = Plan::new(&info, order, stages, &loops, &input_slots);
         let layout =
             Layout { plan, sparsity: OnceLock::new(), loops, input_slots, n_states, n_signals, n_zero_crossings };
         Self::assemble(blocks, info, layout, logged)
@@ -706,7 +707,7 @@ impl System {
         Self::gather_entries(&mut self.input_buf, &self.signals, self.plan.gathers.at_place(k));
         let info = &self.info[b];
         let ctx = Ctx { t, x: &x[info.states.clone()], u: &self.input_buf[info.inputs.clone()] };
-        self.blocks[b].outputs(&ctx, &mut self.signals[info.outputs.clone()]);
+        self.blocks[b].outputs_of_stage(&ctx, self.plan.stages[k], &mut self.signals[info.outputs.clone()]);
     }
 
     fn eval_range(&mut self, range: Range<usize>, t: f64, x: &[f64]) {

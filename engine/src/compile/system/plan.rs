@@ -13,6 +13,9 @@ pub(crate) struct Plan {
     /// Evaluation order (indices into the blocks); algebraic loops occupy ranges of it.
     /// A block with several port stages appears once per stage.
     pub(crate) order: Vec<usize>,
+    /// For each position in `order`: the stage it evaluates
+    /// ([`crate::compile::graph::Plan::stages`]).
+    pub(crate) stages: Vec<u8>,
     /// For each position in `order`: whether it is the block's last (complete) evaluation.
     pub(crate) final_eval: Vec<bool>,
     /// For each position in `order`, the loop that starts there.
@@ -108,7 +111,13 @@ impl Plan {
     /// The plan for blocks `info` evaluated in `order` with algebraic `loops`, their inputs
     /// reading signal slots `input_slots`; mode checks in evaluation order until
     /// [`Plan::order_mode_checks`] says otherwise.
-    pub(crate) fn new(info: &[BlockInfo], order: Vec<usize>, loops: &[LoopInfo], input_slots: &[usize]) -> Self {
+    pub(crate) fn new(
+        info: &[BlockInfo],
+        order: Vec<usize>,
+        stages: Vec<u8>,
+        loops: &[LoopInfo],
+        input_slots: &[usize],
+    ) -> Self {
         // A block with several stages appears once per stage in `order`; its final
         // evaluation (all outputs valid) is the last.
         let mut final_eval = vec![false; order.len()];
@@ -132,6 +141,7 @@ impl Plan {
             state_blocks: select(&|b| !b.states.is_empty()),
             gathers: Gathers::new(info, &order, input_slots),
             order,
+            stages,
             final_eval,
             loop_at,
             in_loop,
