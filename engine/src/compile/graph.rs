@@ -398,6 +398,7 @@ mod tests {
         let plan = evaluation_plan(&[2, 1], &[out, back], &reads_everything);
         assert!(plan.loops.is_empty());
         assert_eq!(plan.order, vec![0, 1, 0]);
+        assert_eq!(plan.stages, vec![0, 0, 1], "block 0 at its stages 0 and 1");
     }
 
     #[test]
@@ -414,6 +415,8 @@ mod tests {
         assert_eq!(plan.loops.len(), 1);
         assert!(plan.loops[0].torn.iter().all(|t| t.to_port != STAGE_EDGE));
         assert_eq!(plan.order.len(), 3);
+        let stages_of_0: Vec<u8> = (0..3).filter(|&k| plan.order[k] == 0).map(|k| plan.stages[k]).collect();
+        assert_eq!(stages_of_0, vec![0, 1], "inside the loop too, {plan:?}");
     }
 
     /// A vehicle (block 0: output 0 its speed, reading nothing; output 1 its wheel torque,
@@ -435,6 +438,8 @@ mod tests {
         let plan = evaluation_plan(&[1; 3], &[speed, brake, torque], &vehicle_and_driver);
         assert!(plan.loops.is_empty(), "{:?}", plan.loops);
         assert_eq!(plan.order, vec![0, 1, 0, 2]);
+        // The vehicle's two runs are not stages: each evaluates what is ready.
+        assert_eq!(plan.stages, vec![ALL_STAGES, ALL_STAGES, ALL_STAGES, 0]);
     }
 
     #[test]
