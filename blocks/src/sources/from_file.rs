@@ -347,7 +347,8 @@ mod tests {
     use blocksim_engine::{EventCause, Scope};
     use std::path::PathBuf;
 
-    const US06: &str = "/work/shared/data/us06.csv";
+    /// The repository's copy of the EPA US06 schedule (models/data/).
+    const US06: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/data/us06.csv");
     const MPH: f64 = 0.447_04;
 
     /// The remembered interval gives what a search of the breakpoints gives, whichever
