@@ -23,21 +23,6 @@ const GOLDEN: Tolerances = Tolerances { rtol: 1e-7, atol: 1e-12 };
 /// checks the whole cycle.
 const GOLDEN_STOP_TIME_S: &[(&str, f64)] = &[("amt4_us06.toml", 60.0)];
 
-fn runnable_models(dir: &Path, out: &mut Vec<PathBuf>) {
-    let mut entries: Vec<_> = std::fs::read_dir(dir).expect("models/").flatten().map(|e| e.path()).collect();
-    entries.sort();
-    for p in entries {
-        if p.is_dir() {
-            runnable_models(&p, out);
-        } else if p.extension().is_some_and(|e| e == "toml") {
-            let text = std::fs::read_to_string(&p).unwrap_or_default();
-            if text.lines().any(|l| l.trim() == "[simulation]") {
-                out.push(p);
-            }
-        }
-    }
-}
-
 /// Every model file a user finds under models/ runs: a file without [simulation] is a
 /// subsystem and lives in models/lib/ (a subsystem elsewhere fails when run as a model).
 /// With the golden test, which runs every file that has [simulation], each one runs.
@@ -47,7 +32,7 @@ fn every_model_file_outside_lib_is_runnable() {
     let mut all = Vec::new();
     toml_files(&models_dir, &mut all);
     let mut runnable = Vec::new();
-    runnable_models(&models_dir, &mut runnable);
+    common::runnable_models(&models_dir, &mut runnable);
     let lib = models_dir.join("lib");
     let subsystems_outside_lib: Vec<String> = all
         .iter()
@@ -77,7 +62,7 @@ fn every_model_matches_its_golden_file() {
     let root = common::repo_root();
     let models_dir = root.join("models");
     let mut models = Vec::new();
-    runnable_models(&models_dir, &mut models);
+    common::runnable_models(&models_dir, &mut models);
     assert!(!models.is_empty(), "no runnable models found under {}", models_dir.display());
     let bless = std::env::var_os("BLOCKSIM_BLESS").is_some_and(|v| v == "1");
     let mut failures = Vec::new();

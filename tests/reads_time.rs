@@ -9,32 +9,15 @@ mod common;
 
 use blocksim_engine::{RunControl, Simulation, Sink};
 
-/// Every runnable model under models/ (not the subsystem files of models/lib/).
-fn shipped_models() -> Vec<String> {
-    let mut models = Vec::new();
-    let mut dirs = vec![common::model_path("models")];
-    while let Some(dir) = dirs.pop() {
-        for entry in std::fs::read_dir(&dir).unwrap() {
-            let path = entry.unwrap().path();
-            if path.is_dir() && path.file_name().is_some_and(|n| n != "lib") {
-                dirs.push(path);
-            } else if path.extension().is_some_and(|e| e == "toml") {
-                models.push(path.strip_prefix(common::repo_root()).unwrap().display().to_string());
-            }
-        }
-    }
-    models.sort();
-    models
-}
-
 #[test]
 fn blocks_declared_not_to_read_the_time_do_not_along_every_shipped_model() {
     let lib = blocksim_blocks::library();
-    let models = shipped_models();
+    let mut models = Vec::new();
+    common::runnable_models(&common::model_path("models"), &mut models);
     assert!(models.len() >= 30, "{models:?}");
-    for model in &models {
-        let mut sim = Simulation::from_path(common::model_path(model), &[], &lib)
-            .unwrap_or_else(|e| panic!("{model}: {}", e.render()));
+    for path in &models {
+        let model = path.strip_prefix(common::repo_root()).unwrap().display();
+        let mut sim = Simulation::from_path(path, &[], &lib).unwrap_or_else(|e| panic!("{model}: {}", e.render()));
         let (start, stop) = (sim.spec().start_time_s, sim.spec().stop_time_s);
         // The US06 cycle's first minute: a launch and shifts, in a tenth of the run.
         let stop = stop.min(start + 60.0);

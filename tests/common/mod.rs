@@ -15,6 +15,23 @@ pub fn model_path(relative: &str) -> PathBuf {
     repo_root().join(relative)
 }
 
+/// Every model file under `dir` and its subdirectories that has a `[simulation]` table
+/// (not the subsystems of models/lib/), in sorted order.
+pub fn runnable_models(dir: &Path, out: &mut Vec<PathBuf>) {
+    let mut entries: Vec<_> = std::fs::read_dir(dir).expect("models/").flatten().map(|e| e.path()).collect();
+    entries.sort();
+    for p in entries {
+        if p.is_dir() {
+            runnable_models(&p, out);
+        } else if p.extension().is_some_and(|e| e == "toml") {
+            let text = std::fs::read_to_string(&p).unwrap_or_default();
+            if text.lines().any(|l| l.trim() == "[simulation]") {
+                out.push(p);
+            }
+        }
+    }
+}
+
 /// Whether python3 can import `module`, for the tests that read blocksim's files with an
 /// independent reader (scipy for MAT, pyarrow for Parquet). In CI it must: .ci/run
 /// installs them; elsewhere their absence is said and the reading skipped.
