@@ -424,6 +424,10 @@ pub struct Dependencies {
     pub derivatives: Vec<usize>,
 }
 
+/// The stage [`Block::outputs_of_stage`] is asked for where every output must be right:
+/// a plain evaluation, or one run of a cyclic component's outputs.
+pub const ALL_STAGES: u8 = u8::MAX;
+
 /// A block instance in a compiled system.
 ///
 /// Defaults describe a stateless, direct-feedthrough-free block without events, so a
@@ -495,7 +499,7 @@ pub trait Block: Send + dyn_clone::DynClone {
 
     /// [`Block::outputs`] where the block is evaluated for its port stage `stage`: the
     /// outputs of that stage and lower must be right, later ones are evaluated again
-    /// before they are read (`u8::MAX`: all outputs). A block whose later stages cost
+    /// before they are read ([`ALL_STAGES`]: all outputs). A block whose later stages cost
     /// more than its first (the rotational network: its speeds are states, its torques a
     /// solve) skips them; the default evaluates all.
     fn outputs_of_stage(&self, ctx: &Ctx, _stage: u8, y: &mut [f64]) {

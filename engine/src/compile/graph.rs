@@ -16,6 +16,7 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 
+use crate::block::ALL_STAGES;
 use petgraph::algo::{kosaraju_scc, tarjan_scc, toposort};
 use petgraph::graph::{DiGraph, NodeIndex};
 
@@ -45,9 +46,6 @@ pub struct OutputReads {
     /// The feedthrough inputs it reads.
     pub inputs: Vec<usize>,
 }
-
-/// The stage of a place that evaluates whichever outputs are ready ([`Plan::stages`]).
-pub const ALL_STAGES: u8 = u8::MAX;
 
 /// Marks the edge from one stage of a block to its next: never torn.
 const STAGE_EDGE: usize = usize::MAX;

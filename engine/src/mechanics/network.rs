@@ -1255,7 +1255,7 @@ impl Block for RotationalNetwork {
     }
 
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
-        self.outputs_of_stage(ctx, u8::MAX, y);
+        self.outputs_of_stage(ctx, crate::block::ALL_STAGES, y);
     }
 
     /// Stage 0, the angles and speeds, are the states; the coupling torques of stage 1
