@@ -628,8 +628,8 @@ impl Bdf {
             // Row by row (each component's sums in the same order as term by term).
             self.y_pred.fill(0.0);
             self.psi.fill(0.0);
-            for j in 0..k + 1 {
-                let row = &self.d[j * n..(j + 1) * n];
+            // (With no states the rows are empty: `max(1)` only keeps chunks_exact from panicking.)
+            for (j, row) in self.d[..(k + 1) * n].chunks_exact(n.max(1)).enumerate() {
                 for (p, dj) in self.y_pred.iter_mut().zip(row) {
                     *p += dj;
                 }

@@ -148,6 +148,11 @@ impl Evaluated {
     pub(super) fn prepare(&mut self, t: f64, x: &[f64]) -> Holds {
         let Some(at) = self.t else { return Holds::Nothing };
         let new_time = at.to_bits() != t.to_bits();
+        // The point held, asked again (the loop after a step that wrote no grid rows):
+        // nothing to count or mark.
+        if !new_time && self.x.len() == x.len() && self.x.iter().zip(x).all(|(h, n)| h.to_bits() == n.to_bits()) {
+            return self.holds_here();
+        }
         if self.x.len() != x.len() || (new_time && self.time_readers.is_none()) {
             return Holds::Nothing;
         }

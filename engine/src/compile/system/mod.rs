@@ -754,10 +754,8 @@ impl System {
     pub fn eval_zero_crossings(&mut self, t: f64, x: &[f64], z: &mut [f64]) {
         let full = std::mem::take(&mut self.dae.x_full);
         let x = if self.dae.eliminate { &full[..] } else { x };
-        for b in 0..self.blocks.len() {
-            if self.info[b].zero_crossings.is_empty() {
-                continue;
-            }
+        for k in 0..self.plan.crossing_blocks.len() {
+            let b = self.plan.crossing_blocks[k];
             Self::gather_entries(&mut self.input_buf, &self.signals, self.plan.gathers.not_feedthrough(b));
             let info = &self.info[b];
             let ctx = Ctx { t, x: &x[info.states.clone()], u: &self.input_buf[info.inputs.clone()] };

@@ -30,6 +30,8 @@ pub(crate) struct Plan {
     pub(crate) major_step_blocks: Vec<usize>,
     /// Blocks with continuous states, in evaluation order.
     pub(crate) state_blocks: Vec<usize>,
+    /// Blocks with zero-crossing functions, in block order.
+    pub(crate) crossing_blocks: Vec<usize>,
     /// Which inputs each evaluation copies from the signal buffer.
     pub(crate) gathers: Gathers,
 }
@@ -139,6 +141,7 @@ impl Plan {
             sampled_blocks: select(&|b| b.sample_time.is_some()),
             major_step_blocks: select(&|b| b.wants_major_steps),
             state_blocks: select(&|b| !b.states.is_empty()),
+            crossing_blocks: (0..info.len()).filter(|&b| !info[b].zero_crossings.is_empty()).collect(),
             gathers: Gathers::new(info, &order, input_slots),
             order,
             stages,
