@@ -107,6 +107,18 @@ const MIN_NEWTON_ITERATIONS: u32 = 4;
 /// and no digit.
 const NEWTON_TOL: f64 = 0.1;
 
+/// A Newton correction whose weighted norm is below this many machine epsilons of the
+/// largest weighted component of the predictor, max |y_i| / scale_i, is round-off: an
+/// iteration that would otherwise fail for its rate has converged (ode15s's `minnrm`,
+/// 100 eps ||y / wt||_inf in its relative norm; ode15s applies it to every iteration,
+/// here only where the rate would fail one, so that every run that converged before is
+/// unchanged). Without it a correction below the resolution of y can alternate in sign at a
+/// rate of exactly 1 (y unchanged, f unchanged, the accumulated correction flipping), and
+/// Newton "diverges" at every step size down to the underflow limit
+/// (models/control/driver_us06.toml under bdf at t = 44 s, corrections of 1e-30 on a
+/// state of 0.16).
+const NEWTON_ROUND_OFF_EPS: f64 = 100.0;
+
 /// Decay of the remembered Newton rate between steps (ode15s).
 const RATE_MEMORY_DECAY: f64 = 0.9;
 
@@ -447,6 +459,8 @@ impl Bdf {
         let max_iter = self.newton_max_iter;
         self.y.copy_from_slice(&self.y_pred);
         self.corr.fill(0.0);
+        let largest = self.y_pred.iter().zip(&self.scale).fold(0.0f64, |m, (y, s)| m.max((y / s).abs()));
+        let round_off = NEWTON_ROUND_OFF_EPS * f64::EPSILON * largest;
         let mut norm_old: Option<f64> = None;
         for it in 0..max_iter {
             if it == 0 {
@@ -478,8 +492,17 @@ impl Bdf {
                 None => self.rate,
             };
             if let (Some(rate), Some(_)) = (rate, norm_old) {
-                // Diverging, or the limit will be reached before the tolerance.
+                // Diverging, or the limit will be reached before the tolerance; unless the
+                // correction is round-off, whose rate means nothing (then converged, and
+                // the rate is not remembered).
                 if rate >= 1.0 || rate.powi((max_iter - it) as i32) / (1.0 - rate) * norm > tol {
+                    if norm <= round_off {
+                        for i in 0..n {
+                            self.y[i] += self.dy[i];
+                            self.corr[i] += self.dy[i];
+                        }
+                        return Ok(Newton::Converged);
+                    }
                     self.rate = None;
                     return Ok(Newton::Failed { nonfinite: None, worst, residual: norm });
                 }

@@ -1,6 +1,6 @@
 //! Evaluations of the control blocks against analytic and published references.
 
-use super::common::run_ok;
+use super::common::{run_ok, run_with_solver, Outcome};
 use blocksim_engine::EventRecord;
 
 /// Events of one block, in order.
@@ -174,6 +174,27 @@ fn shift_schedule_hysteresis_times() {
 #[test]
 fn driver_follows_a_us06_segment() {
     let out = run_ok("models/control/driver_us06.toml");
+    check_driver_follows_us06(&out, "dopri5");
+    // Under bdf the vehicle's lower limit (v = 0 at a stop) once made Newton's corrections
+    // alternate at round-off, 1e-30 on a state of 0.16, and the run failed at t = 44 s.
+    let bdf = run_with_solver("models/control/driver_us06.toml", "bdf", None, 1e-8, 1e-10);
+    check_driver_follows_us06(&bdf, "bdf");
+    let (v, v_bdf) = (out.series("vehicle.out"), bdf.series("vehicle.out"));
+    // Compared on the rows both have: the output grid (event rows differ between solvers).
+    let mut compared = 0;
+    let mut worst: f64 = 0.0;
+    for (i, t) in out.memory.times.iter().enumerate() {
+        if let Some(j) = bdf.memory.times.iter().position(|tb| tb == t) {
+            worst = worst.max((v[i] - v_bdf[j]).abs());
+            compared += 1;
+        }
+    }
+    println!("driver_us06: bdf and dopri5 speeds differ by at most {worst:.2e} m/s over {compared} rows");
+    assert!(compared >= 400, "{compared} common rows: the 0.5 s grid over 200 s");
+    assert!(worst < 1e-4, "bdf and dopri5 speeds differ by {worst} m/s");
+}
+
+fn check_driver_follows_us06(out: &Outcome, solver: &str) {
     let target = out.series("cycle.speed_mph");
     let v = out.series("vehicle.out");
     let throttle = out.series("driver.throttle");
@@ -193,7 +214,7 @@ fn driver_follows_a_us06_segment() {
     let rms = (sum_sq / n as f64).sqrt();
     let peak = target.iter().copied().fold(0.0, f64::max);
     println!(
-        "driver_us06 (0-200 s): RMS speed error {rms:.4} m/s, max {worst:.4} m/s at t = {worst_t} s, peak target {peak:.2} m/s"
+        "driver_us06 (0-200 s, {solver}): RMS speed error {rms:.4} m/s, max {worst:.4} m/s at t = {worst_t} s, peak target {peak:.2} m/s"
     );
     assert!(peak > 30.0, "the segment reaches US06 highway speed");
     assert!(rms < 0.25, "RMS speed error {rms} m/s");
