@@ -1,6 +1,8 @@
 //! `engine`: a combustion engine as a torque map over throttle and speed, with torque lag
 //! and an idle governor.
 
+use std::cell::Cell;
+
 use blocksim_engine::mechanics::{FlangeDecl, Mechanics};
 use blocksim_engine::ports::{Flange, FlangeSpec, Input, Output, PortDecl};
 use blocksim_engine::{
@@ -131,6 +133,11 @@ struct Engine {
     initial_torque_nm: f64,
     idle_speed_rad_s: f64,
     idle_gain: f64,
+    /// The last demand and the (throttle, speed) bits it was computed for: the outputs
+    /// and the derivative of one evaluation, and the evaluations of a cycle through the
+    /// clutch logic, ask for the same point up to three times (an engine's map lookups
+    /// were 3.5 % of amt4_us06's run).
+    last_demand: Cell<Option<(u64, u64, f64)>>,
 }
 
 fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
@@ -155,13 +162,33 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
         ..FlangeDecl::new(FLANGE)
     };
     let mechanics = Mechanics { flanges: vec![flange], couplings: Vec::new(), same_shaft: Vec::new() };
-    Ok(Box::new(Engine { mechanics, map, lag_s, initial_torque_nm, idle_speed_rad_s, idle_gain }))
+    Ok(Box::new(Engine {
+        mechanics,
+        map,
+        lag_s,
+        initial_torque_nm,
+        idle_speed_rad_s,
+        idle_gain,
+        last_demand: Cell::new(None),
+    }))
 }
 
 impl Engine {
     fn demand(&self, u: &[f64]) -> f64 {
         let throttle = u[THROTTLE].clamp(0.0, 1.0);
         let speed = u[FLANGE.speed()];
+        let key = (throttle.to_bits(), speed.to_bits());
+        if let Some((t, s, demand)) = self.last_demand.get() {
+            if (t, s) == key {
+                return demand;
+            }
+        }
+        let demand = self.demand_at(throttle, speed);
+        self.last_demand.set(Some((key.0, key.1, demand)));
+        demand
+    }
+
+    fn demand_at(&self, throttle: f64, speed: f64) -> f64 {
         let from_map = self.map.torque(throttle, speed);
         if self.idle_speed_rad_s <= 0.0 {
             return from_map;
@@ -272,6 +299,26 @@ mod tests {
         }
         assert!((torque(b.as_ref(), 1.5, 400.0) - exact(1.0, 300.0)).abs() < 1e-9, "held");
         assert!((torque(b.as_ref(), -0.5, -10.0) - exact(0.0, 0.0)).abs() < 1e-9, "held");
+    }
+
+    #[test]
+    fn a_remembered_demand_is_the_one_a_fresh_block_computes() {
+        let params = format!("{MAP}\ntau = \"0.1 s\"\nidle_speed = \"80 rad/s\"\nidle_gain = \"10 N*m*s/rad\"");
+        let kept = build_block(&TYPE, &params).unwrap();
+        // The same point twice, a new throttle, a new speed, -0.0 against 0.0, and back.
+        let points = [(0.3, 50.0), (0.3, 50.0), (0.7, 50.0), (0.7, 250.0), (0.0, 0.0), (-0.0, 0.0), (0.0, -0.0)];
+        for (throttle, speed) in points.into_iter().chain(points.into_iter().rev()) {
+            let fresh = build_block(&TYPE, &params).unwrap();
+            let (mut y_kept, mut y_fresh) = ([f64::NAN; 5], [f64::NAN; 5]);
+            let ctx = Ctx { t: 0.0, x: &[420.0], u: &[throttle, 0.0, speed] };
+            kept.outputs(&ctx, &mut y_kept);
+            fresh.outputs(&ctx, &mut y_fresh);
+            assert_eq!(y_kept.map(f64::to_bits), y_fresh.map(f64::to_bits), "outputs at ({throttle}, {speed})");
+            let (mut dx_kept, mut dx_fresh) = ([f64::NAN], [f64::NAN]);
+            kept.derivatives(&ctx, &mut dx_kept);
+            fresh.derivatives(&ctx, &mut dx_fresh);
+            assert_eq!(dx_kept[0].to_bits(), dx_fresh[0].to_bits(), "derivative at ({throttle}, {speed})");
+        }
     }
 
     #[test]
