@@ -39,7 +39,9 @@
 //!   (the tolerance cannot be reached within the limit). *tol = `NEWTON_TOL` = 0.1 as in
 //!   CVODE (scipy: min(0.03, sqrt(rtol))). *As in ode15s, the rate of the previous solve
 //!   with the same iteration matrix (decaying by 0.9) lets the iteration stop after its
-//!   first correction; scipy always takes two.
+//!   first correction; scipy always takes two. *A correction the rate would abandon
+//!   counts as converged when it is round-off (`NEWTON_ROUND_OFF_EPS`, ode15s's
+//!   `minnrm`).
 //! - Jacobian: kept across steps (and restarts); re-evaluated at (t_{n+1}, x⁽⁰⁾) when
 //!   Newton fails with it (scipy, ode15s), *when it is `JAC_MAX_AGE` steps old (CVODE),
 //!   *or when c has grown `JAC_MAX_C_GROWTH`-fold since. f(t_{n+1}, x⁽⁰⁾) of Newton's
