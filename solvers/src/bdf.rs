@@ -225,8 +225,6 @@ pub struct Bdf {
     d: Vec<f64>,
     /// Scratch rows for rescaling D.
     d_tmp: Vec<f64>,
-    /// U = R(1) of [`difference_transform`] for each order (index k), computed once.
-    unit_transforms: [Transform; MAX_ORDER + 1],
     /// Spacing of D, and the step size of the last accepted step.
     h: f64,
     /// Step size for the next step (applied to D at its start).
@@ -325,7 +323,6 @@ impl Bdf {
             fx: vec![0.0; n],
             d: vec![0.0; D_ROWS * n],
             d_tmp: vec![0.0; (MAX_ORDER + 1) * n],
-            unit_transforms: std::array::from_fn(|k| difference_transform(k, 1.0)),
             h: 0.0,
             h_next: 0.0,
             h_user: options.initial_step,
@@ -395,32 +392,23 @@ impl Bdf {
         let k = self.order;
         let n = self.n;
         let r = difference_transform(k, factor);
-        let u = &self.unit_transforms[k];
-        // The whole 6 x 6 product, whatever k: fixed bounds cost less than the loops
-        // over k + 1 did (4 000 instructions per call for n = 3). R and U are zero beyond
-        // order k, so the entries used are the same sums with exact zeros added after
-        // them (which can only turn a -0.0 weight into +0.0, with the same effect on D).
+        let u = difference_transform(k, 1.0);
         let mut ru = [[0.0; MAX_ORDER + 1]; MAX_ORDER + 1];
-        for (ru_row, r_row) in ru.iter_mut().zip(&r) {
-            for (j, cell) in ru_row.iter_mut().enumerate() {
-                // From -0.0, as `Iterator::sum` of f64 starts.
-                let mut sum = -0.0;
-                for (r_im, u_row) in r_row.iter().zip(u) {
-                    sum += r_im * u_row[j];
-                }
-                *cell = sum;
+        for i in 0..=k {
+            for j in 0..=k {
+                ru[i][j] = (0..=k).map(|m| r[i][m] * u[m][j]).sum();
             }
         }
         // Column 0 of RU is e_0 and row 0 vanishes beyond it (the binomial sums of U), so
         // D_0 is kept exactly and the sums start at row 1.
-        let (d, d_tmp) = (&self.d[..(k + 1) * n], &mut self.d_tmp[..(k + 1) * n]);
-        for j in 1..k + 1 {
-            let out = &mut d_tmp[j * n..(j + 1) * n];
+        for j in 1..=k {
+            let out = &mut self.d_tmp[j * n..(j + 1) * n];
             out.fill(0.0);
-            for i in 1..k + 1 {
+            for i in 1..=k {
                 let w = ru[i][j];
-                for (o, di) in out.iter_mut().zip(&d[i * n..(i + 1) * n]) {
-                    *o += w * di;
+                let di = &self.d[i * n..(i + 1) * n];
+                for m in 0..n {
+                    out[m] += w * di[m];
                 }
             }
         }
@@ -461,8 +449,6 @@ impl Bdf {
         let max_iter = self.newton_max_iter;
         self.y.copy_from_slice(&self.y_pred);
         self.corr.fill(0.0);
-        let largest = self.y_pred.iter().zip(&self.scale).fold(0.0f64, |m, (y, s)| m.max((y / s).abs()));
-        let round_off = NEWTON_ROUND_OFF_EPS * f64::EPSILON * largest;
         let mut norm_old: Option<f64> = None;
         for it in 0..max_iter {
             if it == 0 {
@@ -498,7 +484,8 @@ impl Bdf {
                 // correction is round-off, whose rate means nothing (then converged, and
                 // the rate is not remembered).
                 if rate >= 1.0 || rate.powi((max_iter - it) as i32) / (1.0 - rate) * norm > tol {
-                    if norm <= round_off {
+                    let largest = self.y_pred.iter().zip(&self.scale).fold(0.0f64, |m, (y, s)| m.max((y / s).abs()));
+                    if norm <= NEWTON_ROUND_OFF_EPS * f64::EPSILON * largest {
                         for i in 0..n {
                             self.y[i] += self.dy[i];
                             self.corr[i] += self.dy[i];
@@ -650,25 +637,18 @@ impl Bdf {
             let k = self.order;
 
             // Predictor, Newton weights and the history term ψ.
-            // Row by row (each component's sums in the same order as term by term).
-            self.y_pred.fill(0.0);
-            self.psi.fill(0.0);
-            // (With no states the rows are empty: `max(1)` only keeps chunks_exact from panicking.)
-            for (j, row) in self.d[..(k + 1) * n].chunks_exact(n.max(1)).enumerate() {
-                for (p, dj) in self.y_pred.iter_mut().zip(row) {
-                    *p += dj;
+            for i in 0..n {
+                let mut p = 0.0;
+                for j in 0..=k {
+                    p += self.d[j * n + i];
                 }
-                if j > 0 {
-                    let g = self.gamma[j];
-                    for (s, dj) in self.psi.iter_mut().zip(row) {
-                        *s += g * dj;
-                    }
+                self.y_pred[i] = p;
+                self.scale[i] = self.atol + self.rtol * p.abs();
+                let mut s = 0.0;
+                for j in 1..=k {
+                    s += self.gamma[j] * self.d[j * n + i];
                 }
-            }
-            let alpha_k = self.alpha[k];
-            for ((s, scale), p) in self.psi.iter_mut().zip(&mut self.scale).zip(&self.y_pred) {
-                *s /= alpha_k;
-                *scale = self.atol + self.rtol * p.abs();
+                self.psi[i] = s / self.alpha[k];
             }
             let c = h / self.alpha[k];
             self.f_pred_valid = false;
@@ -762,10 +742,9 @@ impl Bdf {
                 self.d[(k + 2) * n + i] = self.corr[i] - dk1;
                 self.d[(k + 1) * n + i] = self.corr[i];
             }
-            for j in (0..k + 1).rev() {
-                let (lower, upper) = self.d.split_at_mut((j + 1) * n);
-                for (dj, dj1) in lower[j * n..].iter_mut().zip(&upper[..n]) {
-                    *dj += dj1;
+            for j in (0..=k).rev() {
+                for i in 0..n {
+                    self.d[j * n + i] += self.d[(j + 1) * n + i];
                 }
             }
             self.d[..n].copy_from_slice(&self.y);
@@ -796,16 +775,13 @@ impl Bdf {
     }
 }
 
-/// A (k + 1) x (k + 1) matrix of [`difference_transform`], zero beyond order k.
-type Transform = [[f64; MAX_ORDER + 1]; MAX_ORDER + 1];
-
 /// The matrix R of Shampine & Reichelt section 2.1 for order k and step ratio `factor`:
 /// R_0j = 1, R_ij = prod_{m=1..i} (m - 1 - factor j) / m.
-fn difference_transform(k: usize, factor: f64) -> Transform {
+fn difference_transform(k: usize, factor: f64) -> [[f64; MAX_ORDER + 1]; MAX_ORDER + 1] {
     let mut r = [[0.0; MAX_ORDER + 1]; MAX_ORDER + 1];
-    r[0][..k + 1].fill(1.0);
-    for i in 1..k + 1 {
-        for j in 0..k + 1 {
+    r[0][..=k].fill(1.0);
+    for i in 1..=k {
+        for j in 0..=k {
             r[i][j] = r[i - 1][j] * ((i as f64 - 1.0 - factor * j as f64) / i as f64);
         }
     }
