@@ -148,11 +148,6 @@ impl Evaluated {
     pub(super) fn prepare(&mut self, t: f64, x: &[f64]) -> Holds {
         let Some(at) = self.t else { return Holds::Nothing };
         let new_time = at.to_bits() != t.to_bits();
-        // The point held, asked again (the loop after a step that wrote no grid rows):
-        // nothing to count or mark.
-        if !new_time && self.x.len() == x.len() && self.x.iter().zip(x).all(|(h, n)| h.to_bits() == n.to_bits()) {
-            return self.holds_here();
-        }
         if self.x.len() != x.len() || (new_time && self.time_readers.is_none()) {
             return Holds::Nothing;
         }
@@ -171,10 +166,14 @@ impl Evaluated {
             }
             self.t = Some(t);
         }
-        for (i, (held, new)) in self.x.iter().zip(x).enumerate() {
-            if held.to_bits() != new.to_bits() {
-                self.dirty[self.state_owner[i]] = true;
-                self.any_dirty = true;
+        // With none moved (the point held asked again, or the first Newton iterate of a
+        // step at its new time) there is nothing to mark.
+        if moved > 0 {
+            for (i, (held, new)) in self.x.iter().zip(x).enumerate() {
+                if held.to_bits() != new.to_bits() {
+                    self.dirty[self.state_owner[i]] = true;
+                    self.any_dirty = true;
+                }
             }
         }
         self.holds_here()
