@@ -1,7 +1,7 @@
 //! The interface between an integrator and the system it integrates.
 
 use crate::error::{RhsError, SolverError};
-use crate::jacobian::{Jacobian, Sparsity};
+use crate::jacobian::{CurrentSparsity, Jacobian, Sparsity};
 use crate::method::Method;
 
 /// A system M x' = f(t, x) of fixed dimension, with M = I for an ODE and M diagonal with
@@ -16,6 +16,16 @@ pub trait OdeSystem {
     /// Which entries of df/dx may be nonzero, if the system knows (the block graph does);
     /// finite differences then perturb groups of structurally independent columns at once.
     fn jacobian_sparsity(&self) -> Option<&Sparsity> {
+        None
+    }
+
+    /// The pattern of df/dx as the system is now, where it is finer than
+    /// [`OdeSystem::jacobian_sparsity`] (a subset of it) and changes with the system's
+    /// modes: a driveline's rigid couplings join shafts in some modes only. It holds until
+    /// the system next changes (an event, after which the integrator is restarted);
+    /// [`CurrentSparsity::generation`] changes whenever the pattern does, so what a caller
+    /// derives from it (finite differences' column groups) is derived again only then.
+    fn current_sparsity(&mut self) -> Option<CurrentSparsity<'_>> {
         None
     }
 

@@ -115,6 +115,15 @@ impl Sparsity {
     }
 }
 
+/// The pattern a system's Jacobian has now ([`OdeSystem::current_sparsity`]).
+#[derive(Debug, Clone, Copy)]
+pub struct CurrentSparsity<'a> {
+    /// A number that changes whenever the pattern does.
+    pub generation: u64,
+    /// A subset of the system's [`OdeSystem::jacobian_sparsity`].
+    pub pattern: &'a Sparsity,
+}
+
 /// An n x n Jacobian: dense and column-major ([`Jacobian::zeros`]), or only the entries of
 /// a sparsity pattern ([`Jacobian::with_sparsity`]). `get` and `set` work on both; an
 /// entry outside the pattern reads as zero.
@@ -243,6 +252,29 @@ pub struct JacobianEvaluator {
     /// Store J on the system's pattern (so that the LU can be sparse). Cleared for good
     /// if the system's analytic Jacobian writes outside that pattern.
     sparse_storage: bool,
+    /// The system's finer pattern now, if it reports one: finite differences perturb its
+    /// column groups instead (models/amt4_us06.toml: 5 instead of 26 for 35 states).
+    current: Option<CurrentPattern>,
+}
+
+/// A system's current pattern ([`OdeSystem::current_sparsity`]) and what finite
+/// differences derive from it, kept until its generation changes.
+struct CurrentPattern {
+    generation: u64,
+    pattern: Sparsity,
+    groups: Vec<Vec<usize>>,
+    /// Per entry of `pattern`, its position among the entries of the reported pattern
+    /// (where a Jacobian stored on that pattern keeps it).
+    position: Vec<usize>,
+}
+
+/// The pattern finite differences follow for one Jacobian, and its column groups.
+#[derive(Clone, Copy)]
+struct Columns<'a> {
+    pattern: &'a Sparsity,
+    groups: &'a [Vec<usize>],
+    /// For the current pattern: where its entries sit in the reported one.
+    position: Option<&'a [usize]>,
 }
 
 impl JacobianEvaluator {
@@ -267,6 +299,7 @@ impl JacobianEvaluator {
             touches_algebraic,
             redo: vec![Redo::No; n],
             sparse_storage,
+            current: None,
         }
     }
 
@@ -280,9 +313,33 @@ impl JacobianEvaluator {
         self
     }
 
-    /// Right-hand-side evaluations one finite-difference Jacobian costs.
+    /// Right-hand-side evaluations one finite-difference Jacobian costs (with the
+    /// system's current pattern, as of the last evaluation).
     pub fn groups(&self) -> usize {
-        self.groups.len()
+        self.current.as_ref().map_or(self.groups.len(), |c| c.groups.len())
+    }
+
+    /// Takes the system's current pattern if it reports one (a subset of the pattern it
+    /// reported first; one that is not is a system's mistake, and ignored), deriving its
+    /// column groups when its generation is new: at a change of mode, not per Jacobian.
+    fn follow_current_pattern(&mut self, sys: &mut dyn OdeSystem) {
+        let Some(now) = sys.current_sparsity().filter(|c| c.pattern.dimension() == self.n) else {
+            self.current = None;
+            return;
+        };
+        if self.current.as_ref().is_some_and(|c| c.generation == now.generation) {
+            return;
+        }
+        let position: Option<Vec<usize>> = (0..self.n)
+            .flat_map(|j| now.pattern.column(j).iter().map(move |&i| (i, j)))
+            .map(|(i, j)| self.sparsity.position(i, j))
+            .collect();
+        self.current = position.map(|position| CurrentPattern {
+            generation: now.generation,
+            pattern: now.pattern.clone(),
+            groups: now.pattern.column_groups(),
+            position,
+        });
     }
 
     /// Finite-difference increment of state j at value `xj`. Three regimes:
@@ -313,9 +370,9 @@ impl JacobianEvaluator {
     /// Whether the differences of column j (in `f_perturbed`) on differential rows are at
     /// the level of round-off of f: scipy's test `max |df| < eps^0.875 max(|f|, |f + df|)`
     /// at the row of the largest change, or no change at all.
-    fn lost_in_rounding(&self, j: usize, fx: &[f64]) -> bool {
+    fn lost_in_rounding(&self, columns: Columns, j: usize, fx: &[f64]) -> bool {
         let mut worst: Option<(usize, f64)> = None;
-        for &i in self.sparsity.column(j) {
+        for &i in columns.pattern.column(j) {
             if self.is_algebraic(i) {
                 continue;
             }
@@ -337,17 +394,27 @@ impl JacobianEvaluator {
 
     /// Rows of column j (all, or only the algebraic ones) from `f_perturbed`, perturbed by
     /// the increment now in `x_perturbed`.
-    fn write_column(&self, jac: &mut Jacobian, direct: bool, j: usize, x: &[f64], fx: &[f64], algebraic_only: bool) {
+    fn write_column(
+        &self,
+        jac: &mut Jacobian,
+        columns: Columns,
+        direct: bool,
+        j: usize,
+        x: &[f64],
+        fx: &[f64],
+        algebraic_only: bool,
+    ) {
         // The increment actually applied, after rounding x_j + h.
         let h = self.x_perturbed[j] - x[j];
-        let start = self.sparsity.col_starts[j];
-        for (k, &i) in self.sparsity.column(j).iter().enumerate() {
+        let start = columns.pattern.col_starts[j];
+        for (k, &i) in columns.pattern.column(j).iter().enumerate() {
             if algebraic_only && !self.is_algebraic(i) {
                 continue;
             }
             let d = (self.f_perturbed[i] - fx[i]) / h;
             if direct {
-                jac.values[start + k] = d;
+                let at = columns.position.map_or(start + k, |p| p[start + k]);
+                jac.values[at] = d;
             } else {
                 jac.set(i, j, d);
             }
@@ -383,24 +450,56 @@ impl JacobianEvaluator {
             return Ok(());
         }
         let direct = jac.shared_sparsity().is_some_and(|p| Arc::ptr_eq(p, &self.sparsity));
+        self.follow_current_pattern(sys);
         if !direct {
             jac.fill_zero();
+        } else if self.current.is_some() {
+            // The entries outside the current pattern are zero in this mode.
+            jac.values.fill(0.0);
         }
+        // Taken out for the loop, which perturbs and writes through `self`.
+        let current = self.current.take();
+        let groups = std::mem::take(&mut self.groups);
+        let reported = Arc::clone(&self.sparsity);
+        let columns = match &current {
+            Some(c) => Columns { pattern: &c.pattern, groups: &c.groups, position: Some(&c.position) },
+            None => Columns { pattern: &reported, groups: &groups, position: None },
+        };
+        let result = self.differences(sys, t, x, fx, jac, columns, direct, stats);
+        self.groups = groups;
+        self.current = current;
+        result?;
+        debug_assert_eq!(self.n, jac.dimension());
+        Ok(())
+    }
+
+    /// The forward differences of [`JacobianEvaluator::evaluate`] over `columns`.
+    fn differences(
+        &mut self,
+        sys: &mut dyn OdeSystem,
+        t: f64,
+        x: &[f64],
+        fx: &[f64],
+        jac: &mut Jacobian,
+        columns: Columns,
+        direct: bool,
+        stats: &mut SolverStats,
+    ) -> Result<(), SolverError> {
         self.x_perturbed.copy_from_slice(x);
-        for g in 0..self.groups.len() {
-            for &j in &self.groups[g] {
+        for group in columns.groups {
+            for &j in group {
                 self.x_perturbed[j] = x[j] + self.increment(x[j]);
             }
             stats.rhs_evals += 1;
             sys.rhs(t, &self.x_perturbed, &mut self.f_perturbed)
                 .map_err(|e| SolverError::Rhs { t, message: e.message })?;
             let mut again = false;
-            for &j in &self.groups[g] {
-                self.write_column(jac, direct, j, x, fx, false);
+            for &j in group {
+                self.write_column(jac, columns, direct, j, x, fx, false);
                 self.x_perturbed[j] = x[j];
                 self.redo[j] = Redo::No;
                 if let Some(h) = self.rounding_increment(x[j]) {
-                    self.redo[j] = if self.lost_in_rounding(j, fx) {
+                    self.redo[j] = if self.lost_in_rounding(columns, j, fx) {
                         Redo::Column
                     } else if self.touches_algebraic[j] {
                         Redo::AlgebraicRows
@@ -415,15 +514,14 @@ impl JacobianEvaluator {
                 stats.rhs_evals += 1;
                 sys.rhs(t, &self.x_perturbed, &mut self.f_perturbed)
                     .map_err(|e| SolverError::Rhs { t, message: e.message })?;
-                for &j in &self.groups[g] {
+                for &j in group {
                     if self.redo[j] != Redo::No {
-                        self.write_column(jac, direct, j, x, fx, self.redo[j] == Redo::AlgebraicRows);
+                        self.write_column(jac, columns, direct, j, x, fx, self.redo[j] == Redo::AlgebraicRows);
                         self.x_perturbed[j] = x[j];
                     }
                 }
             }
         }
-        debug_assert_eq!(self.n, jac.dimension());
         Ok(())
     }
 }
@@ -495,6 +593,150 @@ mod tests {
         }
         assert_eq!(stats.rhs_evals, 2);
         assert_eq!(stats.jacobian_evals, 1);
+    }
+
+    /// x' = f(x) on n states: each derivative reads its own state, and the first also
+    /// the last while `coupled` (a mode in which a coupling joins them). The pattern it
+    /// reports for every mode is dense; in the current mode, what it reads now (or, with
+    /// `claim_outside`, an entry the dense pattern lacks: a system's mistake).
+    struct Switched {
+        n: usize,
+        coupled: bool,
+        generation: u64,
+        every_mode: Sparsity,
+        now: Sparsity,
+    }
+
+    impl Switched {
+        fn new(n: usize, every_mode: Sparsity) -> Self {
+            let mut s = Switched { n, coupled: true, generation: 0, every_mode, now: Sparsity::dense(1) };
+            s.switch(true);
+            s
+        }
+
+        fn switch(&mut self, coupled: bool) {
+            self.coupled = coupled;
+            self.generation += 1;
+            let mut columns: Vec<Vec<usize>> = (0..self.n).map(|j| vec![j]).collect();
+            if coupled {
+                columns[self.n - 1].push(0);
+            }
+            self.now = Sparsity::from_columns(self.n, &columns);
+        }
+    }
+
+    impl OdeSystem for Switched {
+        fn dimension(&self) -> usize {
+            self.n
+        }
+        fn rhs(&mut self, _t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), crate::RhsError> {
+            for i in 0..self.n {
+                dx[i] = -(i as f64 + 1.0) * x[i] * x[i];
+            }
+            if self.coupled {
+                dx[0] += 3.0 * x[self.n - 1];
+            }
+            Ok(())
+        }
+        fn jacobian_sparsity(&self) -> Option<&Sparsity> {
+            Some(&self.every_mode)
+        }
+        fn current_sparsity(&mut self) -> Option<CurrentSparsity<'_>> {
+            Some(CurrentSparsity { generation: self.generation, pattern: &self.now })
+        }
+    }
+
+    /// The exact Jacobian of [`Switched`] at x.
+    fn switched_jacobian(sys: &Switched, x: &[f64]) -> Vec<Vec<f64>> {
+        let n = sys.n;
+        let mut exact = vec![vec![0.0; n]; n];
+        for i in 0..n {
+            exact[i][i] = -2.0 * (i as f64 + 1.0) * x[i];
+        }
+        if sys.coupled {
+            exact[0][n - 1] = 3.0;
+        }
+        exact
+    }
+
+    #[test]
+    fn finite_differences_follow_the_current_pattern_and_its_changes() {
+        let n = 6;
+        let mut sys = Switched::new(n, Sparsity::dense(n));
+        let x: Vec<f64> = (0..n).map(|i| 0.5 + 0.25 * i as f64).collect();
+        let mut ev = JacobianEvaluator::new(&sys);
+        for coupled in [true, false, true] {
+            sys.switch(coupled);
+            let mut fx = vec![0.0; n];
+            sys.rhs(0.0, &x, &mut fx).unwrap();
+            // Filled with garbage: an entry outside the current pattern must come out zero.
+            let mut jac = Jacobian::zeros(n);
+            (0..n).for_each(|j| (0..n).for_each(|i| jac.set(i, j, 9.0)));
+            let mut stats = SolverStats::default();
+            ev.evaluate(&mut sys, 0.0, &x, &fx, &mut jac, &mut stats).unwrap();
+            // Coupled, the last column shares row 0 with the first: two groups, else one
+            // (the dense pattern for every mode would take n).
+            let groups = if coupled { 2 } else { 1 };
+            assert_eq!((ev.groups(), stats.rhs_evals), (groups, groups as u64), "coupled {coupled}");
+            let exact = switched_jacobian(&sys, &x);
+            for i in 0..n {
+                for j in 0..n {
+                    assert!(
+                        (jac.get(i, j) - exact[i][j]).abs() < 1e-6,
+                        "coupled {coupled}: ({i},{j}) {}",
+                        jac.get(i, j)
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn on_a_sparse_pattern_the_current_one_is_written_in_place() {
+        // Large and sparse enough for sparse storage: tridiagonal and the (0, n - 1) entry
+        // for every mode; the current pattern uses the diagonal and that entry.
+        let n: usize = 60;
+        let mut columns: Vec<Vec<usize>> =
+            (0..n).map(|j: usize| vec![j.saturating_sub(1), j, (j + 1).min(n - 1)]).collect();
+        columns[n - 1].push(0);
+        let mut sys = Switched::new(n, Sparsity::from_columns(n, &columns));
+        let x: Vec<f64> = (0..n).map(|i| 1.0 + 0.01 * i as f64).collect();
+        let mut fx = vec![0.0; n];
+        sys.rhs(0.0, &x, &mut fx).unwrap();
+        let mut ev = JacobianEvaluator::new(&sys);
+        assert!(ev.sparse_storage, "the pattern favours sparse LU");
+        let mut jac = Jacobian::zeros(n);
+        let mut stats = SolverStats::default();
+        ev.evaluate(&mut sys, 0.0, &x, &fx, &mut jac, &mut stats).unwrap();
+        assert!(jac.sparsity().is_some(), "stored on the pattern");
+        // Three groups or more for the reported pattern; two for the current one.
+        assert!(Sparsity::from_columns(n, &columns).column_groups().len() >= 3);
+        assert_eq!(stats.rhs_evals, 2);
+        let exact = switched_jacobian(&sys, &x);
+        for i in 0..n {
+            for j in 0..n {
+                // Forward differences of -(i + 1) x^2: truncation error (i + 1) h, h ~ 1.5e-8 x.
+                let bound = 1e-6 * exact[i][j].abs().max(1.0);
+                assert!((jac.get(i, j) - exact[i][j]).abs() < bound, "({i},{j}) {} vs {}", jac.get(i, j), exact[i][j]);
+            }
+        }
+    }
+
+    #[test]
+    fn a_current_pattern_outside_the_reported_one_is_ignored() {
+        let n = 4;
+        // For every mode only the diagonal: the coupled entry (0, n - 1) lies outside it.
+        let diagonal = Sparsity::from_columns(n, &(0..n).map(|j| vec![j]).collect::<Vec<_>>());
+        let mut sys = Switched::new(n, diagonal);
+        let x = vec![1.0; n];
+        let mut fx = vec![0.0; n];
+        sys.rhs(0.0, &x, &mut fx).unwrap();
+        let mut ev = JacobianEvaluator::new(&sys);
+        let mut jac = Jacobian::zeros(n);
+        let mut stats = SolverStats::default();
+        ev.evaluate(&mut sys, 0.0, &x, &fx, &mut jac, &mut stats).unwrap();
+        // The reported pattern's single group, as without a current pattern.
+        assert_eq!((ev.groups(), stats.rhs_evals), (1, 1));
     }
 
     #[test]

@@ -50,7 +50,7 @@ pub mod trapezoidal;
 pub use error::{RhsError, SolverError};
 pub use explicit_rk::ExplicitRk;
 pub use integrator::{FnSystem, Integrator, OdeSystem, SolverStats};
-pub use jacobian::{Jacobian, JacobianEvaluator, Sparsity};
+pub use jacobian::{CurrentSparsity, Jacobian, JacobianEvaluator, Sparsity};
 pub use method::Method;
 pub use options::SolverOptions;
 pub use root::{locate_root, RootBracket};
