@@ -403,7 +403,7 @@ impl Partials {
 
 /// What one output or one state's derivative of a block reads ([`Block::dependencies`]):
 /// indices of the block's own states and inputs.
-#[derive(Debug, Clone, Default, PartialEq, Eq)]
+#[derive(Debug, Clone, Default, PartialEq, Eq, Hash)]
 pub struct Reads {
     /// Its states, by index among the block's.
     pub states: Vec<usize>,
@@ -422,6 +422,39 @@ pub struct Dependencies {
     pub outputs: Vec<usize>,
     /// One index into `reads` per state, in order.
     pub derivatives: Vec<usize>,
+}
+
+impl Dependencies {
+    /// From one [`Reads`] per output and one per state's derivative, the equal lists
+    /// stored once.
+    pub fn from_lists(outputs: Vec<Reads>, derivatives: Vec<Reads>) -> Dependencies {
+        let mut reads: Vec<Reads> = Vec::new();
+        // Only looked up: the lists' order is that of their first appearance.
+        let mut known: std::collections::HashMap<Reads, usize> = std::collections::HashMap::new();
+        let mut index_of = |r: Reads| {
+            *known.entry(r).or_insert_with_key(|r| {
+                reads.push(r.clone());
+                reads.len() - 1
+            })
+        };
+        let outputs = outputs.into_iter().map(&mut index_of).collect();
+        let derivatives = derivatives.into_iter().map(&mut index_of).collect();
+        Dependencies { reads, outputs, derivatives }
+    }
+
+    /// Whether these are dependencies of a block with `n_states` states, `n_inputs` inputs
+    /// and `n_outputs` outputs: a list per output and per state, every index in range.
+    pub fn fit(&self, n_states: usize, n_inputs: usize, n_outputs: usize) -> bool {
+        let lists_fit = |indices: &[usize]| indices.iter().all(|&r| r < self.reads.len());
+        self.outputs.len() == n_outputs
+            && self.derivatives.len() == n_states
+            && lists_fit(&self.outputs)
+            && lists_fit(&self.derivatives)
+            && self
+                .reads
+                .iter()
+                .all(|r| r.states.iter().all(|&k| k < n_states) && r.inputs.iter().all(|&k| k < n_inputs))
+    }
 }
 
 /// The stage [`Block::outputs_of_stage`] is asked for where every output must be right:
@@ -552,6 +585,18 @@ pub trait Block: Send + dyn_clone::DynClone {
     /// A block of many independent parts (the rotational network's shafts) declares it, so
     /// that the sparsity, and the compile time, grow with the model, not its square.
     fn dependencies(&self) -> Option<Dependencies> {
+        None
+    }
+
+    /// What each output and derivative reads in the block's current mode, where that is
+    /// less than [`Block::dependencies`] (or [`Block::output_reads`]) says for every mode:
+    /// a subset of it (`None`, the default: the same). `ports` as for `output_reads`. The
+    /// rotational network's shafts are joined by the couplings engaged now, not by every
+    /// coupling that may engage; a synchroniser's cone reads the shift force only while it
+    /// synchronises. Asked after an event at which the block reported a change, for the
+    /// Jacobian's pattern in the new mode: finite differences then perturb fewer groups of
+    /// states. Dependencies that do not fit the ports are ignored.
+    fn mode_dependencies(&self, _ports: &Ports) -> Option<Dependencies> {
         None
     }
 

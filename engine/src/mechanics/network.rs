@@ -1141,9 +1141,49 @@ impl RotationalNetwork {
 }
 
 impl RotationalNetwork {
-    /// Per shaft, the lowest-numbered shaft of the group any of the couplings (engaged or
-    /// not) may join it to: the shafts whose accelerations one solve couples.
-    fn coupled_groups(&self) -> Vec<usize> {
+    /// What a shaft's acceleration and a coupling's torque read when the couplings for
+    /// which `joins` is true join shafts: the torques on the shafts of its group and the
+    /// states of the joining couplings on them; a coupling that joins nothing, nothing.
+    fn dependencies_joined_by(&self, joins: impl Fn(usize) -> bool) -> crate::block::Dependencies {
+        let n = self.shafts.len();
+        let group = self.coupled_groups(&joins);
+        let n_torques = self.torque_input_shaft.len();
+        // Per group: the torque inputs on its shafts and the state inputs of its couplings.
+        let mut group_inputs: Vec<Vec<usize>> = vec![Vec::new(); n];
+        for (k, &shaft) in self.torque_input_shaft.iter().enumerate() {
+            group_inputs[group[shaft]].push(k);
+        }
+        for (c, coupling) in self.couplings.iter().enumerate().filter(|&(c, _)| joins(c)) {
+            if let Some(&(shaft, _)) = coupling.terms.first() {
+                let first = n_torques + COUPLING_STATE_SLOTS.len() * c;
+                group_inputs[group[shaft]].extend(first..first + COUPLING_STATE_SLOTS.len());
+            }
+        }
+        // reads[k] is state k alone; then one list per group, and one empty one.
+        let mut reads: Vec<Reads> = (0..2 * n).map(|k| Reads { states: vec![k], inputs: Vec::new() }).collect();
+        let mut group_reads = vec![usize::MAX; n];
+        for shaft in 0..n {
+            let root = group[shaft];
+            if group_reads[root] == usize::MAX {
+                group_reads[root] = reads.len();
+                reads.push(Reads { states: Vec::new(), inputs: std::mem::take(&mut group_inputs[root]) });
+            }
+        }
+        let nothing = reads.len();
+        reads.push(Reads::default());
+        let mut outputs: Vec<usize> = (0..2 * n).collect();
+        outputs.extend(self.couplings.iter().enumerate().map(|(c, coupling)| match coupling.terms.first() {
+            Some(&(s, _)) if joins(c) => group_reads[group[s]],
+            _ => nothing,
+        }));
+        let mut derivatives: Vec<usize> = (n..2 * n).collect();
+        derivatives.extend((0..n).map(|shaft| group_reads[group[shaft]]));
+        crate::block::Dependencies { reads, outputs, derivatives }
+    }
+
+    /// Per shaft, the lowest-numbered shaft of the group the couplings for which `joins`
+    /// is true join it to: the shafts whose accelerations one solve couples.
+    fn coupled_groups(&self, joins: impl Fn(usize) -> bool) -> Vec<usize> {
         let mut parent: Vec<usize> = (0..self.shafts.len()).collect();
         fn root(parent: &mut [usize], mut i: usize) -> usize {
             while parent[i] != i {
@@ -1152,7 +1192,10 @@ impl RotationalNetwork {
             }
             i
         }
-        for coupling in &self.couplings {
+        for (k, coupling) in self.couplings.iter().enumerate() {
+            if !joins(k) {
+                continue;
+            }
             let mut shafts = coupling.terms.iter().map(|&(shaft, _)| shaft);
             let Some(first) = shafts.next() else { continue };
             for other in shafts {
@@ -1199,37 +1242,15 @@ impl Block for RotationalNetwork {
     /// engaged or not: this holds in every mode) and those couplings' states. A chain of
     /// inertias and shafts so has a banded Jacobian, a rigid gear train a dense block.
     fn dependencies(&self) -> Option<crate::block::Dependencies> {
-        let n = self.shafts.len();
-        let group = self.coupled_groups();
-        let n_torques = self.torque_input_shaft.len();
-        // Per group: the torque inputs on its shafts and the state inputs of its couplings.
-        let mut group_inputs: Vec<Vec<usize>> = vec![Vec::new(); n];
-        for (k, &shaft) in self.torque_input_shaft.iter().enumerate() {
-            group_inputs[group[shaft]].push(k);
-        }
-        for (c, coupling) in self.couplings.iter().enumerate() {
-            if let Some(&(shaft, _)) = coupling.terms.first() {
-                let first = n_torques + COUPLING_STATE_SLOTS.len() * c;
-                group_inputs[group[shaft]].extend(first..first + COUPLING_STATE_SLOTS.len());
-            }
-        }
-        // reads[k] is state k alone; then one list per group, and one empty one.
-        let mut reads: Vec<Reads> = (0..2 * n).map(|k| Reads { states: vec![k], inputs: Vec::new() }).collect();
-        let mut group_reads = vec![usize::MAX; n];
-        for shaft in 0..n {
-            let root = group[shaft];
-            if group_reads[root] == usize::MAX {
-                group_reads[root] = reads.len();
-                reads.push(Reads { states: Vec::new(), inputs: std::mem::take(&mut group_inputs[root]) });
-            }
-        }
-        let nothing = reads.len();
-        reads.push(Reads::default());
-        let mut outputs: Vec<usize> = (0..2 * n).collect();
-        outputs.extend(self.couplings.iter().map(|c| c.terms.first().map_or(nothing, |&(s, _)| group_reads[group[s]])));
-        let mut derivatives: Vec<usize> = (n..2 * n).collect();
-        derivatives.extend((0..n).map(|shaft| group_reads[group[shaft]]));
-        Some(crate::block::Dependencies { reads, outputs, derivatives })
+        Some(self.dependencies_joined_by(|_| true))
+    }
+
+    /// As [`Block::dependencies`], with only the couplings active now joining shafts: in a
+    /// mode the solve couples the accelerations of each group they join, and an open
+    /// (or redundant) coupling carries no torque. models/amt4_us06.toml's shafts form one
+    /// group over all couplings, two or three over those engaged at a time.
+    fn mode_dependencies(&self, _ports: &Ports) -> Option<crate::block::Dependencies> {
+        Some(self.dependencies_joined_by(|k| self.active[k]))
     }
 
     fn num_states(&self) -> usize {

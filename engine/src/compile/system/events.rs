@@ -30,6 +30,9 @@ impl System {
         // reports none left the outputs as they were.
         if changed {
             self.block_changed(b);
+            if self.mode_pattern.blocks.contains(&b) {
+                self.mode_pattern.stale = true;
+            }
         }
         modes.after = self.blocks[b].mode_name();
         changed

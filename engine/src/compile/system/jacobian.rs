@@ -1,12 +1,13 @@
 //! The system's Jacobian: which derivatives may depend on which states (the sparsity
-//! pattern, from the signal graph, computed once), and the analytic Jacobian by the
+//! pattern, from the signal graph, computed once; and in the blocks' current modes,
+//! computed again when they change), and the analytic Jacobian by the
 //! chain rule through the signal graph from every block's partials, when they all supply
 //! them (else the solvers use finite differences over the pattern).
 
 use std::borrow::Cow;
 use std::rc::Rc;
 
-use blocksim_solvers::{Jacobian, Sparsity};
+use blocksim_solvers::{CurrentSparsity, Jacobian, Sparsity};
 
 use super::{BlockInfo, System};
 use crate::block::{Ctx, Dependencies, Partials, Reads};
@@ -21,11 +22,106 @@ pub(super) struct AnalyticJacobian {
     pub(super) signal_sens: Vec<f64>,
 }
 
+/// The pattern in the current modes of the blocks whose dependencies follow their mode
+/// ([`crate::Block::mode_dependencies`]: the rotational network's engaged couplings).
+#[derive(Clone, Default)]
+pub(super) struct ModePattern {
+    /// Those blocks; for most models none.
+    pub(super) blocks: Vec<usize>,
+    /// As of `generation`; `None` until first asked.
+    pattern: Option<Sparsity>,
+    generation: u64,
+    /// One of `blocks` reported a change since the pattern was derived.
+    pub(super) stale: bool,
+}
+
+impl ModePattern {
+    /// For the blocks of `blocks` (described by `info`) that report mode dependencies.
+    pub(super) fn new(blocks: &[Box<dyn crate::Block>], info: &[BlockInfo]) -> Self {
+        let blocks = (0..blocks.len()).filter(|&b| mode_dependencies(blocks[b].as_ref(), &info[b]).is_some()).collect();
+        ModePattern { blocks, ..ModePattern::default() }
+    }
+}
+
+/// Block `block`'s dependencies in its current mode, if it reports some that fit its ports.
+/// A block that declares no [`Dependencies`] for every mode (only its `output_reads`, if
+/// anything) has each list cut to what it reads in every mode, so that the pattern in a
+/// mode is a subset of the one for all modes however it words its lists (every input,
+/// for an output that reads only feedthrough ones); one that declares both (the
+/// rotational network, whose lists grow with the driveline) is taken at its word.
+fn mode_dependencies(block: &dyn crate::Block, info: &BlockInfo) -> Option<Dependencies> {
+    let ports = &info.ports;
+    let mode =
+        block.mode_dependencies(ports).filter(|d| d.fit(info.states.len(), ports.inputs.len(), ports.outputs.len()))?;
+    if info.dependencies.is_some() {
+        return Some(mode);
+    }
+    let every_mode = undeclared_dependencies(info);
+    let within = |now: &Reads, bound: &Reads| Reads {
+        states: now.states.iter().copied().filter(|k| bound.states.contains(k)).collect(),
+        inputs: now.inputs.iter().copied().filter(|k| bound.inputs.contains(k)).collect(),
+    };
+    let cut = |now: &[usize], bound: &[usize]| -> Vec<Reads> {
+        now.iter().zip(bound).map(|(&m, &b)| within(&mode.reads[m], &every_mode.reads[b])).collect()
+    };
+    Some(Dependencies::from_lists(
+        cut(&mode.outputs, &every_mode.outputs),
+        cut(&mode.derivatives, &every_mode.derivatives),
+    ))
+}
+
 /// Largest n_signals * n_states for which the dense sensitivities of the analytic
 /// Jacobian are kept; larger systems use coloured finite differences.
 pub(super) const ANALYTIC_JACOBIAN_MAX_ENTRIES: usize = 4_000_000;
 
 impl System {
+    /// Which derivatives may depend on which states, with the dependencies of block `b`
+    /// those `replaced(b)` gives, where it gives some.
+    pub(super) fn dependency_pattern(&self, replaced: impl Fn(usize) -> Option<Dependencies>) -> Sparsity {
+        // Dependencies follow the real connections, not the guesses of torn ones.
+        let mut real_slots = self.input_slots.clone();
+        for l in &self.loops {
+            for torn in &l.torn {
+                for s in real_slots.iter_mut().filter(|s| **s == torn.guess_slot) {
+                    *s = torn.source_slot;
+                }
+            }
+        }
+        let dependencies: Vec<Cow<Dependencies>> = self
+            .info
+            .iter()
+            .enumerate()
+            .map(|(b, bi)| match replaced(b) {
+                Some(d) => Cow::Owned(d),
+                None => bi.dependencies.as_ref().map_or_else(|| Cow::Owned(undeclared_dependencies(bi)), Cow::Borrowed),
+            })
+            .collect();
+        state_dependencies(&self.info, &dependencies, &self.plan.order, &real_slots, self.n_states, self.signals.len())
+    }
+
+    /// The pattern in the current modes ([`ModePattern`]), derived again when one of its
+    /// blocks changed since; `None` for a system without such blocks.
+    pub(super) fn mode_sparsity(&mut self) -> Option<CurrentSparsity<'_>> {
+        if self.mode_pattern.blocks.is_empty() {
+            return None;
+        }
+        if self.mode_pattern.stale || self.mode_pattern.pattern.is_none() {
+            let (blocks, info) = (&self.blocks, &self.info);
+            let followed = &self.mode_pattern.blocks;
+            let pattern = self.dependency_pattern(|b| {
+                followed.contains(&b).then(|| mode_dependencies(blocks[b].as_ref(), &info[b])).flatten()
+            });
+            let mode = &mut self.mode_pattern;
+            if mode.pattern.as_ref() != Some(&pattern) {
+                mode.generation += 1;
+                mode.pattern = Some(pattern);
+            }
+            mode.stale = false;
+        }
+        let mode = &self.mode_pattern;
+        mode.pattern.as_ref().map(|pattern| CurrentSparsity { generation: mode.generation, pattern })
+    }
+
     /// Whether any state is algebraic.
     pub fn has_algebraic_states(&self) -> bool {
         self.algebraic.iter().any(|&a| a)
@@ -137,8 +233,9 @@ impl System {
 /// inputs (every shaft of a rigid gear train reads all of the train's torques), and
 /// merged by marking, not sorting: a train of N gears costs N^2, the size of its
 /// dense Jacobian block, not more.
-pub(super) fn state_dependencies(
+fn state_dependencies(
     info: &[BlockInfo],
+    dependencies: &[Cow<Dependencies>],
     order: &[usize],
     input_slots: &[usize],
     n_states: usize,
@@ -146,10 +243,6 @@ pub(super) fn state_dependencies(
 ) -> Sparsity {
     let empty: Rc<[usize]> = Rc::from(Vec::new());
     let mut signal_deps: Vec<Rc<[usize]>> = vec![empty; n_signals];
-    let dependencies: Vec<Cow<Dependencies>> = info
-        .iter()
-        .map(|bi| bi.dependencies.as_ref().map_or_else(|| Cow::Owned(undeclared_dependencies(bi)), Cow::Borrowed))
-        .collect();
     let mut union = Union::new(n_states);
     // Per read of the block at hand, its merged list once merged.
     let mut merged: Vec<Option<Rc<[usize]>>> = Vec::new();
@@ -176,7 +269,7 @@ pub(super) fn state_dependencies(
         }
     }
     let mut columns: Vec<Vec<usize>> = vec![Vec::new(); n_states];
-    for (bi, declared) in info.iter().zip(&dependencies).filter(|(b, _)| !b.states.is_empty()) {
+    for (bi, declared) in info.iter().zip(dependencies).filter(|(b, _)| !b.states.is_empty()) {
         merged.clear();
         merged.resize(declared.reads.len(), None);
         for (state, &r) in bi.states.clone().zip(&declared.derivatives) {

@@ -4,7 +4,7 @@
 use std::ops::Range;
 use std::sync::OnceLock;
 
-use blocksim_solvers::{Jacobian, OdeSystem, RhsError, Sparsity};
+use blocksim_solvers::{CurrentSparsity, Jacobian, OdeSystem, RhsError, Sparsity};
 
 use crate::block::{Block, Ctx, Partials, Ports, SampleTime};
 use crate::sink::SignalInfo;
@@ -18,7 +18,7 @@ mod newton;
 mod plan;
 
 use evaluated::{Evaluated, Holds};
-use jacobian::{state_dependencies, AnalyticJacobian, ANALYTIC_JACOBIAN_MAX_ENTRIES};
+use jacobian::{AnalyticJacobian, ModePattern, ANALYTIC_JACOBIAN_MAX_ENTRIES};
 pub use linear::{ConstraintRow, NetworkLayout, Perturbation, Probe, RowTerm, ShaftLayout, ShaftStates};
 use newton::Newton;
 use plan::Plan;
@@ -335,6 +335,8 @@ pub struct System {
     pub(crate) algebraic: Vec<bool>,
     /// Which derivatives may depend on which states ([`System::sparsity`]), once asked.
     sparsity: OnceLock<Sparsity>,
+    /// The pattern in the blocks' current modes, where it is finer.
+    mode_pattern: ModePattern,
     analytic: AnalyticJacobian,
     /// The connections between blocks this system was compiled from, for
     /// [`System::has_shape`].
@@ -487,6 +489,7 @@ impl System {
             wiring: Vec::new(),
             algebraic,
             sparsity,
+            mode_pattern: ModePattern::new(&blocks, &info),
             analytic,
             input_buf: vec![0.0; input_slots.len()],
             blocks,
@@ -526,18 +529,7 @@ impl System {
     /// when first asked (an implicit solver's Jacobian), since explicit solvers never ask
     /// and a rigid gear train's pattern is a dense block, the square of its length.
     pub fn sparsity(&self) -> &Sparsity {
-        self.sparsity.get_or_init(|| {
-            // Dependencies follow the real connections, not the guesses of torn ones.
-            let mut real_slots = self.input_slots.clone();
-            for l in &self.loops {
-                for torn in &l.torn {
-                    for s in real_slots.iter_mut().filter(|s| **s == torn.guess_slot) {
-                        *s = torn.source_slot;
-                    }
-                }
-            }
-            state_dependencies(&self.info, &self.plan.order, &real_slots, self.n_states, self.signals.len())
-        })
+        self.sparsity.get_or_init(|| self.dependency_pattern(|_| None))
     }
 
     /// What compiling noticed that is allowed but likely not meant (a changed initial
@@ -879,6 +871,10 @@ impl OdeSystem for System {
 
     fn jacobian_sparsity(&self) -> Option<&Sparsity> {
         Some(self.sparsity())
+    }
+
+    fn current_sparsity(&mut self) -> Option<CurrentSparsity<'_>> {
+        self.mode_sparsity()
     }
 
     fn jacobian(&mut self, t: f64, x: &[f64], jac: &mut Jacobian) -> Result<bool, RhsError> {
