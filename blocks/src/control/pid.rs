@@ -4,8 +4,8 @@
 use super::{EdgeDetector, Saturation, Trigger};
 use blocksim_engine::ports::{Input, Output, PortDecl, ZeroCrossing};
 use blocksim_engine::{
-    Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, Direction, EventCtx, ModelError, ParamKind, ParamSpec,
-    Partials, Ports, SampleTime, SignalUnit,
+    Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dependencies, Dim, Direction, EventCtx, ModelError, ParamKind,
+    ParamSpec, Partials, Ports, Reads, SampleTime, SignalUnit,
 };
 
 pub const SPEC: BlockSpec = BlockSpec {
@@ -463,6 +463,14 @@ impl Block for Pid {
         false
     }
 
+    /// Sampled, the output holds what the last hit computed: between hits it reads
+    /// nothing (the evaluation order still has the inputs ready for the hits).
+    fn mode_dependencies(&self, ports: &Ports) -> Option<Dependencies> {
+        self.sampled
+            .is_some()
+            .then(|| Dependencies::from_lists(vec![Reads::default(); ports.outputs.len()], Vec::new()))
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         y[OUT] = match &self.sampled {
             Some(s) => s.held,
@@ -825,6 +833,8 @@ mod tests {
         let u0 = hit(&mut b, 1.0, 0.0);
         assert_eq!(u0, 3.0);
         assert_eq!(outputs(&SPEC, b.as_ref(), 0.0005, &[], &[9.0, 9.0])[0], 3.0, "held between hits");
+        let inputs = b.ports(&SPEC).inputs.len();
+        crate::driveline::testing::assert_mode_dependencies_hold(b.as_ref(), &SPEC, &[], &vec![0.5; inputs]);
         // Back-calculation, Tt = sqrt(Ti Td) = sqrt(0.2 * 0.005): I1 = 1e-3 (10 - (5.3333 - 3)/Tt).
         let d0 = 0.01 / 0.003;
         let tt = (0.2f64 * 0.005).sqrt();

@@ -9,8 +9,8 @@ use blocksim_engine::ports::{
     Coupling, CouplingSpec, Flange, FlangeSpec, Input, Output, PortDecl, ZeroCrossing, ZeroCrossingDecl,
 };
 use blocksim_engine::{
-    Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, Direction, EventCause, EventCtx, ModelError, ParamKind,
-    ParamSpec, SignalUnit,
+    Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dependencies, Dim, Direction, EventCause, EventCtx, ModelError,
+    ParamKind, ParamSpec, Ports, Reads, SignalUnit,
 };
 
 const MU_K: ParamSpec =
@@ -614,6 +614,44 @@ impl Block for DryClutch {
         false
     }
 
+    /// Locked, the clutch rubs nothing: its flange torques are zero and its torque is the
+    /// lock-up row's. Open, only a wet clutch's drag reads the speeds. In every mode the
+    /// mode code and the row's state follow the mode alone and the slip reads the speeds;
+    /// the rest reads what it does in every mode.
+    fn mode_dependencies(&self, ports: &Ports) -> Option<Dependencies> {
+        let every = Reads { states: (0..self.num_states()).collect(), inputs: (0..ports.inputs.len()).collect() };
+        let nothing = Reads::default();
+        let speeds = Reads {
+            states: Vec::new(),
+            inputs: std::iter::once(self.sides.a.speed())
+                .chain(self.sides.b.map(|b| b.speed()))
+                .map(|i| i.index())
+                .collect(),
+        };
+        let last_flange = self.sides.b.unwrap_or(self.sides.a);
+        let mut outputs = vec![every.clone(); ports.outputs.len()];
+        outputs[SLIP_SPEED.index()] = speeds.clone();
+        outputs[MODE.index()] = nothing.clone();
+        // The lock-up row's state, after the last flange's torque.
+        outputs[last_flange.torque().index() + 1..].fill(nothing.clone());
+        let rubbing = match self.mode {
+            Mode::Slipping(_) => None,
+            Mode::Open if self.drag > 0.0 => Some(speeds),
+            Mode::Open | Mode::Locked => Some(nothing.clone()),
+        };
+        if let Some(reads) = rubbing {
+            let flanges = std::iter::once(self.sides.a).chain(self.sides.b);
+            for o in [TORQUE, POWER_LOSS].into_iter().chain(flanges.map(|f| f.torque())) {
+                outputs[o.index()] = reads.clone();
+            }
+        }
+        if self.mode == Mode::Locked {
+            outputs[TORQUE.index()] = Reads { states: Vec::new(), inputs: vec![self.sides.lock_up.torque().index()] };
+            outputs[POWER_LOSS.index()] = nothing;
+        }
+        Some(Dependencies::from_lists(outputs, vec![every; self.num_states()]))
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         let force = self.actuation.force(ctx.u);
         let slip = self.slip(ctx.u);
@@ -723,7 +761,9 @@ impl Block for DryClutch {
 
 #[cfg(test)]
 mod tests {
-    use super::super::testing::{run, two_flywheels};
+    use super::super::testing::{assert_mode_dependencies_hold, run, two_flywheels};
+    use super::*;
+    use blocksim_engine::library::build_block;
 
     /// A 2 kg m^2 flywheel braked by `brake` (F = 100 N, n = 1, mu = 0.5, R = 0.1 m: 5 N m),
     /// `locked` at the start or not, with the blocks `extra` and connections `connections`.
@@ -762,6 +802,40 @@ mod tests {
     fn at(mem: &blocksim_engine::MemorySink, signal: &str, t: f64) -> f64 {
         let row = mem.times.iter().rposition(|s| (s - t).abs() < 1e-9).expect("a row at t");
         mem.rows[row][mem.column(signal).unwrap()]
+    }
+
+    #[test]
+    fn outputs_read_what_they_declare_in_every_mode() {
+        let wet = "mu_slip = [0, 100]\nmu_temperature = [\"300 K\", \"400 K\"]\n\
+                   mu_table = [[0.10, 0.14], [0.10, 0.14]]\nR = \"0.1 m\"\npiston_area = \"0.01 m^2\"\n\
+                   return_spring = \"1 kN\"\ndrag = \"0.5 N*m*s/rad\"";
+        for (ty, spec, params, press, sides) in [
+            (&TYPE, &SPEC, "mu_k = 0.3\nR = \"0.1 m\"", NORMAL_FORCE, CLUTCH_SIDES),
+            (&WET_TYPE, &WET_SPEC, wet, PISTON_PRESSURE, WET_SIDES),
+        ] {
+            let mut block = build_block(ty, params).unwrap_or_else(|e| panic!("{}", e.message));
+            let slots = spec.slots();
+            let mut modes = std::collections::BTreeSet::new();
+            // Mode checks at these actuations and slips bring it to each mode: open, slipping
+            // either way, locked (with a lock-up torque within its capacity).
+            for (actuation, slip) in [(0.0, 10.0), (3e5, 10.0), (3e5, -10.0), (3e5, 0.0), (0.0, 0.0)] {
+                let mut u = vec![0.0; slots.inputs];
+                u[press] = actuation;
+                u[sides.a.speed()] = 100.0;
+                if let Some(b) = sides.b {
+                    u[b.speed()] = 100.0 - slip;
+                }
+                u[sides.lock_up.torque()] = 2.5;
+                if spec.type_name == "wet_clutch" {
+                    u[TEMPERATURE] = 350.0;
+                }
+                let mut messages = Vec::new();
+                block.on_event(&mut EventCtx::new(0.0, EventCause::ModeCheck, &mut [], &u, &mut messages));
+                modes.insert(block.mode_name().unwrap().into_owned());
+                assert_mode_dependencies_hold(block.as_ref(), spec, &[], &u);
+            }
+            assert!(modes.len() >= 3, "{}: modes reached: {modes:?}", spec.type_name);
+        }
     }
 
     #[test]

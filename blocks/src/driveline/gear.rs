@@ -7,7 +7,7 @@ use blocksim_engine::mechanics::{CouplingDecl, CouplingKind, CouplingState, Flan
 use blocksim_engine::ports::{Coupling, CouplingSpec, Flange, FlangeSpec, Output, PortDecl, ZeroCrossing};
 use blocksim_engine::{
     Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, Direction, EventCtx, ModelError, ParamKind, ParamSpec,
-    SignalUnit,
+    Ports, SignalUnit,
 };
 
 const DESCRIPTION: &str = "Rigid coupling w_a = i w_b (i = ratio, input speed over output speed): a \
@@ -139,6 +139,26 @@ impl Block for Gear {
         Some(self.mechanics.clone())
     }
 
+    /// The torques come from the network's coupling rows, the loss and mode also from the
+    /// input speed; the flange torques are zero (the rows carry the mesh) and the coupling
+    /// states follow the mode. Nothing reads the angles: without this, every flange
+    /// torque on a gear's shafts would seem to read them, and the Jacobian's pattern would
+    /// join each shaft's angle to every acceleration of its train.
+    fn output_reads(&self, ports: &Ports) -> Option<Vec<Vec<usize>>> {
+        let (mesh, stuck, speed) = (MESH.torque(), STUCK.torque(), FLANGE_A.speed());
+        let mut reads = ports.output_reads(&[
+            (TORQUE, &[mesh, stuck]),
+            (TORQUE_OUT, &[mesh]),
+            (POWER_LOSS, &[mesh, speed]),
+            (MODE, &[speed]),
+            (FLANGE_A.torque(), &[]),
+            (FLANGE_B.torque(), &[]),
+        ]);
+        // The couplings' states, after the last flange's torque.
+        reads[FLANGE_B.torque().index() + 1..].iter_mut().for_each(Vec::clear);
+        Some(reads)
+    }
+
     fn reads_time(&self) -> bool {
         false
     }
@@ -184,7 +204,31 @@ impl Block for Gear {
 
 #[cfg(test)]
 mod tests {
-    use super::super::testing::run;
+    use super::super::testing::{assert_output_reads_hold, full_ports, run};
+    use super::*;
+    use blocksim_engine::library::build_block;
+    use blocksim_engine::EventCause;
+
+    #[test]
+    fn outputs_read_what_they_declare_in_every_mode() {
+        for params in ["ratio = 3", "ratio = 3\nefficiency = 0.9\nefficiency_backward = 0.6"] {
+            let mut block = build_block(&TYPE, params).unwrap_or_else(|e| panic!("{}", e.message));
+            let inputs = full_ports(block.as_ref(), &SPEC).inputs.len();
+            let mut modes = std::collections::BTreeSet::new();
+            // Rolling forward, backward, and at rest with a small mesh torque (stuck).
+            for (speed, mesh_torque) in [(30.0, 5.0), (-30.0, 5.0), (0.0, 1e-3)] {
+                let mut u: Vec<f64> = (0..inputs).map(|i| 1.0 + i as f64).collect();
+                u[FLANGE_A.speed()] = speed;
+                u[FLANGE_B.speed()] = speed / 3.0;
+                u[MESH.torque()] = mesh_torque;
+                let mut messages = Vec::new();
+                block.on_event(&mut EventCtx::new(0.0, EventCause::ModeCheck, &mut [], &u, &mut messages));
+                modes.insert(block.mode_name().map(|m| m.into_owned()));
+                assert_output_reads_hold(block.as_ref(), &SPEC, &[], &u);
+            }
+            assert!(modes.len() >= 2 || !params.contains("efficiency"), "modes reached: {modes:?}");
+        }
+    }
 
     /// Inertias J_a = 0.5 and J_b = 2 kg m^2 at rest through a gear of ratio 3 with
     /// efficiencies 0.9 forward and 0.6 backward, a constant torque of 4 N m on the shaft

@@ -3,7 +3,7 @@
 use blocksim_engine::mechanics::{FlangeDecl, Mechanics};
 use blocksim_engine::ports::{Flange, FlangeSpec, Output, PortDecl};
 use blocksim_engine::{
-    Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, SignalUnit,
+    Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, ModelError, ParamKind, ParamSpec, Ports, SignalUnit,
 };
 
 pub const SPEC: BlockSpec = BlockSpec {
@@ -75,6 +75,19 @@ impl Block for Inertia {
         Some(self.mechanics.clone())
     }
 
+    /// Its speed and angle are its shaft's; its flange torques are zero (the network
+    /// carries the inertia), reading nothing, so the shaft's angle is not taken for an
+    /// input of every acceleration in its train.
+    fn output_reads(&self, ports: &Ports) -> Option<Vec<Vec<usize>>> {
+        Some(ports.output_reads(&[
+            (W, &[BODY.speed()]),
+            (PHI, &[BODY.angle()]),
+            (BODY.torque(), &[]),
+            (FLANGE_A.torque(), &[]),
+            (FLANGE_B.torque(), &[]),
+        ]))
+    }
+
     fn reads_time(&self) -> bool {
         false
     }
@@ -90,7 +103,16 @@ impl Block for Inertia {
 
 #[cfg(test)]
 mod tests {
-    use super::super::testing::run;
+    use super::super::testing::{assert_output_reads_hold, full_ports, run};
+    use super::*;
+    use blocksim_engine::library::build_block;
+
+    #[test]
+    fn outputs_read_what_they_declare() {
+        let block = build_block(&TYPE, "J = \"0.5 kg*m^2\"").unwrap_or_else(|e| panic!("{}", e.message));
+        let u: Vec<f64> = (0..full_ports(block.as_ref(), &SPEC).inputs.len()).map(|i| 1.0 + i as f64).collect();
+        assert_output_reads_hold(block.as_ref(), &SPEC, &[], &u);
+    }
 
     #[test]
     fn a_constant_torque_accelerates_it_at_tau_over_j() {

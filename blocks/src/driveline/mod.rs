@@ -127,6 +127,59 @@ pub(crate) mod testing {
         }
     }
 
+    /// Checks `block`'s [`Block::mode_dependencies`] at states `x` and inputs `u` in its
+    /// current mode: every output and every derivative keeps its value, bit for bit, when
+    /// an input or a state its list leaves out changes (each in turn, to a different value
+    /// of either sign).
+    pub fn assert_mode_dependencies_hold(block: &dyn Block, spec: &BlockSpec, x: &[f64], u: &[f64]) {
+        let ports = full_ports(block, spec);
+        let deps = block.mode_dependencies(&ports).expect("the block declares its mode's dependencies");
+        assert!(deps.fit(x.len(), ports.inputs.len(), ports.outputs.len()), "dependencies that fit the ports");
+        let evaluate = |x: &[f64], u: &[f64]| {
+            let (mut y, mut dx) = (vec![0.0; ports.outputs.len()], vec![0.0; x.len()]);
+            block.outputs(&Ctx { t: 0.0, x, u }, &mut y);
+            block.derivatives(&Ctx { t: 0.0, x, u }, &mut dx);
+            (y, dx)
+        };
+        let (y0, dx0) = evaluate(x, u);
+        let moved = |v: f64| [1.5 * v + 7.25, -3.0 * v - 11.5];
+        let unchanged = |what: &str, (y, dx): (Vec<f64>, Vec<f64>), reads: &dyn Fn(&blocksim_engine::Reads) -> bool| {
+            for (o, output) in ports.outputs.iter().enumerate().filter(|(o, _)| !reads(&deps.reads[deps.outputs[*o]])) {
+                assert_eq!(
+                    y[o].to_bits(),
+                    y0[o].to_bits(),
+                    "output `{}` changes with {what} ({} -> {})",
+                    output.name,
+                    y0[o],
+                    y[o]
+                );
+            }
+            for k in (0..x.len()).filter(|&k| !reads(&deps.reads[deps.derivatives[k]])) {
+                assert_eq!(
+                    dx[k].to_bits(),
+                    dx0[k].to_bits(),
+                    "derivative {k} changes with {what} ({} -> {})",
+                    dx0[k],
+                    dx[k]
+                );
+            }
+        };
+        for (i, input) in ports.inputs.iter().enumerate() {
+            for changed in moved(u[i]) {
+                let mut u_moved = u.to_vec();
+                u_moved[i] = changed;
+                unchanged(&format!("input `{}`", input.name), evaluate(x, &u_moved), &|r| r.inputs.contains(&i));
+            }
+        }
+        for k in 0..x.len() {
+            for changed in moved(x[k]) {
+                let mut x_moved = x.to_vec();
+                x_moved[k] = changed;
+                unchanged(&format!("state {k}"), evaluate(&x_moved, u), &|r| r.states.contains(&k));
+            }
+        }
+    }
+
     /// Run `toml` (a whole model) and return the memory sink and the event log.
     pub fn run(toml: &str) -> (MemorySink, Vec<blocksim_engine::EventRecord>) {
         let lib = crate::library();

@@ -2,7 +2,7 @@
 
 use blocksim_engine::mechanics::{FlangeDecl, Mechanics};
 use blocksim_engine::ports::{Flange, FlangeSpec, Output, PortDecl};
-use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, SignalUnit};
+use blocksim_engine::{Block, BlockSpec, BlockType, BuildCtx, Ctx, Dim, ModelError, Ports, SignalUnit};
 
 pub const SPEC: BlockSpec = BlockSpec {
     type_name: "speed_sensor",
@@ -43,6 +43,11 @@ impl Block for SpeedSensor {
         false
     }
 
+    /// The flange's speed and angle; its torque is zero, reading nothing.
+    fn output_reads(&self, ports: &Ports) -> Option<Vec<Vec<usize>>> {
+        Some(ports.output_reads(&[(W, &[FLANGE.speed()]), (PHI, &[FLANGE.angle()]), (FLANGE.torque(), &[])]))
+    }
+
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         y[W] = ctx.u[FLANGE.speed()];
         y[PHI] = ctx.u[FLANGE.angle()];
@@ -52,7 +57,16 @@ impl Block for SpeedSensor {
 
 #[cfg(test)]
 mod tests {
-    use super::super::testing::run;
+    use super::super::testing::{assert_output_reads_hold, full_ports, run};
+    use super::*;
+    use blocksim_engine::library::build_block;
+
+    #[test]
+    fn outputs_read_what_they_declare() {
+        let block = build_block(&TYPE, "").unwrap_or_else(|e| panic!("{}", e.message));
+        let u: Vec<f64> = (0..full_ports(block.as_ref(), &SPEC).inputs.len()).map(|i| 1.0 + i as f64).collect();
+        assert_output_reads_hold(block.as_ref(), &SPEC, &[], &u);
+    }
 
     #[test]
     fn it_reads_the_speed_and_angle_of_its_shaft() {

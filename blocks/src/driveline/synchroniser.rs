@@ -8,8 +8,8 @@ use blocksim_engine::ports::{
     Coupling, CouplingSpec, Flange, FlangeSpec, Input, Output, PortDecl, ZeroCrossing, ZeroCrossingDecl,
 };
 use blocksim_engine::{
-    Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dim, Direction, EventCause, EventCtx, ModelError, ParamKind,
-    ParamSpec, Ports, SignalUnit,
+    Block, BlockSpec, BlockType, Bound, BuildCtx, Ctx, Dependencies, Dim, Direction, EventCause, EventCtx, ModelError,
+    ParamKind, ParamSpec, Ports, Reads, SignalUnit,
 };
 
 use super::detent::{detent_force, DetentLaw, DetentParams};
@@ -533,6 +533,39 @@ impl Block for Synchroniser {
         ]))
     }
 
+    /// In each phase, what `outputs` and `derivatives` below compute from: the cone's
+    /// outputs read the shift force (and its slip, for the power) only while it
+    /// synchronises, the dog torque the network's only while engaged, and the sleeve's
+    /// motion the force, position and velocity only while it moves.
+    fn mode_dependencies(&self, ports: &Ports) -> Option<Dependencies> {
+        let (force, shaft) = (FORCE.index(), SHAFT.speed().index());
+        let reads = |states: &[usize], inputs: &[usize]| Reads { states: states.to_vec(), inputs: inputs.to_vec() };
+        let mut outputs = vec![Reads::default(); ports.outputs.len()];
+        outputs[POSITION.index()] = reads(&[0], &[]);
+        outputs[VELOCITY.index()] = reads(&[1], &[]);
+        outputs[DETENT_FORCE.index()] = reads(&[0], &[]);
+        outputs[SLIP_LEFT.index()] = reads(&[], &[shaft, GEAR_LEFT.speed().index()]);
+        outputs[SLIP_RIGHT.index()] = reads(&[], &[shaft, GEAR_RIGHT.speed().index()]);
+        let moving = match self.phase {
+            Phase::Synchronising { side, .. } => {
+                let gear = Self::gear_flange(side);
+                for o in [AXIAL_FORCE, CONE_TORQUE, SHAFT.torque(), gear.torque()] {
+                    outputs[o.index()] = reads(&[], &[force]);
+                }
+                outputs[POWER_LOSS.index()] = reads(&[], &[force, shaft, gear.speed().index()]);
+                false
+            }
+            Phase::Engaged { side } => {
+                outputs[DOG_TORQUE.index()] = reads(&[], &[Self::dog_coupling(side).torque().index()]);
+                false
+            }
+            Phase::Neutral | Phase::Travelling { .. } => true,
+        };
+        let derivatives =
+            if moving { vec![reads(&[1], &[]), reads(&[0, 1], &[force])] } else { vec![Reads::default(); 2] };
+        Some(Dependencies::from_lists(outputs, derivatives))
+    }
+
     fn reads_time(&self) -> bool {
         false
     }
@@ -728,7 +761,7 @@ impl Synchroniser {
 
 #[cfg(test)]
 mod tests {
-    use super::super::testing::{assert_output_reads_hold, run};
+    use super::super::testing::{assert_mode_dependencies_hold, assert_output_reads_hold, run};
     use super::*;
     use blocksim_engine::library::build_block;
     use blocksim_engine::ModelErrorKind;
@@ -888,7 +921,7 @@ mod tests {
     }
 
     #[test]
-    fn outputs_read_what_they_declare_in_every_phase() {
+    fn outputs_and_derivatives_read_what_they_declare_in_every_phase() {
         let mut block = build_block(&TYPE, "x_ring = \"2 mm\"\nx_dog = \"5 mm\"\nR = \"50 mm\"")
             .unwrap_or_else(|e| panic!("{}", e.message));
         let slots = SPEC.slots();
@@ -916,6 +949,7 @@ mod tests {
             block.outputs(&Ctx { t: 0.0, x: &states, u: &u }, &mut y);
             phases.insert(y[PHASE] as i64);
             assert_output_reads_hold(block.as_ref(), &SPEC, &states, &u);
+            assert_mode_dependencies_hold(block.as_ref(), &SPEC, &states, &u);
         }
         assert!(phases.len() >= 3, "phases reached: {phases:?}");
     }
