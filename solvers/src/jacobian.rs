@@ -268,6 +268,14 @@ struct CurrentPattern {
     position: Vec<usize>,
 }
 
+/// Where a Jacobian is evaluated: the time, the state and the right-hand side there.
+#[derive(Clone, Copy)]
+struct Point<'a> {
+    t: f64,
+    x: &'a [f64],
+    fx: &'a [f64],
+}
+
 /// The pattern finite differences follow for one Jacobian, and its column groups.
 #[derive(Clone, Copy)]
 struct Columns<'a> {
@@ -465,7 +473,7 @@ impl JacobianEvaluator {
             Some(c) => Columns { pattern: &c.pattern, groups: &c.groups, position: Some(&c.position) },
             None => Columns { pattern: &reported, groups: &groups, position: None },
         };
-        let result = self.differences(sys, t, x, fx, jac, columns, direct, stats);
+        let result = self.differences(sys, Point { t, x, fx }, columns, (jac, direct), stats);
         self.groups = groups;
         self.current = current;
         result?;
@@ -473,18 +481,17 @@ impl JacobianEvaluator {
         Ok(())
     }
 
-    /// The forward differences of [`JacobianEvaluator::evaluate`] over `columns`.
+    /// The forward differences of [`JacobianEvaluator::evaluate`] at `at` over `columns`,
+    /// written into `jac` (in place on its pattern if `direct`).
     fn differences(
         &mut self,
         sys: &mut dyn OdeSystem,
-        t: f64,
-        x: &[f64],
-        fx: &[f64],
-        jac: &mut Jacobian,
+        at: Point,
         columns: Columns,
-        direct: bool,
+        (jac, direct): (&mut Jacobian, bool),
         stats: &mut SolverStats,
     ) -> Result<(), SolverError> {
+        let Point { t, x, fx } = at;
         self.x_perturbed.copy_from_slice(x);
         for group in columns.groups {
             for &j in group {
