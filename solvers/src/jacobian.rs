@@ -253,7 +253,7 @@ pub struct JacobianEvaluator {
     /// if the system's analytic Jacobian writes outside that pattern.
     sparse_storage: bool,
     /// The system's finer pattern now, if it reports one: finite differences perturb its
-    /// column groups instead (models/amt4_us06.toml: 5 instead of 26 for 35 states).
+    /// column groups instead (models/amt4_us06.toml: 7 instead of 26 for 35 states).
     current: Option<CurrentPattern>,
 }
 
