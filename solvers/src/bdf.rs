@@ -440,6 +440,14 @@ impl Bdf {
         Ok(())
     }
 
+    /// Newton's correction Δ taken: y += Δ, and the accumulated correction d += Δ.
+    fn apply_correction(&mut self) {
+        for ((y, d), dy) in self.y.iter_mut().zip(&mut self.corr).zip(&self.dy) {
+            *y += dy;
+            *d += dy;
+        }
+    }
+
     /// Simplified Newton for M (d + ψ) = c f(t_new, y_pred + d); the LU must be factored.
     /// Leaves the iterate in `y` and the correction in `corr`.
     fn newton(&mut self, sys: &mut dyn OdeSystem, t_new: f64, c: f64) -> Result<Newton, SolverError> {
@@ -486,20 +494,14 @@ impl Bdf {
                 if rate >= 1.0 || rate.powi((max_iter - it) as i32) / (1.0 - rate) * norm > tol {
                     let largest = self.y_pred.iter().zip(&self.scale).fold(0.0f64, |m, (y, s)| m.max((y / s).abs()));
                     if norm <= NEWTON_ROUND_OFF_EPS * f64::EPSILON * largest {
-                        for i in 0..n {
-                            self.y[i] += self.dy[i];
-                            self.corr[i] += self.dy[i];
-                        }
+                        self.apply_correction();
                         return Ok(Newton::Converged);
                     }
                     self.rate = None;
                     return Ok(Newton::Failed { nonfinite: None, worst, residual: norm });
                 }
             }
-            for i in 0..n {
-                self.y[i] += self.dy[i];
-                self.corr[i] += self.dy[i];
-            }
+            self.apply_correction();
             if norm == 0.0 || rate.is_some_and(|r| r < 1.0 && r / (1.0 - r) * norm < tol) {
                 if norm_old.is_some() {
                     // Remembered with slow decay (ode15s: rate = max(0.9 rate, new)), so that one
