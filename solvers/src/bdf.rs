@@ -391,20 +391,13 @@ impl Bdf {
         }
         let k = self.order;
         let n = self.n;
-        let r = difference_transform(k, factor);
-        let u = difference_transform(k, 1.0);
-        let mut ru = [[0.0; MAX_ORDER + 1]; MAX_ORDER + 1];
-        for i in 0..=k {
-            for j in 0..=k {
-                ru[i][j] = (0..=k).map(|m| r[i][m] * u[m][j]).sum();
-            }
-        }
-        // Column 0 of RU is e_0 and row 0 vanishes beyond it (the binomial sums of U), so
-        // D_0 is kept exactly and the sums start at row 1.
-        for j in 1..=k {
+        let ru = rescale_weights(k, factor);
+        // (Half-open ranges here and in the step: an inclusive one's exhaustion flag costs
+        // more than these small loops' bodies.)
+        for j in 1..k + 1 {
             let out = &mut self.d_tmp[j * n..(j + 1) * n];
             out.fill(0.0);
-            for i in 1..=k {
+            for i in 1..k + 1 {
                 let w = ru[i][j];
                 let di = &self.d[i * n..(i + 1) * n];
                 for m in 0..n {
@@ -641,13 +634,13 @@ impl Bdf {
             // Predictor, Newton weights and the history term ψ.
             for i in 0..n {
                 let mut p = 0.0;
-                for j in 0..=k {
+                for j in 0..k + 1 {
                     p += self.d[j * n + i];
                 }
                 self.y_pred[i] = p;
                 self.scale[i] = self.atol + self.rtol * p.abs();
                 let mut s = 0.0;
-                for j in 1..=k {
+                for j in 1..k + 1 {
                     s += self.gamma[j] * self.d[j * n + i];
                 }
                 self.psi[i] = s / self.alpha[k];
@@ -744,7 +737,7 @@ impl Bdf {
                 self.d[(k + 2) * n + i] = self.corr[i] - dk1;
                 self.d[(k + 1) * n + i] = self.corr[i];
             }
-            for j in (0..=k).rev() {
+            for j in (0..k + 1).rev() {
                 for i in 0..n {
                     self.d[j * n + i] += self.d[(j + 1) * n + i];
                 }
@@ -778,17 +771,51 @@ impl Bdf {
 }
 
 /// The matrix R of Shampine & Reichelt section 2.1 for order k and step ratio `factor`:
-/// R_0j = 1, R_ij = prod_{m=1..i} (m - 1 - factor j) / m.
-fn difference_transform(k: usize, factor: f64) -> [[f64; MAX_ORDER + 1]; MAX_ORDER + 1] {
+/// R_0j = 1, R_ij = prod_{m=1..i} (m - 1 - factor j) / m. Its leading (k + 1) x (k + 1)
+/// block does not depend on k.
+const fn difference_transform(k: usize, factor: f64) -> [[f64; MAX_ORDER + 1]; MAX_ORDER + 1] {
     let mut r = [[0.0; MAX_ORDER + 1]; MAX_ORDER + 1];
-    r[0][..=k].fill(1.0);
-    for i in 1..=k {
-        for j in 0..=k {
+    let mut j = 0;
+    while j <= k {
+        r[0][j] = 1.0;
+        j += 1;
+    }
+    let mut i = 1;
+    while i <= k {
+        let mut j = 0;
+        while j <= k {
             r[i][j] = r[i - 1][j] * ((i as f64 - 1.0 - factor * j as f64) / i as f64);
+            j += 1;
         }
+        i += 1;
     }
     r
 }
+
+/// RU of [`Bdf::rescale`] for order k and step ratio `factor`, rows and columns 1..=k.
+/// Column 0 of RU is e_0 and row 0 vanishes beyond it (the binomial sums of U), so D_0 is
+/// kept exactly and only rows and columns 1..=k are formed. Their sums skip the terms
+/// m = 0 and m > j, products with an exact zero of R (column 0 below row 0) or of U
+/// (below its diagonal), which change no sum.
+fn rescale_weights(k: usize, factor: f64) -> [[f64; MAX_ORDER + 1]; MAX_ORDER + 1] {
+    let r = difference_transform(k, factor);
+    let u = &UNIT_DIFFERENCE_TRANSFORM;
+    let mut ru = [[0.0; MAX_ORDER + 1]; MAX_ORDER + 1];
+    for i in 1..k + 1 {
+        for j in 1..k + 1 {
+            let mut sum = 0.0;
+            for m in 1..j + 1 {
+                sum += r[i][m] * u[m][j];
+            }
+            ru[i][j] = sum;
+        }
+    }
+    ru
+}
+
+/// U = R(1) of every order up to [`MAX_ORDER`] ([`difference_transform`]): upper
+/// triangular, since its factor m - 1 - j vanishes at m = j + 1.
+const UNIT_DIFFERENCE_TRANSFORM: [[f64; MAX_ORDER + 1]; MAX_ORDER + 1] = difference_transform(MAX_ORDER, 1.0);
 
 /// Weighted RMS norm sqrt(mean((v_i / scale_i)^2)) and the component with the largest term.
 fn weighted_rms(v: &[f64], scale: &[f64]) -> (f64, usize) {
@@ -934,6 +961,27 @@ impl Integrator for Bdf {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn rescale_weights_are_the_full_product_of_r_and_u() {
+        for k in 1..=MAX_ORDER {
+            let u = difference_transform(k, 1.0);
+            for (i, row) in u.iter().enumerate().take(k + 1) {
+                assert_eq!(row[..=k], UNIT_DIFFERENCE_TRANSFORM[i][..=k], "U of order {k}");
+                assert!(row[..i].iter().all(|&v| v == 0.0), "U is upper triangular: {row:?}");
+            }
+            for factor in [0.2, 0.5, 0.9, 1.3, 2.0] {
+                let r = difference_transform(k, factor);
+                let ru = rescale_weights(k, factor);
+                for i in 1..=k {
+                    for j in 1..=k {
+                        let full: f64 = (0..=k).map(|m| r[i][m] * u[m][j]).sum();
+                        assert_eq!(ru[i][j], full, "order {k}, factor {factor}, RU[{i}][{j}]");
+                    }
+                }
+            }
+        }
+    }
 
     #[test]
     fn coefficients_match_shampine_reichelt() {
