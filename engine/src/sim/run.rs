@@ -496,7 +496,11 @@ impl Loop {
         // Functions that start on their root take the side they are heading to.
         self.crossings_now(sys, out)?;
         sys.eval_outputs(t0, &self.x);
+        // Recorded first: the row shows what failed.
         out.record(sys, t0);
+        if let Some(failure) = sys.unchecked_outputs_failure(t0, &self.x) {
+            return Err(SimError::from_rhs(failure, t0));
+        }
         self.restart(sys)?;
         self.watch_stability(sys, out, 0);
         Ok(())
@@ -524,6 +528,10 @@ impl Loop {
             sys.eval_outputs(t_new, &self.x_trial);
             if let Some(f) = sys.loop_failure.take() {
                 return Err(SimError::AlgebraicLoop { t: f.t, description: f.description, residual: f.residual });
+            }
+            // Found at the step's end; the run stands at its start.
+            if let Some(failure) = sys.unchecked_outputs_failure(t_new, &self.x_trial) {
+                return Err(SimError::from_rhs(failure, self.t));
             }
             sys.eval_zero_crossings(t_new, &self.x_trial, &mut self.z_trial);
 
@@ -1125,6 +1133,9 @@ impl<'s, 'k> Output<'s, 'k> {
             }
             integ.interpolate(tg, x);
             sys.eval_outputs(tg, x);
+            if let Some(failure) = sys.unchecked_outputs_failure(tg, x) {
+                return Err(SimError::from_rhs(failure, self.last_recorded));
+            }
             sys.logged_values(&mut self.row);
             self.emit(tg, false);
             self.next_k += 1;

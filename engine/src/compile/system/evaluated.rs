@@ -761,4 +761,30 @@ mod tests {
         sys.eval_outputs(0.6, &x);
         assert!(take()[..7].iter().all(|&n| n >= 1));
     }
+
+    #[test]
+    fn derivatives_that_read_no_output_evaluate_none_and_keep_the_point_held() {
+        use blocksim_solvers::OdeSystem;
+        assert!(system().plan.derivatives_read_outputs && timed_system().plan.derivatives_read_outputs);
+        // Block ids: clock 0 -> g1 1, which only the sinks read.
+        let mut m = ModelBuilder::new("logged");
+        m.block("clock", "clock").param("id", 0);
+        m.block("g1", "affine2").param("id", 1).param("a", 2.0).param("b", 1.0).param("c", 0.1);
+        m.connect("clock.y", "g1.u1").connect("clock.y", "g1.u2");
+        let mut sys = crate::compile::compile(&m.build(), &library()).unwrap_or_else(|e| panic!("{}", e.render()));
+        assert!(!sys.plan.derivatives_read_outputs);
+        let x = sys.initial_states();
+        sys.eval_outputs(0.2, &x);
+        let held = sys.signals.clone();
+        let mut dx = vec![0.0; x.len()];
+        take();
+        sys.rhs(0.7, &x, &mut dx).unwrap();
+        assert_eq!(&take()[..2], &[0, 0]);
+        assert_eq!(dx, vec![0.7], "the clock's derivative is the time");
+        assert_eq!(sys.signals, held);
+        sys.eval_outputs(0.2, &x);
+        assert_eq!(&take()[..2], &[0, 0], "still the point held");
+        sys.eval_outputs(0.7, &x);
+        assert_eq!(&take()[..2], &[1, 1]);
+    }
 }

@@ -725,6 +725,18 @@ impl System {
         }
     }
 
+    /// Derivatives at (t, x) that read no output: every input of a state block has no
+    /// source, so all of them are gathered here (no evaluation of outputs did).
+    fn derivatives_reading_no_output(&mut self, t: f64, x: &[f64], dx: &mut [f64]) {
+        for k in 0..self.plan.state_blocks.len() {
+            let b = self.plan.state_blocks[k];
+            self.gather(b);
+            let info = &self.info[b];
+            let ctx = Ctx { t, x: &x[info.states.clone()], u: &self.input_buf[info.inputs.clone()] };
+            self.blocks[b].derivatives(&ctx, &mut dx[info.states.clone()]);
+        }
+    }
+
     fn derivatives_raw(&mut self, t: f64, x: &[f64], dx: &mut [f64]) {
         for k in 0..self.plan.state_blocks.len() {
             let b = self.plan.state_blocks[k];
@@ -744,6 +756,9 @@ impl System {
 
     /// Zero-crossing functions at (t, x); outputs must be current.
     pub fn eval_zero_crossings(&mut self, t: f64, x: &[f64], z: &mut [f64]) {
+        if self.plan.crossing_blocks.is_empty() {
+            return;
+        }
         let full = std::mem::take(&mut self.dae.x_full);
         let x = if self.dae.eliminate { &full[..] } else { x };
         for k in 0..self.plan.crossing_blocks.len() {
@@ -800,6 +815,33 @@ impl System {
         let slot = self.signals.iter().position(|v| !v.is_finite())?;
         let b = self.info.iter().position(|i| i.outputs.contains(&slot))?;
         Some((b, slot - self.info[b].outputs.start))
+    }
+
+    /// The failure of the first non-finite output at (t, x), just evaluated, if any.
+    pub(crate) fn non_finite_output(&self, t: f64, x: &[f64]) -> Option<RhsFailure> {
+        let (b, p) = self.first_non_finite_output()?;
+        let info = &self.info[b];
+        Some(RhsFailure::NonFiniteOutput {
+            t,
+            block: info.name.clone(),
+            port: info.ports.outputs[p].name.clone(),
+            value: self.signals[info.outputs.start + p],
+            why: self.explain_non_finite(b, t, x),
+        })
+    }
+
+    /// Why the outputs just evaluated at (t, x) for the sinks could not be computed, when
+    /// no right-hand side would find it ([`plan::Plan::derivatives_read_outputs`]: it
+    /// evaluates no output): an algebraic loop not solved, or a non-finite value.
+    /// Otherwise the next evaluation of a right-hand side checks them.
+    pub(crate) fn unchecked_outputs_failure(&mut self, t: f64, x: &[f64]) -> Option<RhsFailure> {
+        if self.plan.derivatives_read_outputs {
+            return None;
+        }
+        if let Some(f) = self.loop_failure.take() {
+            return Some(RhsFailure::Loop(f));
+        }
+        self.non_finite_output(t, x)
     }
 
     /// The blocks that declare they do not read the time ([`Block::reads_time`]) yet give
@@ -889,25 +931,24 @@ impl OdeSystem for System {
         if self.rhs_failure.is_some() {
             self.rhs_failure = None;
         }
-        self.eval_outputs(t, x);
-        if let Some(f) = self.loop_failure.take() {
-            return Err(self.failed(RhsFailure::Loop(f)));
-        }
-        if let Some((b, p)) = self.first_non_finite_output() {
-            let info = &self.info[b];
-            return Err(self.failed(RhsFailure::NonFiniteOutput {
-                t,
-                block: info.name.clone(),
-                port: info.ports.outputs[p].name.clone(),
-                value: self.signals[info.outputs.start + p],
-                why: self.explain_non_finite(b, t, x),
-            }));
-        }
-        // The buffer holds the outputs at (t, x), just evaluated.
-        if self.dae.eliminate {
-            self.eval_derivatives(t, x, dx);
+        if !self.plan.derivatives_read_outputs && !self.dae.eliminate {
+            // Equations in their states alone: the buffer keeps the point it holds, and
+            // what it knows of the derivatives there.
+            self.derivatives_reading_no_output(t, x, dx);
         } else {
-            self.derivatives_reusing(t, x, dx);
+            self.eval_outputs(t, x);
+            if let Some(f) = self.loop_failure.take() {
+                return Err(self.failed(RhsFailure::Loop(f)));
+            }
+            if let Some(failure) = self.non_finite_output(t, x) {
+                return Err(self.failed(failure));
+            }
+            // The buffer holds the outputs at (t, x), just evaluated.
+            if self.dae.eliminate {
+                self.eval_derivatives(t, x, dx);
+            } else {
+                self.derivatives_reusing(t, x, dx);
+            }
         }
         if let Some(i) = (!all_finite(dx)).then(|| dx.iter().position(|v| !v.is_finite())).flatten() {
             let (block, state) = self.state_owner(i).unwrap_or(("?", "?"));

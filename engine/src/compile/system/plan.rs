@@ -34,6 +34,11 @@ pub(crate) struct Plan {
     pub(crate) crossing_blocks: Vec<usize>,
     /// Which inputs each evaluation copies from the signal buffer.
     pub(crate) gathers: Gathers,
+    /// Whether any derivative reads an output: an input of a block with continuous states
+    /// (algebraic ones included, whose derivatives are residuals) has a source block.
+    /// Without, a right-hand side evaluates no output (models/validation/robertson.toml's
+    /// `equations` in its states alone), and no output it could see goes non-finite.
+    pub(crate) derivatives_read_outputs: bool,
 }
 
 /// The inputs an evaluation copies into the input buffer, as (input, signal slot) pairs.
@@ -136,7 +141,15 @@ impl Plan {
             loop_at[lp.range.start] = Some(l);
             in_loop[lp.range.clone()].iter_mut().for_each(|p| *p = Some(l));
         }
+        let n_slots = input_slots.iter().map(|&s| s + 1).max().unwrap_or(0);
+        let mut has_source = vec![false; n_slots];
+        for slot in info.iter().flat_map(|b| b.outputs.clone()).filter(|&s| s < n_slots) {
+            has_source[slot] = true;
+        }
+        let derivatives_read_outputs =
+            info.iter().filter(|b| !b.states.is_empty()).any(|b| b.inputs.clone().any(|i| has_source[input_slots[i]]));
         Plan {
+            derivatives_read_outputs,
             mode_blocks: select(&|b| b.has_modes),
             sampled_blocks: select(&|b| b.sample_time.is_some()),
             major_step_blocks: select(&|b| b.wants_major_steps),
