@@ -498,7 +498,7 @@ impl Loop {
         sys.eval_outputs(t0, &self.x);
         // Recorded first: the row shows what failed.
         out.record(sys, t0);
-        if let Some(failure) = sys.unchecked_outputs_failure(t0, &self.x) {
+        if let Some(failure) = sys.outputs_unseen_by_rhs(t0, &self.x) {
             return Err(SimError::from_rhs(failure, t0));
         }
         self.restart(sys)?;
@@ -530,7 +530,7 @@ impl Loop {
                 return Err(SimError::AlgebraicLoop { t: f.t, description: f.description, residual: f.residual });
             }
             // Found at the step's end; the run stands at its start.
-            if let Some(failure) = sys.unchecked_outputs_failure(t_new, &self.x_trial) {
+            if let Some(failure) = sys.outputs_unseen_by_rhs(t_new, &self.x_trial) {
                 return Err(SimError::from_rhs(failure, self.t));
             }
             sys.eval_zero_crossings(t_new, &self.x_trial, &mut self.z_trial);
@@ -1133,7 +1133,7 @@ impl<'s, 'k> Output<'s, 'k> {
             }
             integ.interpolate(tg, x);
             sys.eval_outputs(tg, x);
-            if let Some(failure) = sys.unchecked_outputs_failure(tg, x) {
+            if let Some(failure) = sys.outputs_unseen_by_rhs(tg, x) {
                 return Err(SimError::from_rhs(failure, self.last_recorded));
             }
             sys.logged_values(&mut self.row);

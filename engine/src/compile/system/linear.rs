@@ -219,11 +219,10 @@ impl Probe {
     /// non-finite, or which algebraic loop failed.
     pub fn evaluate(&mut self, t: f64, x: &[f64], deltas: &[f64], dx: &mut [f64]) -> Result<(), RhsError> {
         self.set_deltas(deltas);
-        // The same (t, x) with other perturbations: other outputs. Evaluated here, since a
-        // right-hand side whose derivatives read none evaluates none.
+        // The same (t, x) with other perturbations: other outputs (evaluated apart if a
+        // right-hand side does not).
         self.system.outputs_changed();
-        self.system.eval_outputs(t, x);
-        if let Some(failure) = self.system.unchecked_outputs_failure(t, x) {
+        if let Some(failure) = self.system.outputs_unseen_by_rhs(t, x) {
             return Err(self.system.failed(failure));
         }
         self.system.rhs(t, x, dx)

@@ -830,14 +830,15 @@ impl System {
         })
     }
 
-    /// Why the outputs just evaluated at (t, x) for the sinks could not be computed, when
-    /// no right-hand side would find it ([`plan::Plan::derivatives_read_outputs`]: it
-    /// evaluates no output): an algebraic loop not solved, or a non-finite value.
-    /// Otherwise the next evaluation of a right-hand side checks them.
-    pub(crate) fn unchecked_outputs_failure(&mut self, t: f64, x: &[f64]) -> Option<RhsFailure> {
+    /// When no right-hand side evaluates the outputs ([`plan::Plan::derivatives_read_outputs`]:
+    /// derivatives read none), the outputs at (t, x), and why they could not be computed
+    /// if they could not: an algebraic loop not solved, or a non-finite value. Otherwise
+    /// nothing: a right-hand side evaluates and checks them.
+    pub(crate) fn outputs_unseen_by_rhs(&mut self, t: f64, x: &[f64]) -> Option<RhsFailure> {
         if self.plan.derivatives_read_outputs {
             return None;
         }
+        self.eval_outputs(t, x);
         if let Some(f) = self.loop_failure.take() {
             return Some(RhsFailure::Loop(f));
         }
