@@ -765,14 +765,14 @@ mod tests {
     #[test]
     fn derivatives_that_read_no_output_evaluate_none_and_keep_the_point_held() {
         use blocksim_solvers::OdeSystem;
-        assert!(system().plan.derivatives_read_outputs && timed_system().plan.derivatives_read_outputs);
+        assert!(system().plan.gathers.derivatives_read_outputs && timed_system().plan.gathers.derivatives_read_outputs);
         // Block ids: clock 0 -> g1 1, which only the sinks read.
         let mut m = ModelBuilder::new("logged");
         m.block("clock", "clock").param("id", 0);
         m.block("g1", "affine2").param("id", 1).param("a", 2.0).param("b", 1.0).param("c", 0.1);
         m.connect("clock.y", "g1.u1").connect("clock.y", "g1.u2");
         let mut sys = crate::compile::compile(&m.build(), &library()).unwrap_or_else(|e| panic!("{}", e.render()));
-        assert!(!sys.plan.derivatives_read_outputs);
+        assert!(!sys.plan.gathers.derivatives_read_outputs);
         let x = sys.initial_states();
         sys.eval_outputs(0.2, &x);
         let held = sys.signals.clone();

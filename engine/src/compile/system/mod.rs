@@ -725,18 +725,6 @@ impl System {
         }
     }
 
-    /// Derivatives at (t, x) that read no output: every input of a state block has no
-    /// source, so all of them are gathered here (no evaluation of outputs did).
-    fn derivatives_reading_no_output(&mut self, t: f64, x: &[f64], dx: &mut [f64]) {
-        for k in 0..self.plan.state_blocks.len() {
-            let b = self.plan.state_blocks[k];
-            self.gather(b);
-            let info = &self.info[b];
-            let ctx = Ctx { t, x: &x[info.states.clone()], u: &self.input_buf[info.inputs.clone()] };
-            self.blocks[b].derivatives(&ctx, &mut dx[info.states.clone()]);
-        }
-    }
-
     fn derivatives_raw(&mut self, t: f64, x: &[f64], dx: &mut [f64]) {
         for k in 0..self.plan.state_blocks.len() {
             let b = self.plan.state_blocks[k];
@@ -748,7 +736,7 @@ impl System {
     /// Block `b`'s derivatives at (t, x) into `dx` (its states' part), the outputs
     /// current (its feedthrough inputs gathered: [`plan::Gathers`]).
     fn block_derivatives(&mut self, b: usize, t: f64, x: &[f64], dx: &mut [f64]) {
-        Self::gather_entries(&mut self.input_buf, &self.signals, self.plan.gathers.not_feedthrough(b));
+        Self::gather_entries(&mut self.input_buf, &self.signals, self.plan.gathers.after_outputs(b));
         let info = &self.info[b];
         let ctx = Ctx { t, x: &x[info.states.clone()], u: &self.input_buf[info.inputs.clone()] };
         self.blocks[b].derivatives(&ctx, dx);
@@ -763,7 +751,7 @@ impl System {
         let x = if self.dae.eliminate { &full[..] } else { x };
         for k in 0..self.plan.crossing_blocks.len() {
             let b = self.plan.crossing_blocks[k];
-            Self::gather_entries(&mut self.input_buf, &self.signals, self.plan.gathers.not_feedthrough(b));
+            Self::gather_entries(&mut self.input_buf, &self.signals, self.plan.gathers.after_outputs(b));
             let info = &self.info[b];
             let ctx = Ctx { t, x: &x[info.states.clone()], u: &self.input_buf[info.inputs.clone()] };
             self.blocks[b].zero_crossings(&ctx, &mut z[info.zero_crossings.clone()]);
@@ -830,12 +818,13 @@ impl System {
         })
     }
 
-    /// When no right-hand side evaluates the outputs ([`plan::Plan::derivatives_read_outputs`]:
-    /// derivatives read none), the outputs at (t, x), and why they could not be computed
-    /// if they could not: an algebraic loop not solved, or a non-finite value. Otherwise
-    /// nothing: a right-hand side evaluates and checks them.
+    /// When no right-hand side evaluates the outputs
+    /// ([`plan::Gathers::derivatives_read_outputs`]: derivatives read none), the outputs at
+    /// (t, x), and why they could not be computed if they could not: an algebraic loop not
+    /// solved, or a non-finite value. Otherwise nothing: a right-hand side evaluates and
+    /// checks them.
     pub(crate) fn outputs_unseen_by_rhs(&mut self, t: f64, x: &[f64]) -> Option<RhsFailure> {
-        if self.plan.derivatives_read_outputs {
+        if self.plan.gathers.derivatives_read_outputs {
             return None;
         }
         self.eval_outputs(t, x);
@@ -932,10 +921,10 @@ impl OdeSystem for System {
         if self.rhs_failure.is_some() {
             self.rhs_failure = None;
         }
-        if !self.plan.derivatives_read_outputs && !self.dae.eliminate {
+        if !self.plan.gathers.derivatives_read_outputs && !self.dae.eliminate {
             // Equations in their states alone: the buffer keeps the point it holds, and
-            // what it knows of the derivatives there.
-            self.derivatives_reading_no_output(t, x, dx);
+            // what it knows of the derivatives there (which gather all their inputs).
+            self.derivatives_raw(t, x, dx);
         } else {
             self.eval_outputs(t, x);
             if let Some(f) = self.loop_failure.take() {

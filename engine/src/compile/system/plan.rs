@@ -34,11 +34,6 @@ pub(crate) struct Plan {
     pub(crate) crossing_blocks: Vec<usize>,
     /// Which inputs each evaluation copies from the signal buffer.
     pub(crate) gathers: Gathers,
-    /// Whether any derivative reads an output: an input of a block with continuous states
-    /// (algebraic ones included, whose derivatives are residuals) has a source block.
-    /// Without, a right-hand side evaluates no output (models/validation/robertson.toml's
-    /// `equations` in its states alone), and no output it could see goes non-finite.
-    pub(crate) derivatives_read_outputs: bool,
 }
 
 /// The inputs an evaluation copies into the input buffer, as (input, signal slot) pairs.
@@ -55,14 +50,21 @@ pub(crate) struct Plan {
 /// in which each block's last evaluation gathered every feedthrough input after its
 /// source (sources of feedthrough inputs come first in the order; a block an
 /// incremental pass reaches is evaluated again there, its last place included). They
-/// gather only the inputs that are not feedthrough, whose sources may come later.
+/// gather only the inputs that are not feedthrough, whose sources may come later; all
+/// inputs when no derivative reads an output, since a right-hand side then evaluates no
+/// output ([`Gathers::derivatives_read_outputs`]).
 #[derive(Clone, Default)]
 pub(crate) struct Gathers {
     entries: Vec<(usize, usize)>,
     /// Per place in the order: its entries.
     at_place: Vec<Range<usize>>,
-    /// Per block: its inputs that are not feedthrough.
-    not_feedthrough: Vec<Range<usize>>,
+    /// Per block: what derivatives and zero crossings gather.
+    after_outputs: Vec<Range<usize>>,
+    /// Whether any derivative reads an output: an input of a block with continuous states
+    /// (algebraic ones included, whose derivatives are residuals) has a source block.
+    /// Without, a right-hand side evaluates no output (models/validation/robertson.toml's
+    /// `equations` in its states alone), and no output it could see goes non-finite.
+    pub(crate) derivatives_read_outputs: bool,
 }
 
 impl Gathers {
@@ -80,7 +82,11 @@ impl Gathers {
         for (k, &b) in order.iter().enumerate().rev() {
             first_place[b] = k;
         }
-        let mut gathers = Gathers::default();
+        let derivatives_read_outputs = info
+            .iter()
+            .filter(|b| !b.states.is_empty())
+            .any(|b| b.inputs.clone().any(|i| source[input_slots[i]] != usize::MAX));
+        let mut gathers = Gathers { derivatives_read_outputs, ..Gathers::default() };
         let feedthrough = |b: usize, i: usize| info[b].ports.inputs[i - info[b].inputs.start].feedthrough;
         for (k, &b) in order.iter().enumerate() {
             let start = gathers.entries.len();
@@ -95,10 +101,10 @@ impl Gathers {
         }
         for b in 0..info.len() {
             let start = gathers.entries.len();
-            for i in info[b].inputs.clone().filter(|&i| !feedthrough(b, i)) {
+            for i in info[b].inputs.clone().filter(|&i| !derivatives_read_outputs || !feedthrough(b, i)) {
                 gathers.entries.push((i, input_slots[i]));
             }
-            gathers.not_feedthrough.push(start..gathers.entries.len());
+            gathers.after_outputs.push(start..gathers.entries.len());
         }
         gathers
     }
@@ -108,9 +114,9 @@ impl Gathers {
         &self.entries[self.at_place[k].clone()]
     }
 
-    /// The (input, slot) pairs of block `b`'s inputs that are not feedthrough.
-    pub(crate) fn not_feedthrough(&self, b: usize) -> &[(usize, usize)] {
-        &self.entries[self.not_feedthrough[b].clone()]
+    /// The (input, slot) pairs block `b`'s derivatives and zero crossings gather.
+    pub(crate) fn after_outputs(&self, b: usize) -> &[(usize, usize)] {
+        &self.entries[self.after_outputs[b].clone()]
     }
 }
 
@@ -141,15 +147,7 @@ impl Plan {
             loop_at[lp.range.start] = Some(l);
             in_loop[lp.range.clone()].iter_mut().for_each(|p| *p = Some(l));
         }
-        let n_slots = input_slots.iter().map(|&s| s + 1).max().unwrap_or(0);
-        let mut has_source = vec![false; n_slots];
-        for slot in info.iter().flat_map(|b| b.outputs.clone()).filter(|&s| s < n_slots) {
-            has_source[slot] = true;
-        }
-        let derivatives_read_outputs =
-            info.iter().filter(|b| !b.states.is_empty()).any(|b| b.inputs.clone().any(|i| has_source[input_slots[i]]));
         Plan {
-            derivatives_read_outputs,
             mode_blocks: select(&|b| b.has_modes),
             sampled_blocks: select(&|b| b.sample_time.is_some()),
             major_step_blocks: select(&|b| b.wants_major_steps),
