@@ -221,10 +221,10 @@ pub struct Bdf {
     x_prev: Vec<f64>,
     /// f(t, x) of the last restart (used to build D).
     fx: Vec<f64>,
-    /// Backward differences D_0 .. D_{K+2}, row-major (row j = ∇^j x_n), at spacing `h`.
-    d: Vec<f64>,
-    /// Scratch rows for rescaling D.
-    d_tmp: Vec<f64>,
+    /// Backward differences D_0 .. D_{K+2} (D_j = ∇^j x_n) at spacing `h`, by component:
+    /// `d[i][j]` is component i of D_j. A component's differences are one cache line, and
+    /// the predictor, the update and the rescaling work on each component alone.
+    d: Vec<[f64; D_ROWS]>,
     /// Spacing of D, and the step size of the last accepted step.
     h: f64,
     /// Step size for the next step (applied to D at its start).
@@ -321,8 +321,7 @@ impl Bdf {
             x: vec![0.0; n],
             x_prev: vec![0.0; n],
             fx: vec![0.0; n],
-            d: vec![0.0; D_ROWS * n],
-            d_tmp: vec![0.0; (MAX_ORDER + 1) * n],
+            d: vec![[0.0; D_ROWS]; n],
             h: 0.0,
             h_next: 0.0,
             h_user: options.initial_step,
@@ -377,10 +376,6 @@ impl Bdf {
         self.x_prev.copy_from_slice(&self.x);
     }
 
-    fn row(&self, j: usize) -> &[f64] {
-        &self.d[j * self.n..(j + 1) * self.n]
-    }
-
     /// Rewrites D_1..D_k for the spacing `factor * h` (the same interpolating polynomial):
     /// D <- (R U)^T D with R_ij = prod_{m<=i} (m - 1 - factor j) / m and U = R(1)
     /// (Shampine & Reichelt section 2.1; scipy's change_D). D_0 does not change.
@@ -390,22 +385,19 @@ impl Bdf {
             return;
         }
         let k = self.order;
-        let n = self.n;
         let ru = rescale_weights(k, factor);
         // (Half-open ranges here and in the step: an inclusive one's exhaustion flag costs
         // more than these small loops' bodies.)
-        for j in 1..k + 1 {
-            let out = &mut self.d_tmp[j * n..(j + 1) * n];
-            out.fill(0.0);
-            for i in 1..k + 1 {
-                let w = ru[i][j];
-                let di = &self.d[i * n..(i + 1) * n];
-                for m in 0..n {
-                    out[m] += w * di[m];
+        for differences in &mut self.d {
+            let old = *differences;
+            for j in 1..k + 1 {
+                let mut sum = 0.0;
+                for i in 1..k + 1 {
+                    sum += ru[i][j] * old[i];
                 }
+                differences[j] = sum;
             }
         }
-        self.d[n..(k + 1) * n].copy_from_slice(&self.d_tmp[n..(k + 1) * n]);
         self.h *= factor;
     }
 
@@ -521,10 +513,9 @@ impl Bdf {
         let k = self.order;
         let n = self.n;
         let norm_of = |row: usize, constant: f64| -> f64 {
-            let r = self.row(row);
             let mut sum = 0.0;
-            for i in 0..n {
-                let e = constant * r[i] / self.scale[i];
+            for (differences, scale) in self.d.iter().zip(&self.scale) {
+                let e = constant * differences[row] / scale;
                 sum += e * e;
             }
             if n == 0 {
@@ -586,11 +577,11 @@ impl Bdf {
                 }
             };
             let h = h0.min(self.max_step).max(h_low);
-            self.d.fill(0.0);
-            self.d[..n].copy_from_slice(&self.x);
-            for i in 0..n {
+            for (i, differences) in self.d.iter_mut().enumerate() {
+                *differences = [0.0; D_ROWS];
+                differences[0] = self.x[i];
                 // An algebraic component's f is a residual, not a derivative.
-                self.d[n + i] = if self.mask[i] { 0.0 } else { h * self.fx[i] };
+                differences[1] = if self.mask[i] { 0.0 } else { h * self.fx[i] };
             }
             self.h = h;
             self.order = 1;
@@ -632,18 +623,21 @@ impl Bdf {
             let k = self.order;
 
             // Predictor, Newton weights and the history term ψ.
-            for i in 0..n {
+            let gamma = &self.gamma[1..k + 1];
+            let alpha = self.alpha[k];
+            let components = self.d.iter().zip(&mut self.y_pred).zip(&mut self.scale).zip(&mut self.psi);
+            for (((differences, y_pred), scale), psi) in components {
                 let mut p = 0.0;
-                for j in 0..k + 1 {
-                    p += self.d[j * n + i];
+                for &v in &differences[..k + 1] {
+                    p += v;
                 }
-                self.y_pred[i] = p;
-                self.scale[i] = self.atol + self.rtol * p.abs();
+                *y_pred = p;
+                *scale = self.atol + self.rtol * p.abs();
                 let mut s = 0.0;
-                for j in 1..k + 1 {
-                    s += self.gamma[j] * self.d[j * n + i];
+                for (&g, &v) in gamma.iter().zip(&differences[1..k + 1]) {
+                    s += g * v;
                 }
-                self.psi[i] = s / self.alpha[k];
+                *psi = s / alpha;
             }
             let c = h / self.alpha[k];
             self.f_pred_valid = false;
@@ -732,17 +726,14 @@ impl Bdf {
             self.t = t_new;
             std::mem::swap(&mut self.x_prev, &mut self.x);
             self.x.copy_from_slice(&self.y);
-            for i in 0..n {
-                let dk1 = self.d[(k + 1) * n + i];
-                self.d[(k + 2) * n + i] = self.corr[i] - dk1;
-                self.d[(k + 1) * n + i] = self.corr[i];
-            }
-            for j in (0..k + 1).rev() {
-                for i in 0..n {
-                    self.d[j * n + i] += self.d[(j + 1) * n + i];
+            for ((differences, &corr), &y) in self.d.iter_mut().zip(&self.corr).zip(&self.y) {
+                differences[k + 2] = corr - differences[k + 1];
+                differences[k + 1] = corr;
+                for j in (0..k + 1).rev() {
+                    differences[j] += differences[j + 1];
                 }
+                differences[0] = y;
             }
-            self.d[..n].copy_from_slice(&self.y);
             self.stats.steps += 1;
             self.steps_by_order[k - 1] += 1;
             self.jac_age += 1;
@@ -940,16 +931,20 @@ impl Integrator for Bdf {
             return;
         }
         // x(t) = Σ_j D_j prod_{m<j} (t - t_n + m h) / ((m + 1) h), Newton's backward form.
-        let n = self.n;
         let h = self.h;
-        out.copy_from_slice(&self.x);
+        let order = self.dense_order;
+        let mut weights = [0.0; MAX_ORDER];
         let mut p = 1.0;
-        for j in 0..self.dense_order {
+        for (j, w) in weights[..order].iter_mut().enumerate() {
             p *= (t - (self.t - h * j as f64)) / (h * (j as f64 + 1.0));
-            let row = &self.d[(j + 1) * n..(j + 2) * n];
-            for i in 0..n {
-                out[i] += p * row[i];
+            *w = p;
+        }
+        for ((o, &x), differences) in out.iter_mut().zip(&self.x).zip(&self.d) {
+            let mut v = x;
+            for (&w, &d) in weights[..order].iter().zip(&differences[1..order + 1]) {
+                v += w * d;
             }
+            *o = v;
         }
     }
 
@@ -1015,12 +1010,12 @@ mod tests {
         b.order = k;
         b.h = h;
         for (j, v) in diffs(h).into_iter().enumerate() {
-            b.d[j] = v;
+            b.d[0][j] = v;
         }
         b.rescale(0.37);
         assert!((b.h - 0.037).abs() < 1e-16);
         for (j, v) in diffs(0.037).into_iter().enumerate() {
-            assert!((b.d[j] - v).abs() < 1e-14, "D_{j}: {} vs {v}", b.d[j]);
+            assert!((b.d[0][j] - v).abs() < 1e-14, "D_{j}: {} vs {v}", b.d[0][j]);
         }
     }
 }
