@@ -498,7 +498,7 @@ impl Loop {
         sys.eval_outputs(t0, &self.x);
         // Recorded first: the row shows what failed.
         out.record(sys, t0);
-        if let Some(failure) = sys.outputs_unseen_by_rhs(t0, &self.x) {
+        if let Some(failure) = sys.unseen_output_failure(t0, &self.x) {
             return Err(SimError::from_rhs(failure, t0));
         }
         self.restart(sys)?;
@@ -530,7 +530,7 @@ impl Loop {
                 return Err(SimError::AlgebraicLoop { t: f.t, description: f.description, residual: f.residual });
             }
             // Found at the step's end; the run stands at its start.
-            if let Some(failure) = sys.outputs_unseen_by_rhs(t_new, &self.x_trial) {
+            if let Some(failure) = sys.unseen_output_failure(t_new, &self.x_trial) {
                 return Err(SimError::from_rhs(failure, self.t));
             }
             sys.eval_zero_crossings(t_new, &self.x_trial, &mut self.z_trial);
@@ -540,13 +540,16 @@ impl Loop {
                 continue;
             }
 
-            out.grid_until(sys, self.integrator.as_ref(), &mut self.x_trial, t_new)?;
+            let gridded = out.grid_until(sys, self.integrator.as_ref(), &mut self.x_trial, t_new)?;
             self.t = t_new;
             self.x.copy_from_slice(self.integrator.x());
             self.crossings.accept(&self.z_trial);
             self.crossings.at_root.iter_mut().for_each(|r| *r = false);
             self.z.copy_from_slice(&self.z_trial);
-            sys.eval_outputs(self.t, &self.x);
+            if gridded {
+                // The buffer holds the last grid point's outputs, not the step end's.
+                sys.eval_outputs(self.t, &self.x);
+            }
             let mut restart = sys.major_step(self.t, &self.x);
             if restart {
                 sys.eval_outputs(self.t, &self.x);
@@ -1086,20 +1089,30 @@ impl<'s, 'k> Output<'s, 'k> {
     }
 
     fn emit(&mut self, t: f64, use_left: bool) {
-        let row = if use_left { std::mem::take(&mut self.left) } else { std::mem::take(&mut self.row) };
-        self.each(&mut |s| s.sample(t, &row));
-        if use_left {
-            self.left = row;
-        } else {
-            self.row = row;
+        if self.receiving() {
+            let row = if use_left { std::mem::take(&mut self.left) } else { std::mem::take(&mut self.row) };
+            self.each(&mut |s| s.sample(t, &row));
+            if use_left {
+                self.left = row;
+            } else {
+                self.row = row;
+            }
         }
         self.samples += 1;
         self.last_recorded = t;
     }
 
+    /// Whether a sink still takes rows: without one (`Simulation::run(&mut [])`, every sink
+    /// failed) rows are only counted.
+    fn receiving(&self) -> bool {
+        self.alive.contains(&true)
+    }
+
     /// Record the current signal values at `t`.
     fn record(&mut self, sys: &System, t: f64) {
-        sys.logged_values(&mut self.row);
+        if self.receiving() {
+            sys.logged_values(&mut self.row);
+        }
         self.emit(t, false);
         self.skip_grid_through(t);
     }
@@ -1116,27 +1129,32 @@ impl<'s, 'k> Output<'s, 'k> {
         }
     }
 
-    /// Grid points before `t` not yet recorded, from the dense output of the last step.
+    /// Grid points before `t` not yet recorded, from the dense output of the last step;
+    /// whether there were any (the signal buffer then holds the last one's outputs).
     /// One step may span millions of rows, so a stop request is answered row by row; the
     /// rows written so far are kept and the run ends at the last of them.
-    fn grid_until(&mut self, sys: &mut System, integ: &dyn Integrator, x: &mut [f64], t: f64) -> Result<(), SimError> {
+    fn grid_until(&mut self, sys: &mut System, integ: &dyn Integrator, x: &mut [f64], t: f64) -> Result<bool, SimError> {
         if self.step.is_none() {
-            return Ok(());
+            return Ok(false);
         }
+        let mut gridded = false;
         loop {
             let tg = self.grid_time(self.next_k);
             if tg >= t || same_instant(tg, t) {
-                return Ok(());
+                return Ok(gridded);
             }
+            gridded = true;
             if self.stop_requested() {
                 return Err(SimError::Interrupted { t: self.last_recorded });
             }
             integ.interpolate(tg, x);
             sys.eval_outputs(tg, x);
-            if let Some(failure) = sys.outputs_unseen_by_rhs(tg, x) {
+            if let Some(failure) = sys.unseen_output_failure(tg, x) {
                 return Err(SimError::from_rhs(failure, self.last_recorded));
             }
-            sys.logged_values(&mut self.row);
+            if self.receiving() {
+                sys.logged_values(&mut self.row);
+            }
             self.emit(tg, false);
             self.next_k += 1;
         }

@@ -820,14 +820,25 @@ impl System {
 
     /// When no right-hand side evaluates the outputs
     /// ([`plan::Gathers::derivatives_read_outputs`]: derivatives read none), the outputs at
-    /// (t, x), and why they could not be computed if they could not: an algebraic loop not
-    /// solved, or a non-finite value. Otherwise nothing: a right-hand side evaluates and
-    /// checks them.
+    /// (t, x), and why they could not be computed if they could not
+    /// ([`System::unseen_output_failure`]). Otherwise nothing: a right-hand side evaluates
+    /// and checks them.
     pub(crate) fn outputs_unseen_by_rhs(&mut self, t: f64, x: &[f64]) -> Option<RhsFailure> {
         if self.plan.gathers.derivatives_read_outputs {
             return None;
         }
         self.eval_outputs(t, x);
+        self.unseen_output_failure(t, x)
+    }
+
+    /// When no right-hand side evaluates the outputs, why those just evaluated at (t, x)
+    /// could not be computed, if they could not: an algebraic loop not solved, or a
+    /// non-finite value. For the run loop, which evaluates them for its sinks and zero
+    /// crossings anyway. Otherwise nothing: a right-hand side checks them.
+    pub(crate) fn unseen_output_failure(&mut self, t: f64, x: &[f64]) -> Option<RhsFailure> {
+        if self.plan.gathers.derivatives_read_outputs {
+            return None;
+        }
         if let Some(f) = self.loop_failure.take() {
             return Some(RhsFailure::Loop(f));
         }
