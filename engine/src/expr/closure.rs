@@ -1,7 +1,8 @@
 //! A compiled expression's operations turned into a tree of closures, once, for
 //! evaluation: each node calls its operands' closures and applies its operation, so an
-//! evaluation has no operation dispatch and no stack; leaves (a constant, a variable) are
-//! folded into the node that reads them, so `k*x` or `x + y` is one closure call.
+//! evaluation has no operation dispatch and no stack; leaves (a constant, a variable, a
+//! constant times a variable) are folded into the node that reads them, so `k*x`, `x + y`
+//! and `k*x*y` are one closure call each.
 //!
 //! The tree is built by running the stack machine's operations symbolically (a stack of
 //! nodes instead of values), so it applies the same IEEE operations to the same operands
@@ -24,6 +25,8 @@ pub(super) type Eval = Arc<dyn Fn(f64, &[&[f64]]) -> f64 + Send + Sync>;
 pub(crate) enum Node {
     Const(f64),
     Var(u8, u32),
+    /// `c * var`, in that order: a rate constant or a gain, the commonest product.
+    Scaled(f64, u8, u32),
     Time,
     Closure(Eval),
 }
@@ -35,6 +38,7 @@ impl Node {
         match self {
             Node::Const(c) => *c,
             Node::Var(b, i) => load(banks, *b, *i),
+            Node::Scaled(c, b, i) => *c * load(banks, *b, *i),
             Node::Time => t,
             Node::Closure(f) => f(t, banks),
         }
@@ -46,6 +50,7 @@ fn unary(a: Node, f: impl Fn(f64) -> f64 + Copy + Send + Sync + 'static) -> Node
     let g: Eval = match a {
         Node::Const(c) => return Node::Const(f(c)),
         Node::Var(b, i) => Arc::new(move |_, banks| f(load(banks, b, i))),
+        Node::Scaled(c, b, i) => Arc::new(move |_, banks| f(c * load(banks, b, i))),
         Node::Time => Arc::new(move |t, _| f(t)),
         Node::Closure(a) => Arc::new(move |t, banks| f(a(t, banks))),
     };
@@ -54,8 +59,12 @@ fn unary(a: Node, f: impl Fn(f64) -> f64 + Copy + Send + Sync + 'static) -> Node
 
 /// The node `f(a, b)`, a closure specialised for the kinds of its operands.
 fn binary(a: Node, b: Node, f: impl Fn(f64, f64) -> f64 + Copy + Send + Sync + 'static) -> Node {
-    use Node::{Closure as C, Const as K, Var as V};
+    use Node::{Closure as C, Const as K, Scaled as S, Var as V};
     let g: Eval = match (a, b) {
+        (S(c, ba, ia), V(bb, ib)) => Arc::new(move |_, s| f(c * load(s, ba, ia), load(s, bb, ib))),
+        (S(c, ba, ia), C(q)) => Arc::new(move |t, s| f(c * load(s, ba, ia), q(t, s))),
+        (C(p), S(c, bb, ib)) => Arc::new(move |t, s| f(p(t, s), c * load(s, bb, ib))),
+        (S(c, ba, ia), S(d, bb, ib)) => Arc::new(move |_, s| f(c * load(s, ba, ia), d * load(s, bb, ib))),
         (K(x), K(y)) => return K(f(x, y)),
         (K(x), V(bb, ib)) => Arc::new(move |_, s| f(x, load(s, bb, ib))),
         (V(ba, ia), K(y)) => Arc::new(move |_, s| f(load(s, ba, ia), y)),
@@ -65,10 +74,18 @@ fn binary(a: Node, b: Node, f: impl Fn(f64, f64) -> f64 + Copy + Send + Sync + '
         (K(x), C(q)) => Arc::new(move |t, s| f(x, q(t, s))),
         (V(ba, ia), C(q)) => Arc::new(move |t, s| f(load(s, ba, ia), q(t, s))),
         (C(p), C(q)) => Arc::new(move |t, s| f(p(t, s), q(t, s))),
-        // Time is rare: read it through a node.
+        // Time is rare, and so are the other pairs with a product: read them through a node.
         (a, b) => Arc::new(move |t, s| f(a.eval(t, s), b.eval(t, s))),
     };
     C(g)
+}
+
+/// The node `a * var`: the leaf `c * var` for a constant `a` (the same product).
+fn scaled_or_product(a: Node, bank: u8, index: u32) -> Node {
+    match a {
+        Node::Const(c) => Node::Scaled(c, bank, index),
+        a => binary(a, Node::Var(bank, index), |a, b| a * b),
+    }
 }
 
 /// `if cond then th else el`, evaluating only the branch taken: the stack machine
@@ -106,7 +123,7 @@ pub(super) fn build(ops: &[Op]) -> Option<Node> {
             Op::DivC(c) => binary(stack.pop()?, Node::Const(c), |a, b| a / b),
             Op::AddV(b, i) => binary(stack.pop()?, Node::Var(b, i), |a, b| a + b),
             Op::SubV(b, i) => binary(stack.pop()?, Node::Var(b, i), |a, b| a - b),
-            Op::MulV(b, i) => binary(stack.pop()?, Node::Var(b, i), |a, b| a * b),
+            Op::MulV(b, i) => scaled_or_product(stack.pop()?, b, i),
             Op::DivV(b, i) => binary(stack.pop()?, Node::Var(b, i), |a, b| a / b),
             Op::If => {
                 let el = stack.pop()?;
@@ -120,7 +137,10 @@ pub(super) fn build(ops: &[Op]) -> Option<Node> {
                 match op {
                     Op::Add => binary(a, b, |a, b| a + b),
                     Op::Sub => binary(a, b, |a, b| a - b),
-                    Op::Mul => binary(a, b, |a, b| a * b),
+                    Op::Mul => match b {
+                        Node::Var(bank, index) => scaled_or_product(a, bank, index),
+                        b => binary(a, b, |a, b| a * b),
+                    },
                     Op::Div => binary(a, b, |a, b| a / b),
                     Op::Pow => binary(a, b, |a, b| a.powf(b)),
                     Op::Lt => binary(a, b, |a, b| apply_binary(BinaryOp::Lt, a, b)),
@@ -151,8 +171,31 @@ impl std::fmt::Debug for Node {
         match self {
             Node::Const(c) => write!(f, "Const({c})"),
             Node::Var(b, i) => write!(f, "Var({b}, {i})"),
+            Node::Scaled(c, b, i) => write!(f, "Scaled({c}, {b}, {i})"),
             Node::Time => f.write_str("Time"),
             Node::Closure(_) => f.write_str("Closure"),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_constant_times_a_variable_is_a_leaf_with_the_products_bits() {
+        let banks: [&[f64]; 2] = [&[1.0, 3.0], &[0.0]];
+        for ops in [vec![Op::Const(2.0), Op::MulV(0, 1)], vec![Op::Const(2.0), Op::Load(0, 1), Op::Mul]] {
+            let node = build(&ops).expect("well-formed");
+            assert!(matches!(node, Node::Scaled(c, 0, 1) if c == 2.0), "{ops:?}: {node:?}");
+            assert_eq!(node.eval(0.0, &banks), 6.0);
+        }
+        // -0.0 * 0.0 is -0.0, as the stack machine's product.
+        let node = build(&[Op::Const(-0.0), Op::MulV(1, 0)]).expect("well-formed");
+        assert_eq!(node.eval(0.0, &banks).to_bits(), (-0.0f64).to_bits());
+        // A product of the leaf and a variable is one closure over both.
+        let node = build(&[Op::Const(2.0), Op::MulV(0, 1), Op::MulV(0, 0)]).expect("well-formed");
+        assert!(matches!(node, Node::Closure(_)));
+        assert_eq!(node.eval(0.0, &banks), 6.0);
     }
 }
