@@ -1133,7 +1133,13 @@ impl<'s, 'k> Output<'s, 'k> {
     /// whether there were any (the signal buffer then holds the last one's outputs).
     /// One step may span millions of rows, so a stop request is answered row by row; the
     /// rows written so far are kept and the run ends at the last of them.
-    fn grid_until(&mut self, sys: &mut System, integ: &dyn Integrator, x: &mut [f64], t: f64) -> Result<bool, SimError> {
+    fn grid_until(
+        &mut self,
+        sys: &mut System,
+        integ: &dyn Integrator,
+        x: &mut [f64],
+        t: f64,
+    ) -> Result<bool, SimError> {
         if self.step.is_none() {
             return Ok(false);
         }
