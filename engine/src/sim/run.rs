@@ -1110,11 +1110,16 @@ impl<'s, 'k> Output<'s, 'k> {
 
     /// Record the current signal values at `t`.
     fn record(&mut self, sys: &System, t: f64) {
+        self.emit_current(sys, t);
+        self.skip_grid_through(t);
+    }
+
+    /// Emit the logged signals the buffer holds as the row at `t`.
+    fn emit_current(&mut self, sys: &System, t: f64) {
         if self.receiving() {
             sys.logged_values(&mut self.row);
         }
         self.emit(t, false);
-        self.skip_grid_through(t);
     }
 
     fn grid_time(&self, k: u64) -> f64 {
@@ -1158,10 +1163,7 @@ impl<'s, 'k> Output<'s, 'k> {
             if let Some(failure) = sys.unseen_output_failure(tg, x) {
                 return Err(SimError::from_rhs(failure, self.last_recorded));
             }
-            if self.receiving() {
-                sys.logged_values(&mut self.row);
-            }
-            self.emit(tg, false);
+            self.emit_current(sys, tg);
             self.next_k += 1;
         }
     }
@@ -1184,8 +1186,7 @@ impl<'s, 'k> Output<'s, 'k> {
 
     fn record_event_sides(&mut self, sys: &System, t: f64) {
         self.emit(t, true);
-        sys.logged_values(&mut self.row);
-        self.emit(t, false);
+        self.emit_current(sys, t);
         self.skip_grid_through(t);
     }
 

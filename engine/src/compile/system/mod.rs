@@ -839,6 +839,12 @@ impl System {
         if self.plan.gathers.derivatives_read_outputs {
             return None;
         }
+        self.output_failure(t, x)
+    }
+
+    /// Why the outputs just evaluated at (t, x) could not be computed, if they could not:
+    /// an algebraic loop not solved (taken), or a non-finite value.
+    fn output_failure(&mut self, t: f64, x: &[f64]) -> Option<RhsFailure> {
         if let Some(f) = self.loop_failure.take() {
             return Some(RhsFailure::Loop(f));
         }
@@ -938,10 +944,7 @@ impl OdeSystem for System {
             self.derivatives_raw(t, x, dx);
         } else {
             self.eval_outputs(t, x);
-            if let Some(f) = self.loop_failure.take() {
-                return Err(self.failed(RhsFailure::Loop(f)));
-            }
-            if let Some(failure) = self.non_finite_output(t, x) {
+            if let Some(failure) = self.output_failure(t, x) {
                 return Err(self.failed(failure));
             }
             // The buffer holds the outputs at (t, x), just evaluated.
