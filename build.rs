@@ -7,9 +7,17 @@
 //! benches/models/clutch_slipping.toml --quiet`: 360 -> 190 page faults, 2.65 -> 2.2 ms).
 //! The linker resolves them once instead. Only the executable's link changes: the
 //! crates stay position-independent code, which a non-PIE executable may contain.
+//!
+//! A static build (`cargo build-static`, .cargo/config.toml) is left to rustc: with its
+//! `relocation-model=static` rustc links `-static -no-pie` itself, and `-no-pie` added to
+//! the static-PIE link that `crt-static` alone asks for would give a binary that crashes
+//! before `main`.
 
 fn main() {
-    if std::env::var("CARGO_CFG_TARGET_OS").as_deref() == Ok("linux") {
+    let linux = std::env::var("CARGO_CFG_TARGET_OS").as_deref() == Ok("linux");
+    let features = std::env::var("CARGO_CFG_TARGET_FEATURE").unwrap_or_default();
+    let crt_static = features.split(',').any(|f| f == "crt-static");
+    if linux && !crt_static {
         println!("cargo:rustc-link-arg-bins=-no-pie");
     }
 }
