@@ -894,10 +894,14 @@ impl System {
 
 /// Whether every value is finite: a test of the exponent bits without an early exit, so
 /// that it runs over the whole signal buffer in vector instructions (the buffer is checked
-/// at every right-hand side).
+/// at every right-hand side). One added to the exponent field carries into the sign bit
+/// only from all ones (NaN, +-inf), so the OR of the sums has its top bit set exactly when
+/// some value is not finite: an and, an add and an or per value, where a comparison per
+/// value took twice the instructions.
 fn all_finite(values: &[f64]) -> bool {
     const EXPONENT: u64 = 0x7ff0_0000_0000_0000;
-    values.iter().fold(0u64, |any, v| any | u64::from(v.to_bits() & EXPONENT == EXPONENT)) == 0
+    const EXPONENT_ONE: u64 = 1 << 52;
+    values.iter().fold(0u64, |any, v| any | ((v.to_bits() & EXPONENT) + EXPONENT_ONE)) >> 63 == 0
 }
 
 /// Algebraic variables: where they are, and the buffers to solve for them.
@@ -983,6 +987,15 @@ mod tests {
                 let mut v = vec![1.5; 9];
                 v[at] = bad;
                 assert!(!all_finite(&v), "{bad} at {at}");
+            }
+        }
+        // Every sign and exponent, with mantissas from none to all bits set, alone and
+        // beside the largest finite value.
+        for sign_exponent in 0..(1u64 << 12) {
+            for mantissa in [0, 1, 1 << 51, (1 << 52) - 1] {
+                let v = f64::from_bits(sign_exponent << 52 | mantissa);
+                assert_eq!(all_finite(&[v]), v.is_finite(), "{:#018x}", v.to_bits());
+                assert_eq!(all_finite(&[f64::MAX, v, -f64::MAX]), v.is_finite(), "{:#018x}", v.to_bits());
             }
         }
     }
