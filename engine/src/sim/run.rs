@@ -870,8 +870,11 @@ impl Loop {
                 for ((xl, x), d) in self.x_trial.iter_mut().zip(&self.x).zip(&self.dx) {
                     *xl = x + delta * d;
                 }
+                // The blocks handle their events from the outputs at t: kept, not
+                // evaluated again after the look ahead.
+                sys.save_evaluation();
                 sys.zero_crossings_at(t + delta, &self.x_trial, &mut self.z_trial);
-                sys.eval_outputs(t, &self.x);
+                sys.restore_evaluation();
             }
             let mut fired = false;
             for i in 0..self.z.len() {

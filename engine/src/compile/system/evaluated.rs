@@ -219,6 +219,21 @@ impl Evaluated {
         self.dx_at = DerivativesAt::Unknown;
     }
 
+    /// What `other` (of the same system) knows of the point its buffer holds, copied
+    /// into this one without allocating: the point, the changed blocks, the last pass's
+    /// marks and the derivatives cached.
+    fn copy_point_from(&mut self, other: &Evaluated) {
+        self.t = other.t;
+        self.x.clone_from(&other.x);
+        self.dirty.copy_from_slice(&other.dirty);
+        self.any_dirty = other.any_dirty;
+        self.pass_dirty.copy_from_slice(&other.pass_dirty);
+        self.input_moved.copy_from_slice(&other.input_moved);
+        self.feedthrough_moved.copy_from_slice(&other.feedthrough_moved);
+        self.dx.copy_from_slice(&other.dx);
+        self.dx_at = other.dx_at;
+    }
+
     /// Block `b` changed (mode, discrete state): its outputs may differ from those held.
     pub(super) fn mark(&mut self, b: usize) {
         if self.t.is_some() {
@@ -252,7 +267,55 @@ impl Evaluated {
     }
 }
 
+/// The signal buffer and what it holds, kept by [`System::save_evaluation`].
+#[derive(Clone)]
+pub(super) struct SavedEvaluation {
+    signals: Vec<f64>,
+    evaluated: Evaluated,
+    /// The eliminated algebraic variables' last solution and the full state it gave
+    /// (explicit solvers on a DAE): derivatives and zero crossings read the latter.
+    dae_last: Vec<f64>,
+    dae_x_full: Vec<f64>,
+}
+
+impl SavedEvaluation {
+    /// Room for a system's buffers (a copy of them now), allocated once.
+    pub(super) fn for_system(signals: &[f64], evaluated: &Evaluated, dae_last: &[f64], dae_x_full: &[f64]) -> Self {
+        SavedEvaluation {
+            signals: signals.to_vec(),
+            evaluated: evaluated.clone(),
+            dae_last: dae_last.to_vec(),
+            dae_x_full: dae_x_full.to_vec(),
+        }
+    }
+}
+
 impl System {
+    /// Keep the outputs as evaluated now, with what the buffer knows of them, to come
+    /// back to with [`System::restore_evaluation`] after evaluating at another point (the
+    /// run loop's look ahead past an event instant). Coming back gives what evaluating
+    /// here again would give, without evaluating: every block's outputs are a function
+    /// of the point (module doc), and an algebraic loop keeps the solution it had
+    /// instead of solving again from the other point's (to within its tolerance the
+    /// same).
+    pub(crate) fn save_evaluation(&mut self) {
+        let saved = &mut self.saved;
+        saved.signals.copy_from_slice(&self.signals);
+        saved.evaluated.copy_point_from(&self.evaluated);
+        saved.dae_last.copy_from_slice(&self.dae.last);
+        saved.dae_x_full.copy_from_slice(&self.dae.x_full);
+    }
+
+    /// Back to the outputs [`System::save_evaluation`] kept. A loop failure met in
+    /// between stays to be reported.
+    pub(crate) fn restore_evaluation(&mut self) {
+        let saved = &self.saved;
+        self.signals.copy_from_slice(&saved.signals);
+        self.evaluated.copy_point_from(&saved.evaluated);
+        self.dae.last.copy_from_slice(&saved.dae_last);
+        self.dae.x_full.copy_from_slice(&saved.dae_x_full);
+    }
+
     /// Block `b` changed its mode or discrete state at the point the buffer holds: the
     /// next evaluation there evaluates it and what its outputs reach.
     pub(super) fn block_changed(&mut self, b: usize) {
@@ -749,6 +812,29 @@ mod tests {
         moved[sys.info[block(&sys, "lag1")].states.start] += 1e-3;
         let calls = matches_full(&mut sys, &reference, 0.7, &moved);
         assert_eq!(&calls[..7], &[1, 1, 1, 1, 0, 0, 0], "{calls:?}");
+    }
+
+    #[test]
+    fn a_restored_evaluation_holds_what_evaluating_there_again_gives() {
+        use blocksim_solvers::OdeSystem;
+        let mut sys = system();
+        let x = sys.initial_states();
+        let mut dx = vec![0.0; x.len()];
+        sys.rhs(0.5, &x, &mut dx).unwrap();
+        let reference = sys.clone();
+        sys.save_evaluation();
+        // A look ahead: a new time with every state moved, the loops solved there.
+        let ahead: Vec<f64> = x.iter().map(|v| v + 1e-3).collect();
+        sys.eval_outputs(0.5 + 1e-6, &ahead);
+        let bits = |v: &[f64]| v.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        assert_ne!(bits(&sys.signals), bits(&reference.signals), "the look ahead moved the outputs");
+        sys.restore_evaluation();
+        take();
+        let mut dx_again = vec![0.0; x.len()];
+        sys.rhs(0.5, &x, &mut dx_again).unwrap();
+        assert_eq!(take(), vec![0; 16], "nothing evaluated again");
+        assert_eq!(bits(&dx_again), bits(&dx), "the derivatives held");
+        matches_full(&mut sys, &reference, 0.5, &x);
     }
 
     #[test]

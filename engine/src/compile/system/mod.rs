@@ -17,7 +17,7 @@ mod linear;
 mod newton;
 mod plan;
 
-use evaluated::{Evaluated, Holds};
+use evaluated::{Evaluated, Holds, SavedEvaluation};
 use jacobian::{AnalyticJacobian, ModePattern, ANALYTIC_JACOBIAN_MAX_ENTRIES};
 pub use linear::{ConstraintRow, NetworkLayout, Perturbation, Probe, RowTerm, ShaftLayout, ShaftStates};
 use newton::Newton;
@@ -344,6 +344,9 @@ pub struct System {
     /// Where `signals` were last evaluated, and which blocks changed since (boxed: a
     /// system is moved by value, inside a `Simulation`, in results and errors).
     evaluated: Box<Evaluated>,
+    /// A copy of the buffer and what it holds, to come back to
+    /// ([`System::save_evaluation`]).
+    saved: Box<SavedEvaluation>,
 }
 
 /// One connection of a compiled system: a block's output to a block's input, by index.
@@ -476,6 +479,8 @@ impl System {
             last: x0_alg,
             newton: Newton::new(na),
         };
+        let signals = vec![0.0; n_signals];
+        let saved = Box::new(SavedEvaluation::for_system(&signals, &evaluated, &dae.last, &dae.x_full));
         System {
             dae,
             loops,
@@ -496,11 +501,12 @@ impl System {
             info,
             plan,
             input_slots,
-            signals: vec![0.0; n_signals],
+            signals,
             n_states,
             n_zero_crossings,
             logged,
             evaluated,
+            saved,
         }
     }
 
