@@ -902,8 +902,8 @@ impl System {
 /// that it runs over the whole signal buffer in vector instructions (the buffer is checked
 /// at every right-hand side). One added to the exponent field carries into the sign bit
 /// only from all ones (NaN, +-inf), so the OR of the sums has its top bit set exactly when
-/// some value is not finite: an and, an add and an or per value, where a comparison per
-/// value took twice the instructions.
+/// some value is not finite: an and, an add and an or per value, fewer vector
+/// instructions than a comparison and its conversion to an integer.
 fn all_finite(values: &[f64]) -> bool {
     const EXPONENT: u64 = 0x7ff0_0000_0000_0000;
     const EXPONENT_ONE: u64 = 1 << 52;
