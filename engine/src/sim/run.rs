@@ -1182,9 +1182,12 @@ impl<'s, 'k> Output<'s, 'k> {
         }
     }
 
-    /// Values just before an event, kept until we know whether the event changed anything.
+    /// Values just before an event, kept until we know whether the event changed anything
+    /// (copied only for sinks that take rows, as [`Output::emit_current`] does).
     fn stash_left(&mut self, sys: &System) {
-        sys.logged_values(&mut self.left);
+        if self.receiving() {
+            sys.logged_values(&mut self.left);
+        }
     }
 
     fn record_event_sides(&mut self, sys: &System, t: f64) {

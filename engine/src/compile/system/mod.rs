@@ -834,7 +834,7 @@ impl System {
             return None;
         }
         self.eval_outputs(t, x);
-        self.unseen_output_failure(t, x)
+        self.output_failure(t, x)
     }
 
     /// When no right-hand side evaluates the outputs, why those just evaluated at (t, x)
