@@ -18,15 +18,15 @@ fn stdout(o: &Output) -> String {
     String::from_utf8_lossy(&o.stdout).into_owned()
 }
 
-/// Write a model into a fresh directory for this test.
-fn model(test: &str, files: &[(&str, &str)]) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("blocksim-cli-{}-{test}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
+/// Write a model into a fresh directory for this test: the directory (the files last as
+/// long as it) and the first file's path.
+fn model(test: &str, files: &[(&str, &str)]) -> (common::Scratch, PathBuf) {
+    let dir = common::Scratch::new(&format!("cli-{test}"));
     for (name, text) in files {
         std::fs::write(dir.join(name), text).unwrap();
     }
-    dir.join(files[0].0)
+    let first = dir.join(files[0].0);
+    (dir, first)
 }
 
 /// Line and column (1-based) of the first occurrence of `needle` in `text`.
@@ -40,7 +40,7 @@ fn line_col(text: &str, needle: &str) -> String {
 /// Run `blocksim check` on a model and expect an error at `needle` whose message and
 /// help contain `expect`.
 fn expect_error(test: &str, text: &str, needle: &str, expect: &[&str]) {
-    let path = model(test, &[("model.toml", text)]);
+    let (_dir, path) = model(test, &[("model.toml", text)]);
     let out = blocksim(&["check", path.to_str().unwrap()]);
     let err = stderr(&out);
     assert_eq!(out.status.code(), Some(2), "exit code; stderr:\n{err}");
@@ -137,7 +137,7 @@ fn algebraic_loop_is_shown_and_solved() {
     let text = format!(
         "{SIM}[blocks.c]\ntype = \"constant\"\nvalue = 1\n\n[blocks.s]\ntype = \"sum\"\nsigns = \"+-\"\n\n[blocks.g]\ntype = \"gain\"\nk = 2\n\n[connections]\nloop = [\"c.out -> s.in1\", \"s.out -> g.in\", \"g.out -> s.in2\"]\n"
     );
-    let path = model("loop", &[("model.toml", &text)]);
+    let (_dir, path) = model("loop", &[("model.toml", &text)]);
     let out = blocksim(&["check", path.to_str().unwrap()]);
     let text_out = stdout(&out);
     assert!(out.status.success(), "{}", stderr(&out));
@@ -158,7 +158,7 @@ fn algebraic_loop_is_shown_and_solved() {
 fn include_cycle_is_rejected() {
     let a = format!("{SIM}[blocks.sub]\ntype = \"b.toml\"\n");
     let b = "[blocks.inner]\ntype = \"a.toml\"\n";
-    let path = model("cycle", &[("a.toml", &a), ("b.toml", b)]);
+    let (_dir, path) = model("cycle", &[("a.toml", &a), ("b.toml", b)]);
     let out = blocksim(&["check", path.to_str().unwrap()]);
     let err = stderr(&out);
     assert_eq!(out.status.code(), Some(2), "{err}");
@@ -171,7 +171,7 @@ fn set_overrides_are_checked() {
     let text = format!(
         "{SIM}[parameters]\ngain = 2\nlen = \"1 m\"\n\n[blocks.c]\ntype = \"constant\"\nvalue = \"gain*len\"\n"
     );
-    let path = model("set", &[("model.toml", &text)]);
+    let (_dir, path) = model("set", &[("model.toml", &text)]);
     let p = path.to_str().unwrap();
     let out = blocksim(&["run", p, "--set", "gian=3", "--quiet"]);
     assert_eq!(out.status.code(), Some(2));
@@ -192,7 +192,7 @@ fn integer_parameters_take_expressions_that_set_reaches() {
         "{SIM}[parameters]\nn = 3\n\n[blocks.c]\ntype = \"constant\"\nvalue = 1\n\n[blocks.m]\ntype = \"min\"\ninputs = \"n\"\n\n\
          [connections]\nx = [\"c.out -> m.in1, m.in2, m.in3\"]\n"
     );
-    let path = model("integer_expr", &[("model.toml", &text)]);
+    let (_dir, path) = model("integer_expr", &[("model.toml", &text)]);
     let p = path.to_str().unwrap();
     let out = blocksim(&["run", p, "--quiet"]);
     assert!(out.status.success(), "{}", stderr(&out));
@@ -228,7 +228,8 @@ fn bad_command_line_values() {
 #[test]
 fn run_writes_csv_events_and_summary() {
     let path = common::model_path("models/examples/bouncing_ball.toml");
-    let csv = std::env::temp_dir().join(format!("blocksim-cli-{}-ball.csv", std::process::id()));
+    let dir = common::Scratch::new("cli-ball");
+    let csv = dir.join("ball.csv");
     let out =
         blocksim(&["run", path.to_str().unwrap(), "--csv", csv.to_str().unwrap(), "--events", "--stop-time", "2 s"]);
     assert!(out.status.success(), "{}", stderr(&out));
@@ -242,7 +243,8 @@ fn run_writes_csv_events_and_summary() {
 #[test]
 fn run_failure_keeps_samples_and_exits_1() {
     let path = common::model_path("models/examples/bouncing_ball.toml");
-    let csv = std::env::temp_dir().join(format!("blocksim-cli-{}-zeno.csv", std::process::id()));
+    let dir = common::Scratch::new("cli-zeno");
+    let csv = dir.join("zeno.csv");
     let out =
         blocksim(&["run", path.to_str().unwrap(), "--csv", csv.to_str().unwrap(), "--stop-time", "20", "--quiet"]);
     assert_eq!(out.status.code(), Some(1));
@@ -346,7 +348,7 @@ fn flange_connection_errors_point_at_the_flange() {
         ("j.flange -- x.flange", "no block named `x`", ""),
         ("j.flange -> g.in", "block `j` (inertia) has no output `flange`", ""),
     ] {
-        let path = model("flange_errors", &[("m.toml", &text(connection))]);
+        let (_dir, path) = model("flange_errors", &[("m.toml", &text(connection))]);
         let out = blocksim(&["check", path.to_str().unwrap()]);
         assert_eq!(out.status.code(), Some(2), "{connection}: {}", stderr(&out));
         let err = stderr(&out);
@@ -419,7 +421,7 @@ fn a_bare_number_in_set_for_a_parameter_with_units_is_a_warning() {
         "{SIM}[parameters]\nrate = \"10 bar/s\"\nplain = 4\nlength = \"2 m\"\n\n[blocks.c]\ntype = \"constant\"\nvalue = \"rate\"\n\n\
          [blocks.d]\ntype = \"constant\"\nvalue = \"plain*length\"\n"
     );
-    let path = model("bare_set", &[("model.toml", &text)]);
+    let (_dir, path) = model("bare_set", &[("model.toml", &text)]);
     let p = path.to_str().unwrap();
     let out = blocksim(&["check", p, "--set", "rate=30"]);
     let err = stderr(&out);
@@ -464,7 +466,7 @@ fn an_invalid_value_derived_from_a_set_names_the_set_and_the_chain() {
     let top = format!("{SIM}[parameters]\nm = \"1 kg\"\n\n[blocks.wheel]\ntype = \"wheel.toml\"\nmass = \"m\"\n");
     let wheel = "[parameters]\nmass = \"1 kg\"\nJ = \"0.5 kg*m^2 - mass * (0.5 m)^2\"\n\n\
                  [blocks.disc]\ntype = \"inertia\"\nJ = \"J\"\n";
-    let path = model("derived_set", &[("model.toml", &top), ("wheel.toml", wheel)]);
+    let (_dir, path) = model("derived_set", &[("model.toml", &top), ("wheel.toml", wheel)]);
     let p = path.to_str().unwrap();
     assert!(blocksim(&["check", p]).status.success());
     let out = blocksim(&["check", p, "--set", "m=3 kg"]);
@@ -479,7 +481,7 @@ fn an_invalid_value_derived_from_a_set_names_the_set_and_the_chain() {
     let text = format!(
         "{SIM}[parameters]\nn = 3\nratio = \"3 / (n - 2)\"\n\n[blocks.c]\ntype = \"constant\"\nvalue = \"ratio\"\n"
     );
-    let path = model("derived_set_eval", &[("model.toml", &text)]);
+    let (_dir, path) = model("derived_set_eval", &[("model.toml", &text)]);
     let out = blocksim(&["check", path.to_str().unwrap(), "--set", "n=2"]);
     let err = stderr(&out);
     assert_eq!(out.status.code(), Some(2), "{err}");
@@ -496,7 +498,7 @@ fn check_reports_what_a_run_reports_at_its_start() {
         "{SIM}[blocks.root]\ntype = \"equations\"\nstates = {{ x = -1.0 }}\nderivatives = {{ x = \"1\" }}\n\
          outputs = {{ y = \"sqrt(x)\" }}\n"
     );
-    let nan = model("check_nan_at_start", &[("model.toml", &nan)]);
+    let (_nan_dir, nan) = model("check_nan_at_start", &[("model.toml", &nan)]);
     let faults = common::model_path("tests/models/faults");
     let failing = [faults.join("newton_divergence.toml"), faults.join("newton_dae.toml"), nan];
     for path in &failing {
@@ -551,8 +553,7 @@ fn graph_draws_a_readable_svg_diagram() {
     assert!(svg.contains("class=\"mechanical\"") && svg.contains("class=\"signal\""));
 
     // To a file, the same drawing.
-    let dir = std::env::temp_dir().join(format!("blocksim-graph-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = common::Scratch::new("cli-graph");
     let file = dir.join("amt4.svg");
     let out = blocksim(&["graph", m, "-o", file.to_str().unwrap()]);
     assert!(out.status.success() && stdout(&out).is_empty(), "{}", stderr(&out));
@@ -560,7 +561,6 @@ fn graph_draws_a_readable_svg_diagram() {
     let out = blocksim(&["graph", m, "-o", dir.join("no/such/dir.svg").to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(2));
     assert!(stderr(&out).contains("cannot write"), "{}", stderr(&out));
-    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 /// `run --help` names every solver method there is (it once named 3 of 8), each of which
@@ -588,7 +588,7 @@ fn run_help_names_every_solver() {
 #[test]
 fn an_error_inside_an_escaped_string_with_wide_characters_is_reported() {
     let text = format!("{SIM}[parameters]\na = \"\\t\u{a0}== 2\"\n");
-    let path = model("escaped", &[("model.toml", &text)]);
+    let (_dir, path) = model("escaped", &[("model.toml", &text)]);
     let out = blocksim(&["check", path.to_str().unwrap()]);
     let err = stderr(&out);
     assert_eq!(out.status.code(), Some(2), "{err}");
@@ -615,11 +615,11 @@ fn names_of_built_in_constants_are_refused() {
 #[test]
 fn events_json_writes_typed_events() {
     let model = common::model_path("models/validation/clutch_lockup.toml");
-    let file = std::env::temp_dir().join(format!("blocksim-cli-{}-events.jsonl", std::process::id()));
+    let dir = common::Scratch::new("cli-events");
+    let file = dir.join("events.jsonl");
     let out = blocksim(&["run", model.to_str().unwrap(), "--events-json", file.to_str().unwrap(), "--quiet"]);
     assert!(out.status.success(), "{}", stderr(&out));
     let text = std::fs::read_to_string(&file).unwrap();
-    std::fs::remove_file(&file).unwrap();
     let lines: Vec<serde_json::Value> = text.lines().map(|l| serde_json::from_str(l).expect("a JSON line")).collect();
     let clutch = |crossing: &str| {
         lines
@@ -648,7 +648,7 @@ fn a_signal_to_a_flange_is_told_what_a_flange_takes() {
         "{SIM}[blocks.j]\ntype = \"inertia\"\nJ = \"1 kg*m^2\"\n\n[blocks.c]\ntype = \"constant\"\nvalue = 1\n\n[connections]\ns = [\"c.out -> j.flange\"]\n"
     );
     expect_error("signal_to_flange", &text, "j.flange\"]", &["is a flange of `j`", "--", "speed_sensor"]);
-    let path = model("signal_to_flange_at", &[("model.toml", &text)]);
+    let (_dir, path) = model("signal_to_flange_at", &[("model.toml", &text)]);
     let err = stderr(&blocksim(&["check", path.to_str().unwrap()]));
     assert!(!err.contains('@'), "{err}");
 }
@@ -657,8 +657,7 @@ fn a_signal_to_a_flange_is_told_what_a_flange_takes() {
 fn compare_judges_in_time_and_value_tubes_and_names_the_first_divergence() {
     // The clutch of clutch_lockup with 0.05 % more normal force locks a little earlier: a
     // row-by-row comparison sees the jump of its torque at lock-up, the tubes do not.
-    let dir = std::env::temp_dir().join(format!("blocksim-cli-{}-compare", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = common::Scratch::new("cli-compare");
     let model = common::model_path("models/validation/clutch_lockup.toml");
     let (base, nudged, far) = (dir.join("base.csv"), dir.join("nudged.csv"), dir.join("far.csv"));
     for (csv, force) in [(&base, "2000 N"), (&nudged, "2001 N"), (&far, "2400 N")] {
@@ -710,21 +709,21 @@ fn mat_v4(bytes: &[u8]) -> std::collections::BTreeMap<String, (i32, usize, usize
 }
 
 /// Runs tests/models/kpis/closed_forms.toml writing its CSV and the file `flag` writes
-/// (`--mat`, `--parquet`) named `file`; their paths.
-fn closed_forms_with(flag: &str, file: &str) -> (PathBuf, PathBuf) {
-    let dir = std::env::temp_dir().join(format!("blocksim-cli-{}-{}", std::process::id(), &flag[2..]));
-    std::fs::create_dir_all(&dir).unwrap();
+/// (`--mat`, `--parquet`) named `file`; their directory (the files last as long as it)
+/// and their paths.
+fn closed_forms_with(flag: &str, file: &str) -> (common::Scratch, PathBuf, PathBuf) {
+    let dir = common::Scratch::new(&format!("cli-{}", &flag[2..]));
     let (written, csv) = (dir.join(file), dir.join("run.csv"));
     let model = common::model_path("tests/models/kpis/closed_forms.toml");
     let (m, w, c) = (model.to_str().unwrap(), written.to_str().unwrap(), csv.to_str().unwrap());
     let o = blocksim(&["run", m, "--quiet", flag, w, "--csv", c]);
     assert!(o.status.success(), "{}", stderr(&o));
-    (written, csv)
+    (dir, written, csv)
 }
 
 #[test]
 fn mat_files_hold_the_csv_s_values_in_dymola_s_result_layout() {
-    let (mat, csv) = closed_forms_with("--mat", "run.mat");
+    let (_dir, mat, csv) = closed_forms_with("--mat", "run.mat");
     let m = mat_v4(&std::fs::read(&mat).unwrap());
     assert_eq!(m.keys().collect::<Vec<_>>(), ["Aclass", "dataInfo", "data_1", "data_2", "description", "name"]);
     // binTrans: one name per column of the char matrix.
@@ -766,7 +765,7 @@ fn mat_files_hold_the_csv_s_values_in_dymola_s_result_layout() {
 
 #[test]
 fn parquet_files_hold_the_csv_s_columns_and_values_for_pyarrow() {
-    let (parquet, csv) = closed_forms_with("--parquet", "run.parquet");
+    let (_dir, parquet, csv) = closed_forms_with("--parquet", "run.parquet");
     common::assert_parquet_matches_csv(&parquet, &csv, "assert meta[b'blocksim.run_end'] == b'ok', meta");
 }
 
@@ -776,8 +775,7 @@ fn display_units_signal_selection_and_decimation_shape_the_files() {
     let with_units = |units: &str| {
         base.replace("output = { step = \"1 ms\" }", &format!("output = {{ step = \"1 ms\", units = {{ {units} }} }}"))
     };
-    let dir = std::env::temp_dir().join(format!("blocksim-cli-{}-units", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = common::Scratch::new("cli-units");
     let (path, csv) = (dir.join("m.toml"), dir.join("m.csv"));
     std::fs::write(&path, with_units("\"linear.w\" = \"rpm\", \"quad*.w\" = \"rev/s\"")).unwrap();
     let o = blocksim(&[

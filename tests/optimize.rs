@@ -7,6 +7,8 @@ use std::process::{Command, Output};
 
 use blocksim_engine::Simulation;
 
+mod common;
+
 fn blocksim(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_blocksim")).args(args).env("NO_COLOR", "1").output().expect("run blocksim")
 }
@@ -20,10 +22,10 @@ fn repo(relative: &str) -> PathBuf {
 }
 
 /// The shipped spec with `edit` applied, on a coarse grid, written to a scratch directory
-/// (its model path made absolute).
-fn spec_variant(name: &str, edit: &Edit) -> (PathBuf, PathBuf) {
-    let dir = std::env::temp_dir().join(format!("blocksim-optimize-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+/// (its model path made absolute): its path, and the directory (the file lasts as long
+/// as it).
+fn spec_variant(name: &str, edit: &Edit) -> (PathBuf, common::Scratch) {
+    let dir = common::Scratch::new(&format!("optimize-{name}"));
     let shipped = std::fs::read_to_string(repo("studies/amt4_engagement_dp.toml")).unwrap();
     let amt4 = repo("models/amt4.toml");
     let coarse = shipped
@@ -51,7 +53,6 @@ fn a_coarse_amt4_engagement_runs_and_writes_its_trajectory() {
     assert!(rows[0].starts_with("time_s,engine_speed_rad_s,clutch_speed_rad_s,slip_rad_s,clutch_torque_n_m"));
     assert_eq!(rows.len(), 1 + 13, "a header and N + 1 = 13 samples");
     assert!(rows[1].starts_with("2.400000000,227.891000000,159.763000000"), "{}", rows[1]);
-    std::fs::remove_dir_all(dir).ok();
 }
 
 /// A change to the spec's text.
@@ -95,7 +96,6 @@ fn spec_errors_name_the_key_and_suggest_a_fix() {
             assert!(stderr.contains(e), "{name}: expected {e:?} in\n{stderr}");
         }
         assert!(!stderr.contains("panicked"), "{stderr}");
-        std::fs::remove_dir_all(dir).ok();
     }
 }
 

@@ -49,8 +49,7 @@ fn documents() -> Vec<PathBuf> {
 
 #[test]
 fn every_model_snippet_in_the_readme_and_docs_runs_as_written() {
-    let dir = std::env::temp_dir().join(format!("blocksim-readme-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = common::Scratch::new("readme");
     let mut ran = 0;
     for doc in documents() {
         let name = doc.file_name().unwrap().to_string_lossy().into_owned();
@@ -80,8 +79,7 @@ fn the_readme_spring_mass_follows_its_closed_form() {
     let readme = common::repo_root().join("README.md");
     let (_, snippet) = toml_snippets(&readme).into_iter().next().expect("a model in the README");
     assert!(snippet.contains("name = \"spring_mass\""), "{snippet}");
-    let dir = std::env::temp_dir().join(format!("blocksim-readme-spring-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = common::Scratch::new("readme-spring");
     let (model, csv) = (dir.join("spring_mass.toml"), dir.join("spring_mass.csv"));
     std::fs::write(&model, &snippet).unwrap();
     let out = Command::new(env!("CARGO_BIN_EXE_blocksim"))

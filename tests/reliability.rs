@@ -122,12 +122,9 @@ fn run(args: &[&str], limit: Duration) -> Run {
     supervise(spawn(args), limit, &mut |_, _| {})
 }
 
-/// A fresh scratch directory for one test.
-fn scratch(test: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("blocksim-reliability-{}-{test}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("scratch directory");
-    dir
+/// A fresh scratch directory for one test, removed when it passes.
+fn scratch(test: &str) -> common::Scratch {
+    common::Scratch::new(&format!("reliability-{test}"))
 }
 
 fn fault(name: &str) -> String {
@@ -537,7 +534,7 @@ fn output_is_byte_identical_run_after_run_and_under_load() {
             })
             .collect();
         let other = {
-            let (dir, model) = (dir.clone(), model.clone());
+            let (dir, model) = (dir.to_path_buf(), model.clone());
             let tag = format!("{name}-parallel");
             thread::spawn(move || csv_bytes(&dir, &tag, &model))
         };
@@ -911,14 +908,16 @@ fn a_friction_element_without_friction_is_an_error_naming_block_and_parameter() 
 // ---- 7b. no silent wrong physics: changed initial speeds and tie-ups ---------------------
 // (issue "No silent wrong physics", item 6 b-d; models in tests/models/faults/)
 
-/// `model`'s text with `from` replaced by `to`, written to the scratch directory `test`.
+/// `model`'s text with `from` replaced by `to`, written to the scratch directory `test`
+/// (returned with the file's path: the file lasts as long as the directory).
 #[track_caller]
-fn fault_variant(test: &str, model: &str, from: &str, to: &str) -> PathBuf {
+fn fault_variant(test: &str, model: &str, from: &str, to: &str) -> (common::Scratch, PathBuf) {
     let text = std::fs::read_to_string(fault(model)).unwrap_or_else(|e| panic!("{model}: {e}"));
     assert!(text.contains(from), "no `{from}` in {model}");
-    let path = scratch(test).join(format!("{model}.toml"));
+    let dir = scratch(test);
+    let path = dir.join(format!("{model}.toml"));
     std::fs::write(&path, text.replacen(from, to, 1)).unwrap();
-    path
+    (dir, path)
 }
 
 #[test]
@@ -945,7 +944,8 @@ fn inconsistent_initial_speeds_across_a_gear_warn_with_declared_and_projected_sp
         ]);
     }
     // The run starts from the speeds the warning gives.
-    let csv_path = scratch("gear_with_inconsistent_speeds_csv").join("out.csv");
+    let csv_dir = scratch("gear_with_inconsistent_speeds_csv");
+    let csv_path = csv_dir.join("out.csv");
     run(&["run", &fault(name), "--csv", s(&csv_path), "--quiet"], Duration::from_secs(30)).expect_code(0);
     let csv = Csv::read(&csv_path);
     let (w_in, w_out) = (csv.column("input.w")[0], csv.column("output.w")[0]);
@@ -958,11 +958,12 @@ fn inconsistent_initial_speeds_across_a_gear_warn_with_declared_and_projected_sp
 
     // A speed only one side declares: it stands, without a word, and the undeclared side
     // takes the speed the gear gives it (saying nothing of a shaft claims nothing).
-    let one_sided = fault_variant("one_declared_speed_across_a_gear", name, "w0 = \"w_out\"\n", "");
+    let (_one_sided_dir, one_sided) = fault_variant("one_declared_speed_across_a_gear", name, "w0 = \"w_out\"\n", "");
     let r = run(&["check", s(&one_sided)], Duration::from_secs(30));
     r.expect_code(0);
     assert!(!r.stderr.contains("warning"), "{}", r.stderr);
-    let csv_path = scratch("one_declared_speed_across_a_gear_csv").join("out.csv");
+    let csv_dir = scratch("one_declared_speed_across_a_gear_csv");
+    let csv_path = csv_dir.join("out.csv");
     run(&["run", s(&one_sided), "--csv", s(&csv_path), "--quiet"], Duration::from_secs(30)).expect_code(0);
     let csv = Csv::read(&csv_path);
     let (w_in, w_out) = (csv.column("input.w")[0], csv.column("output.w")[0]);
@@ -989,12 +990,13 @@ fn a_gear_loop_that_locks_shafts_against_each_other_is_an_error_naming_couplings
         }
     }
     // A loop whose ratios agree (two equal gears in parallel) is redundant, not a tie-up.
-    let equal = fault_variant("equal_gears_in_parallel", "gear_tie_up", "ratio = 3", "ratio = 2");
+    let (_equal_dir, equal) = fault_variant("equal_gears_in_parallel", "gear_tie_up", "ratio = 3", "ratio = 2");
     let r = run(&["check", s(&equal)], Duration::from_secs(30));
     r.expect_code(0);
     assert!(!r.stderr.contains("tie-up"), "{}", r.stderr);
     // A clutch parallel to the gear that starts open is no tie-up either.
-    let open = fault_variant("open_clutch_parallel_to_a_gear", "clutch_tie_up_at_start", "locked = true\n", "");
+    let (_open_dir, open) =
+        fault_variant("open_clutch_parallel_to_a_gear", "clutch_tie_up_at_start", "locked = true\n", "");
     let r = run(&["check", s(&open)], Duration::from_secs(30));
     r.expect_code(0);
     assert!(!r.stderr.contains("tie-up"), "{}", r.stderr);

@@ -88,12 +88,9 @@ mod with_rerun {
         String::from_utf8_lossy(&o.stdout).into_owned()
     }
 
-    /// A fresh directory for one test.
-    fn scratch(test: &str) -> PathBuf {
-        let dir = std::env::temp_dir().join(format!("blocksim-rerun-{}-{test}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
-        dir
+    /// A fresh directory for one test, removed at its end.
+    fn scratch(test: &str) -> common::Scratch {
+        common::Scratch::new(&format!("rerun-{test}"))
     }
 
     /// The tests that start rerun processes run one at a time: the headless viewer renders

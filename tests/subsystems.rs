@@ -23,7 +23,7 @@ fn nested_subsystem_with_overrides_matches_the_closed_form() {
 
 #[test]
 fn subsystem_override_errors_point_at_the_instance() {
-    let dir = std::env::temp_dir().join(format!("blocksim-sub-{}", std::process::id()));
+    let dir = common::Scratch::new("subsystems");
     std::fs::create_dir_all(dir.join("lib")).unwrap();
     let root = common::repo_root().join("tests/models/subsystems/lib");
     for f in ["first_order.toml", "two_lags.toml"] {

@@ -30,11 +30,9 @@ fn ok(args: &[&str], env: &[(&str, &str)]) -> String {
     String::from_utf8_lossy(&out.stdout).into_owned()
 }
 
-/// A fresh directory for one test, with the sweep file `sweep` in it.
-fn scratch(test: &str, sweep: &str) -> (PathBuf, PathBuf) {
-    let dir = std::env::temp_dir().join(format!("blocksim-sweep-{test}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
+/// A fresh directory for one test (removed at its end), with the sweep file `sweep` in it.
+fn scratch(test: &str, sweep: &str) -> (common::Scratch, PathBuf) {
+    let dir = common::Scratch::new(&format!("sweep-{test}"));
     let file = dir.join("sweep.toml");
     std::fs::write(&file, sweep).unwrap();
     (dir, file)
@@ -86,7 +84,7 @@ fn plans_are_deterministic_and_ids_name_values() {
     assert_eq!(table[1]["t_fail [s]"], "0.6", "the last axis varies fastest");
 
     // One more value on an axis: the cases that were there keep their ids.
-    let (_, more) = scratch("plan-more", &GRID.replace("\"1 s\"]", "\"1 s\", \"2 s\"]"));
+    let (_more_dir, more) = scratch("plan-more", &GRID.replace("\"1 s\"]", "\"1 s\", \"2 s\"]"));
     plan(&more, &dir.join("c"));
     let grown = rows(&read(dir.join("c/cases.csv")));
     assert_eq!(grown.len(), 8);
@@ -240,8 +238,8 @@ values = ["10 s", "0.6 s"]
 /// loads (plan checks it), each within its axis's bounds.
 #[test]
 fn the_shipped_amt4_sweep_plans() {
-    let dir = std::env::temp_dir().join(format!("blocksim-sweep-shipped-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
+    let scratch = common::Scratch::new("sweep-shipped");
+    let dir = scratch.join("plan");
     ok(&["sweep", "plan", "models/amt4.toml", "studies/amt4_engagement.toml", "-o", dir.to_str().unwrap()], &[]);
     let table = rows(&read(dir.join("cases.csv")));
     assert_eq!(table.len(), 1000);

@@ -46,6 +46,45 @@ pub fn python_has(module: &str) -> bool {
     }
 }
 
+/// A directory of one test's own under the system's temp directory
+/// (`blocksim-<name>-<pid>`, emptied first), removed with its files when dropped, at the
+/// end of the test; after a failed assertion (a panic) the files stay for a look and the
+/// test's output names the directory. Derefs to the directory's path.
+pub struct Scratch(PathBuf);
+
+impl Scratch {
+    pub fn new(name: &str) -> Scratch {
+        let dir = std::env::temp_dir().join(format!("blocksim-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("creating {}: {e}", dir.display()));
+        Scratch(dir)
+    }
+}
+
+impl std::ops::Deref for Scratch {
+    type Target = Path;
+
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl AsRef<Path> for Scratch {
+    fn as_ref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            eprintln!("the failed test's files are in {}", self.0.display());
+        } else {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+}
+
 /// Overrides from `NAME=VALUE` strings.
 pub fn overrides(sets: &[&str]) -> Vec<Override> {
     sets.iter().map(|s| s.parse().expect("NAME=VALUE")).collect()

@@ -9,13 +9,13 @@ use blocksim_solvers::{Jacobian, Method, OdeSystem};
 
 use common::{model_path, run_ok, Outcome};
 
-/// Writes `text` as a model file of its own (tests run in parallel) and returns its path.
-fn scratch_model(name: &str, text: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("blocksim-hydraulics-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("temp dir");
+/// Writes `text` as a model file in a directory of its own (tests run in parallel);
+/// returns the directory (the file lasts as long as it) and the path.
+fn scratch_model(name: &str, text: &str) -> (common::Scratch, PathBuf) {
+    let dir = common::Scratch::new(&format!("hydraulics-{name}"));
     let path = dir.join(format!("{name}.toml"));
     std::fs::write(&path, text).expect("write model");
-    path
+    (dir, path)
 }
 
 fn run_path(path: &std::path::Path) -> Outcome {
@@ -57,7 +57,7 @@ fn orifice_law(dp: f64, area: f64, cd: f64, transition: f64) -> f64 {
 #[test]
 fn orifice_and_leakage_flows_match_their_formulas() {
     // p_a sweeps -20 .. +20 bar against p_b = 1 bar, through both laws' regions.
-    let path = scratch_model(
+    let (_dir, path) = scratch_model(
         "restrictions",
         r#"
 [simulation]
@@ -135,7 +135,7 @@ fn closed_volume_pressure_rises_as_the_analytic_value() {
     // a second, piston-driven volume with no flow, its piston withdrawn at constant speed:
     // dp/dt = -beta A v / (V0 + A v t), p = p0 - beta ln(1 + A v t / V0); the third is
     // drained at constant flow and cavitates at t* = (p0 - p_vap) V / (beta q).
-    let path = scratch_model(
+    let (_dir, path) = scratch_model(
         "closed_volume",
         r#"
 [simulation]
@@ -226,7 +226,7 @@ c = [
 #[test]
 fn analytic_jacobian_of_a_hydraulic_circuit_matches_finite_differences() {
     // Only hydraulic blocks, so the engine assembles the Jacobian from their partials.
-    let path = scratch_model(
+    let (_dir, path) = scratch_model(
         "jacobian_circuit",
         r#"
 [simulation]

@@ -12,17 +12,17 @@ use common::{run_ok, Outcome};
 
 const SHIFT: &str = "models/driveline/synchroniser_shift.toml";
 
-/// Writes `text` as a model file of its own (tests run in parallel) and returns its path.
-fn scratch_model(name: &str, text: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("blocksim-synchroniser-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("temp dir");
+/// Writes `text` as a model file in a directory of its own (tests run in parallel);
+/// returns the directory (the file lasts as long as it) and the path.
+fn scratch_model(name: &str, text: &str) -> (common::Scratch, PathBuf) {
+    let dir = common::Scratch::new(&format!("synchroniser-{name}"));
     let path = dir.join(format!("{name}.toml"));
     std::fs::write(&path, text).expect("write model");
-    path
+    (dir, path)
 }
 
 fn run_text(name: &str, text: &str, sets: &[&str]) -> Outcome {
-    let path = scratch_model(name, text);
+    let (_dir, path) = scratch_model(name, text);
     let out = common::run_model(&path, sets, None, &mut []).unwrap_or_else(|e| panic!("{}", e.render()));
     if let Err(e) = &out.result.outcome {
         panic!("{name} failed: {e}");
