@@ -339,6 +339,16 @@ fn a_unit_exponent_of_minus_128_is_an_error_not_a_panic() {
         .expect_stderr(&["cannot raise length (m) to the power -128"]);
 }
 
+#[test]
+fn a_unit_exponent_whose_dimension_overflows_is_an_error_not_a_panic_or_a_wrong_unit() {
+    // fuzz/regressions/load_model/unit_exponent_overflow.toml: m^3 to the 812831128th
+    // overflowed the exponent's i32 product.
+    let model = common::model_path("fuzz/regressions/load_model/unit_exponent_overflow.toml");
+    run(&["check", s(&model)], Duration::from_secs(30))
+        .expect_code(2)
+        .expect_stderr(&["unit_exponent_overflow.toml:12:", "unit exponent is too large"]);
+}
+
 /// A run of `model` with `args` that finishes; its standard error.
 fn stderr_of_run(model: &str, args: &[&str]) -> String {
     let mut all = vec!["run", model];

@@ -98,9 +98,10 @@ impl Dim {
         self == Dim::DIMENSIONLESS
     }
 
-    /// `self^n`; `None` if an exponent would leave the i8 range.
+    /// `self^n`; `None` if an exponent would leave the i8 range (or the product the
+    /// i32 one: `L^812831128`, m^3 to a power that fits an i32, once wrapped to m^2).
     pub fn powi(self, n: i32) -> Option<Dim> {
-        let p = |e: i8| i8::try_from(i32::from(e) * n).ok();
+        let p = |e: i8| i32::from(e).checked_mul(n).and_then(|e| i8::try_from(e).ok());
         Some(Dim { m: p(self.m)?, kg: p(self.kg)?, s: p(self.s)?, a: p(self.a)?, k: p(self.k)? })
     }
 
@@ -277,6 +278,11 @@ mod tests {
         assert_eq!(Dim::AREA.root(2), Some(Dim::LENGTH));
         assert_eq!(Dim::LENGTH.root(2), None);
         assert_eq!(Dim::LENGTH.powi(3), Some(Dim::VOLUME));
+        // fuzz/regressions/expr/unit_exponent_overflow.txt: 3 * 812831128 > i32::MAX.
+        assert_eq!(Dim::VOLUME.powi(812_831_128), None);
+        assert_eq!(Dim::VOLUME.powi(1_431_655_766), None, "3 * n wraps to 2 in an i32");
+        assert_eq!(Dim::LENGTH.powi(i32::MIN), None);
+        assert_eq!(Dim::DIMENSIONLESS.powi(i32::MAX), Some(Dim::DIMENSIONLESS));
         assert_eq!(Dim::PRESSURE * Dim::AREA, Dim::FORCE);
         assert_eq!(Dim::VOLTAGE / Dim::CURRENT, Dim::RESISTANCE);
     }

@@ -690,6 +690,13 @@ mod tests {
         assert_eq!(e.offset, 1);
         assert!(parse_unit("").is_err());
         assert!(parse_unit("m^999").is_err());
+        // fuzz/regressions/expr/unit_exponent_overflow.txt: the litre's m^3 to a power
+        // whose product with 3 overflows an i32 (a panic with overflow checks, m^2 with
+        // a scale of 0 without).
+        for text in ["L^812831128", "L^1431655766", "L^-1431655766"] {
+            let e = parse_unit(text).unwrap_err();
+            assert_eq!((e.offset, e.len, e.message.as_str()), (0, text.len(), "unit exponent is too large"), "{text}");
+        }
         let e = parse_unit("m^100*m^100").unwrap_err();
         assert_eq!((e.offset, e.len, e.message.as_str()), (6, 5, "unit exponent is too large"));
         assert!(parse_unit("m^100/m^-100").is_err());
