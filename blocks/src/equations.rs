@@ -511,6 +511,17 @@ impl Block for Equations {
         }
     }
 
+    /// When every output names a state alone (`outputs = { y1 = "y1" }`).
+    fn outputs_are_states(&self) -> Option<Vec<usize>> {
+        self.outputs
+            .iter()
+            .map(|(_, e)| match e.is_variable()? {
+                Slot::Var { bank: STATES, index } => Some(index as usize),
+                _ => None,
+            })
+            .collect()
+    }
+
     fn derivatives(&self, ctx: &Ctx, dx: &mut [f64]) {
         let banks = [ctx.x, ctx.u, &self.discrete[..]];
         for (d, e) in dx.iter_mut().zip(&self.derivatives) {

@@ -539,6 +539,19 @@ pub trait Block: Send + dyn_clone::DynClone {
         self.outputs(ctx, y);
     }
 
+    /// When every output is one of the block's own continuous states, in every mode and
+    /// bit for bit (an integrator's `y = x`, a hydraulic volume's pressure): per output,
+    /// the index of that state among the block's. Read once, when the system is
+    /// compiled. The engine then copies the states into the output slots itself, without
+    /// calling [`Block::outputs`] or gathering inputs (a block of this kind costs a few
+    /// instructions per evaluation instead of a dispatch); tests/state_outputs.rs checks
+    /// every shipped model's declarations against `outputs`. `None`, the default, is
+    /// always right. A block with a sample time or staged ports is evaluated as declared
+    /// whatever this says.
+    fn outputs_are_states(&self) -> Option<Vec<usize>> {
+        None
+    }
+
     /// Time derivatives of the continuous states into `dx` (for algebraic states: their
     /// residuals). Called after all outputs at the same point, so every input is current.
     fn derivatives(&self, _ctx: &Ctx, _dx: &mut [f64]) {}

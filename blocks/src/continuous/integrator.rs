@@ -249,6 +249,10 @@ impl Block for Integrator {
         y[OUT] = ctx.x[0];
     }
 
+    fn outputs_are_states(&self) -> Option<Vec<usize>> {
+        Some(vec![0])
+    }
+
     fn derivatives(&self, ctx: &Ctx, dx: &mut [f64]) {
         dx[0] = match self.mode {
             Mode::Free => ctx.u[IN],

@@ -224,6 +224,10 @@ impl Block for HydraulicVolume {
         y[P] = ctx.x[0];
     }
 
+    fn outputs_are_states(&self) -> Option<Vec<usize>> {
+        Some(vec![0])
+    }
+
     fn derivatives(&self, ctx: &Ctx, dx: &mut [f64]) {
         let net = self.net_inflow(ctx.u);
         dx[0] = if self.clamped && net <= 0.0 { 0.0 } else { self.bulk_modulus_pa / self.volume(ctx.u).0 * net };

@@ -197,6 +197,13 @@ impl Block for Piston {
         y[V] = ctx.x[S_V];
     }
 
+    fn outputs_are_states(&self) -> Option<Vec<usize>> {
+        let mut states = vec![0; 2];
+        states[X.index()] = S_X;
+        states[V.index()] = S_V;
+        Some(states)
+    }
+
     fn derivatives(&self, ctx: &Ctx, dx: &mut [f64]) {
         if self.stops.free() {
             dx[S_X] = ctx.x[S_V];

@@ -117,6 +117,7 @@ fn compile_reusing(model: &FlatModel, library: &Library, previous: Option<&Syste
             reads_time: block.reads_time(),
             dependencies: block.dependencies(),
             output_reads: block.output_reads(&ports),
+            state_outputs: block.outputs_are_states(),
             ports,
         };
         n_states += ns;
@@ -395,6 +396,7 @@ fn attach_network(
         reads_time: net.reads_time(),
         dependencies: net.dependencies(),
         output_reads: None,
+        state_outputs: None,
         ports,
     };
     counts.states += ns;

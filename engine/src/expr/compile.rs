@@ -562,6 +562,15 @@ impl CompiledExpr {
         }
     }
 
+    /// The variable slot the expression is, if it is one alone (`y1`): its value is
+    /// `banks[bank][index]`, bit for bit.
+    pub fn is_variable(&self) -> Option<Slot> {
+        match self.ops[..] {
+            [Op::Load(bank, index)] => Some(Slot::Var { bank, index }),
+            _ => None,
+        }
+    }
+
     /// Every variable slot the expression reads, in order, with repeats; for dependency
     /// analysis (which inputs an output depends on).
     pub fn loads(&self) -> impl Iterator<Item = Slot> + '_ {

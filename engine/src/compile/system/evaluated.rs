@@ -486,12 +486,20 @@ mod tests {
         id: usize,
         tau: f64,
         invariant: bool,
+        /// What it says of `outputs_are_states` (`copied`).
+        declared: Option<Vec<usize>>,
     }
+    const COPIED: ParamSpec = ParamSpec::optional(
+        "copied",
+        ParamKind::Integer,
+        "0",
+        "1: declares y = x (outputs_are_states); 2: declares a state it does not have",
+    );
     const LAG: BlockSpec = BlockSpec {
         type_name: "lag",
         category: "test",
         summary: "first-order lag",
-        params: &[ID, ParamSpec::required("tau", ParamKind::Scalar(None), "time constant"), INVARIANT],
+        params: &[ID, ParamSpec::required("tau", ParamKind::Scalar(None), "time constant"), INVARIANT, COPIED],
         inputs: &[PortDecl::input("u", "target")],
         outputs: &[PortDecl::output("y", "state")],
         ..BlockSpec::EMPTY
@@ -512,6 +520,9 @@ mod tests {
         fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
             count(self.id);
             y[LAG_Y] = ctx.x[0];
+        }
+        fn outputs_are_states(&self) -> Option<Vec<usize>> {
+            self.declared.clone()
         }
         fn derivatives(&self, ctx: &Ctx, dx: &mut [f64]) {
             dx[0] = (ctx.u[LAG_U] - ctx.x[0]) / self.tau;
@@ -635,7 +646,14 @@ mod tests {
         let mut library = Library::new();
         library.register(BlockType {
             spec: &LAG,
-            build: |ctx| Ok(Box::new(Lag { id: id(ctx)?, tau: ctx.scalar("tau")?, invariant: invariant(ctx)? })),
+            build: |ctx| {
+                let declared = match ctx.integer("copied")? {
+                    1 => Some(vec![0]),
+                    2 => Some(vec![1]),
+                    _ => None,
+                };
+                Ok(Box::new(Lag { id: id(ctx)?, tau: ctx.scalar("tau")?, invariant: invariant(ctx)?, declared }))
+            },
         });
         library.register(BlockType {
             spec: &AFFINE,
@@ -835,6 +853,28 @@ mod tests {
         assert_eq!(take(), vec![0; 16], "nothing evaluated again");
         assert_eq!(bits(&dx_again), bits(&dx), "the derivatives held");
         matches_full(&mut sys, &reference, 0.5, &x);
+    }
+
+    #[test]
+    fn a_block_whose_outputs_are_its_states_has_them_copied_without_a_call() {
+        // lag1 declares y = x; lag3 declares a state it does not have, so it is called.
+        let mut m = ModelBuilder::new("copied");
+        m.block("lag1", "lag").param("id", 0).param("tau", 0.3).param("copied", 1);
+        m.block("gain1", "affine2").param("id", 1).param("a", 2.0).param("b", 0.5).param("c", 0.1);
+        m.block("lag2", "lag").param("id", 2).param("tau", 0.7);
+        m.block("lag3", "lag").param("id", 3).param("tau", 0.9).param("copied", 2);
+        m.connect("lag1.y", "gain1.u1").connect("lag3.y", "gain1.u2");
+        m.connect("gain1.y", "lag2.u").connect("lag2.y", "lag1.u").connect("lag2.y", "lag3.u");
+        let mut sys = crate::compile::compile(&m.build(), &library()).unwrap_or_else(|e| panic!("{}", e.render()));
+        let x: Vec<f64> = (0..sys.n_states).map(|i| 0.1 + 0.37 * i as f64).collect();
+        take();
+        sys.eval_outputs(0.5, &x);
+        assert_eq!(&take()[..4], &[0, 1, 1, 1], "lag1 copied, the others called");
+        let output = |sys: &System, name: &str| sys.signals[sys.info[block(sys, name)].outputs.start];
+        let state = |sys: &System, name: &str| x[sys.info[block(sys, name)].states.start];
+        assert_eq!(output(&sys, "lag1").to_bits(), state(&sys, "lag1").to_bits());
+        let fed = 2.0 * state(&sys, "lag1") + 0.5 * state(&sys, "lag3") + 0.1;
+        assert_eq!(output(&sys, "gain1").to_bits(), fed.to_bits(), "gain1 read the copy");
     }
 
     #[test]

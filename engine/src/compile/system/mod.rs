@@ -59,6 +59,8 @@ pub struct BlockInfo {
     pub dependencies: Option<crate::block::Dependencies>,
     /// [`Block::output_reads`], read when compiled.
     pub output_reads: Option<Vec<Vec<usize>>>,
+    /// [`Block::outputs_are_states`], read when compiled.
+    pub state_outputs: Option<Vec<usize>>,
 }
 
 impl BlockInfo {
@@ -81,6 +83,7 @@ impl BlockInfo {
             reads_time,
             dependencies,
             output_reads,
+            state_outputs,
         } = self;
         *name == other.name
             && *type_name == other.type_name
@@ -97,6 +100,7 @@ impl BlockInfo {
             && *reads_time == other.reads_time
             && *dependencies == other.dependencies
             && *output_reads == other.output_reads
+            && *state_outputs == other.state_outputs
     }
 
     /// The feedthrough inputs each output reads, of the output's stage or lower: as
@@ -699,13 +703,19 @@ impl System {
     }
 
     /// Evaluate the block at place `k` of the evaluation order, gathering the inputs
-    /// that evaluation reads ([`plan::Gathers`]).
+    /// that evaluation reads ([`plan::Gathers`]); a block whose outputs are its states
+    /// has them copied instead ([`plan::Place::copies_states`]).
     fn eval_place(&mut self, k: usize, t: f64, x: &[f64]) {
-        let b = self.plan.order[k];
-        Self::gather_entries(&mut self.input_buf, &self.signals, self.plan.gathers.at_place(k));
-        let info = &self.info[b];
-        let ctx = Ctx { t, x: &x[info.states.clone()], u: &self.input_buf[info.inputs.clone()] };
-        self.blocks[b].outputs_of_stage(&ctx, self.plan.stages[k], &mut self.signals[info.outputs.clone()]);
+        let place = &self.plan.places.at[k];
+        if place.copies_states {
+            for &(slot, state) in &self.plan.places.state_copies[place.entries.clone()] {
+                self.signals[slot] = x[state];
+            }
+            return;
+        }
+        Self::gather_entries(&mut self.input_buf, &self.signals, self.plan.gathers.entries(place.entries.clone()));
+        let ctx = Ctx { t, x: &x[place.states.clone()], u: &self.input_buf[place.inputs.clone()] };
+        self.blocks[place.block].outputs_of_stage(&ctx, place.stage, &mut self.signals[place.outputs.clone()]);
     }
 
     fn eval_range(&mut self, range: Range<usize>, t: f64, x: &[f64]) {
@@ -855,6 +865,28 @@ impl System {
             return Some(RhsFailure::Loop(f));
         }
         self.non_finite_output(t, x)
+    }
+
+    /// The blocks that declare their outputs to be their states
+    /// ([`Block::outputs_are_states`]) whose [`Block::outputs`] at (t, x), with the inputs
+    /// the signal buffer holds, are not those states bit for bit (or whose declaration
+    /// does not fit their ports and states): their names. For the tests of the
+    /// declarations.
+    pub fn undeclared_state_outputs(&self, t: f64, x: &[f64]) -> Vec<String> {
+        let mut found = Vec::new();
+        for (b, info) in self.info.iter().enumerate() {
+            let Some(declared) = &info.state_outputs else { continue };
+            let u: Vec<f64> = self.input_slots[info.inputs.clone()].iter().map(|&slot| self.signals[slot]).collect();
+            let states = &x[info.states.clone()];
+            let mut y = vec![0.0; info.outputs.len()];
+            self.blocks[b].outputs(&Ctx { t, x: states, u: &u }, &mut y);
+            let holds = declared.len() == y.len()
+                && declared.iter().zip(&y).all(|(&i, v)| states.get(i).is_some_and(|s| s.to_bits() == v.to_bits()));
+            if !holds {
+                found.push(info.name.clone());
+            }
+        }
+        found
     }
 
     /// The blocks that declare they do not read the time ([`Block::reads_time`]) yet give

@@ -13,9 +13,6 @@ pub(crate) struct Plan {
     /// Evaluation order (indices into the blocks); algebraic loops occupy ranges of it.
     /// A block with several port stages appears once per stage.
     pub(crate) order: Vec<usize>,
-    /// For each position in `order`: the stage it evaluates
-    /// ([`crate::compile::graph::Plan::stages`]).
-    pub(crate) stages: Vec<u8>,
     /// For each position in `order`: whether it is the block's last (complete) evaluation.
     pub(crate) final_eval: Vec<bool>,
     /// For each position in `order`, the loop that starts there.
@@ -34,6 +31,86 @@ pub(crate) struct Plan {
     pub(crate) crossing_blocks: Vec<usize>,
     /// Which inputs each evaluation copies from the signal buffer.
     pub(crate) gathers: Gathers,
+    /// Per position in `order`, what its evaluation reads.
+    pub(crate) places: Places,
+}
+
+/// The positions of the evaluation order as their evaluations read them.
+#[derive(Clone, Default)]
+pub(crate) struct Places {
+    /// One per position in the order.
+    pub(crate) at: Vec<Place>,
+    /// The (signal slot, index in the state vector) pairs of the places that copy their
+    /// block's states ([`Place::copies_states`]).
+    pub(crate) state_copies: Vec<(usize, usize)>,
+}
+
+/// One position of the evaluation order as its evaluation reads it: the block, the stage
+/// it evaluates ([`crate::compile::graph::Plan::stages`]), the entries it copies and the
+/// block's ranges (those of its [`BlockInfo`]), so that an evaluation indexes one record
+/// instead of four tables.
+#[derive(Clone, Debug)]
+pub(crate) struct Place {
+    pub(crate) block: usize,
+    pub(crate) stage: u8,
+    /// The block's outputs are its own states ([`crate::Block::outputs_are_states`]):
+    /// the place copies them instead of calling the block. Not for a block with a
+    /// sample time (whose outputs at a hit come from [`crate::Block::sample_outputs`]),
+    /// with staged ports, or with inputs to gather there.
+    pub(crate) copies_states: bool,
+    /// Its entries: among [`Gathers`]' (input, slot) pairs, those it gathers before the
+    /// call; or, when it copies states, among [`Places::state_copies`].
+    pub(crate) entries: Range<usize>,
+    /// The block's states, inputs and output slots.
+    pub(crate) states: Range<usize>,
+    pub(crate) inputs: Range<usize>,
+    pub(crate) outputs: Range<usize>,
+}
+
+impl Places {
+    /// The places of `order` (with `stages`), gathering as `gathers` says.
+    fn new(info: &[BlockInfo], order: &[usize], stages: &[u8], gathers: &Gathers) -> Self {
+        let mut places_of = vec![0usize; info.len()];
+        for &b in order {
+            places_of[b] += 1;
+        }
+        let mut copies = Vec::new();
+        let at = order
+            .iter()
+            .enumerate()
+            .map(|(k, &b)| {
+                let block = &info[b];
+                let gathered = gathers.at_place[k].clone();
+                let declared = block.state_outputs.as_deref().filter(|states| {
+                    places_of[b] == 1
+                        && block.sample_time.is_none()
+                        && gathered.is_empty()
+                        && !states.is_empty()
+                        && states.len() == block.outputs.len()
+                        && states.iter().all(|&i| i < block.states.len())
+                });
+                let entries = match declared {
+                    Some(states) => {
+                        let start = copies.len();
+                        copies
+                            .extend(block.outputs.clone().zip(states).map(|(slot, &i)| (slot, block.states.start + i)));
+                        start..copies.len()
+                    }
+                    None => gathered,
+                };
+                Place {
+                    block: b,
+                    stage: stages[k],
+                    copies_states: declared.is_some(),
+                    entries,
+                    states: block.states.clone(),
+                    inputs: block.inputs.clone(),
+                    outputs: block.outputs.clone(),
+                }
+            })
+            .collect();
+        Places { at, state_copies: copies }
+    }
 }
 
 /// The inputs an evaluation copies into the input buffer, as (input, signal slot) pairs.
@@ -109,9 +186,9 @@ impl Gathers {
         gathers
     }
 
-    /// The (input, slot) pairs the evaluation at place `k` of the order copies.
-    pub(crate) fn at_place(&self, k: usize) -> &[(usize, usize)] {
-        &self.entries[self.at_place[k].clone()]
+    /// The (input, slot) pairs at `entries` (a [`Place`]'s).
+    pub(crate) fn entries(&self, entries: Range<usize>) -> &[(usize, usize)] {
+        &self.entries[entries]
     }
 
     /// The (input, slot) pairs block `b`'s derivatives and zero crossings gather.
@@ -147,15 +224,17 @@ impl Plan {
             loop_at[lp.range.start] = Some(l);
             in_loop[lp.range.clone()].iter_mut().for_each(|p| *p = Some(l));
         }
+        let gathers = Gathers::new(info, &order, input_slots);
+        let places = Places::new(info, &order, &stages, &gathers);
         Plan {
             mode_blocks: select(&|b| b.has_modes),
             sampled_blocks: select(&|b| b.sample_time.is_some()),
             major_step_blocks: select(&|b| b.wants_major_steps),
             state_blocks: select(&|b| !b.states.is_empty()),
             crossing_blocks: (0..info.len()).filter(|&b| !info[b].zero_crossings.is_empty()).collect(),
-            gathers: Gathers::new(info, &order, input_slots),
+            places,
+            gathers,
             order,
-            stages,
             final_eval,
             loop_at,
             in_loop,
