@@ -349,6 +349,23 @@ fn a_unit_exponent_whose_dimension_overflows_is_an_error_not_a_panic_or_a_wrong_
         .expect_stderr(&["unit_exponent_overflow.toml:12:", "unit exponent is too large"]);
 }
 
+#[test]
+fn a_signal_unit_beyond_the_exponents_units_have_is_unknown_not_a_panic_or_a_wrong_unit() {
+    // m^100 times m^100: the product's unit overflowed its exponent (a panic with
+    // overflow checks; `[1/m^56]` in the CSV header without).
+    let dir = scratch("unit_product_overflow");
+    let (model, csv) = (dir.join("model.toml"), dir.join("out.csv"));
+    std::fs::write(
+        &model,
+        "[simulation]\nstop_time = \"1 s\"\n\n[blocks.a]\ntype = \"constant\"\nvalue = \"1 m^100\"\n\n\
+         [blocks.p]\ntype = \"product\"\n\n[connections]\ns = [\"a.out -> p.in1\", \"a.out -> p.in2\"]\n",
+    )
+    .unwrap();
+    run(&["run", s(&model), "--csv", s(&csv), "--quiet"], Duration::from_secs(30)).expect_code(0);
+    let header = std::fs::read_to_string(&csv).unwrap().lines().next().unwrap().to_string();
+    assert_eq!(header, "time [s],a.out [m^100],p.out", "the product's unit is not known");
+}
+
 /// A run of `model` with `args` that finishes; its standard error.
 fn stderr_of_run(model: &str, args: &[&str]) -> String {
     let mut all = vec!["run", model];

@@ -171,9 +171,10 @@ impl SignalUnit {
 
     /// The unit of a product: a pure number keeps the other's name (twice an energy is an
     /// energy), power times time is an energy and angular speed times time an angle (an
-    /// integrator's output); other names do not carry over.
-    pub fn times(self, other: SignalUnit) -> SignalUnit {
-        let dim = self.dim * other.dim;
+    /// integrator's output); other names do not carry over. `None` if an exponent would
+    /// leave -127..=127 (`m^100` times `m^100`): that unit is not known, not wrapped.
+    pub fn times(self, other: SignalUnit) -> Option<SignalUnit> {
+        let dim = crate::units::checked_mul(self.dim, other.dim, false)?;
         let name = if self.is_number() {
             other.name
         } else if other.is_number() {
@@ -186,13 +187,14 @@ impl SignalUnit {
             };
             pair(self, other).or_else(|| pair(other, self))
         };
-        SignalUnit { dim, name }
+        Some(SignalUnit { dim, name })
     }
 
-    /// The unit of a quotient: divided by a pure number it keeps its name.
-    pub fn per(self, other: SignalUnit) -> SignalUnit {
+    /// The unit of a quotient: divided by a pure number it keeps its name. `None` if an
+    /// exponent would leave -127..=127.
+    pub fn per(self, other: SignalUnit) -> Option<SignalUnit> {
         let name = if other.is_number() { self.name } else { None };
-        SignalUnit { dim: self.dim / other.dim, name }
+        Some(SignalUnit { dim: crate::units::checked_mul(self.dim, other.dim, true)?, name })
     }
 }
 
@@ -298,14 +300,20 @@ mod tests {
     #[test]
     fn signal_units_name_what_their_dimension_leaves_open() {
         let s = SignalUnit::of(Dim::TIME);
-        assert_eq!(SignalUnit::of(Dim::POWER).times(s), SignalUnit::JOULE, "a time integral of power");
-        assert_eq!(s.times(SignalUnit::of(Dim::POWER)).text(), "J");
-        assert_eq!(SignalUnit::of(Dim::ANGULAR_SPEED).times(s), SignalUnit::RADIAN, "a time integral of speed");
-        assert_eq!(SignalUnit::JOULE.times(SignalUnit::NUMBER), SignalUnit::JOULE, "twice an energy");
-        assert_eq!(SignalUnit::JOULE.per(s).text(), "W");
-        assert_eq!(SignalUnit::RADIAN.per(s).text(), "rad/s");
-        assert_eq!(SignalUnit::RADIAN.times(s).name, None, "rad*s has no name of its own");
-        assert_eq!(SignalUnit::of(Dim::FORCE).times(SignalUnit::of(Dim::LENGTH)).text(), "N*m");
+        assert_eq!(SignalUnit::of(Dim::POWER).times(s), Some(SignalUnit::JOULE), "a time integral of power");
+        assert_eq!(s.times(SignalUnit::of(Dim::POWER)).unwrap().text(), "J");
+        assert_eq!(SignalUnit::of(Dim::ANGULAR_SPEED).times(s), Some(SignalUnit::RADIAN), "a time integral of speed");
+        assert_eq!(SignalUnit::JOULE.times(SignalUnit::NUMBER), Some(SignalUnit::JOULE), "twice an energy");
+        assert_eq!(SignalUnit::JOULE.per(s).unwrap().text(), "W");
+        assert_eq!(SignalUnit::RADIAN.per(s).unwrap().text(), "rad/s");
+        assert_eq!(SignalUnit::RADIAN.times(s).unwrap().name, None, "rad*s has no name of its own");
+        assert_eq!(SignalUnit::of(Dim::FORCE).times(SignalUnit::of(Dim::LENGTH)).unwrap().text(), "N*m");
+        // A product or quotient whose exponent would leave the i8 range is not known (it
+        // overflowed: a panic with overflow checks, `1/m^56` in a CSV header without).
+        let big = SignalUnit::of(Dim::LENGTH.powi(100).unwrap());
+        assert_eq!(big.times(big), None);
+        assert_eq!(big.per(SignalUnit::of(Dim::LENGTH.powi(-100).unwrap())), None);
+        assert_eq!(big.per(big), Some(SignalUnit::NUMBER));
         assert_eq!(SignalUnit::NUMBER.text(), "1");
     }
 }

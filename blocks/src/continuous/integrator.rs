@@ -222,7 +222,7 @@ impl Block for Integrator {
     /// The state is in the unit its initial value or limits are written in (`x0 = "10
     /// mm"`), else in the input's unit times seconds (a power's integral: an energy).
     fn infer_units(&self, inputs: &[Option<SignalUnit>], outputs: &mut [Option<SignalUnit>]) {
-        let integral = inputs[IN.index()].map(|u| u.times(SignalUnit::of(Dim::TIME)));
+        let integral = inputs[IN.index()].and_then(|u| u.times(SignalUnit::of(Dim::TIME)));
         outputs[OUT.index()] = self.written_unit.or(integral);
     }
     fn ports(&self, spec: &BlockSpec) -> Ports {

@@ -63,9 +63,9 @@ impl LinearSystem {
         LinearSystem { a, b, c, d, x0, feedthrough, gain_unit: None }
     }
 
-    /// The same system, its output in its input's unit times `gain_unit`.
-    pub(crate) fn with_gain_unit(mut self, gain_unit: SignalUnit) -> Self {
-        self.gain_unit = Some(gain_unit);
+    /// The same system, its output in its input's unit times `gain_unit` (if known).
+    pub(crate) fn with_gain_unit(mut self, gain_unit: Option<SignalUnit>) -> Self {
+        self.gain_unit = gain_unit;
         self
     }
 }
@@ -73,7 +73,7 @@ impl LinearSystem {
 impl Block for LinearSystem {
     fn infer_units(&self, inputs: &[Option<SignalUnit>], outputs: &mut [Option<SignalUnit>]) {
         if let (Some(gain), [Some(input)], [output]) = (self.gain_unit, inputs, outputs) {
-            *output = Some(input.times(gain));
+            *output = input.times(gain);
         }
     }
     /// From the first input and output `spec` declares: the pattern `in1..inM` /

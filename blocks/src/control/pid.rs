@@ -429,7 +429,7 @@ impl Block for Pid {
     fn infer_units(&self, inputs: &[Option<SignalUnit>], outputs: &mut [Option<SignalUnit>]) {
         let feedforward = if self.inputs.feedforward { inputs[FEEDFORWARD.index()] } else { None };
         let error = inputs[SETPOINT.index()].or(inputs[MEASUREMENT.index()]);
-        let proportional = error.map(|u| self.kp_unit.times(u));
+        let proportional = error.and_then(|u| self.kp_unit.times(u));
         outputs[OUT.index()] = self.written_unit.or(feedforward).or(proportional);
     }
     fn ports(&self, spec: &BlockSpec) -> Ports {

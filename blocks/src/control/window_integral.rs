@@ -114,7 +114,7 @@ impl WindowIntegral {
 impl Block for WindowIntegral {
     /// The integral is in the input's unit times seconds (power: energy).
     fn infer_units(&self, inputs: &[Option<SignalUnit>], outputs: &mut [Option<SignalUnit>]) {
-        outputs[VALUE.index()] = inputs[IN.index()].map(|u| u.times(SignalUnit::of(Dim::TIME)));
+        outputs[VALUE.index()] = inputs[IN.index()].and_then(|u| u.times(SignalUnit::of(Dim::TIME)));
     }
     fn num_states(&self) -> usize {
         1

@@ -32,7 +32,7 @@ impl Block for Divide {
     /// The quotient's unit, once both are known.
     fn infer_units(&self, inputs: &[Option<SignalUnit>], outputs: &mut [Option<SignalUnit>]) {
         if let (Some(a), Some(b)) = (inputs[DIVIDEND.index()], inputs[DIVISOR.index()]) {
-            outputs[OUT.index()] = Some(a.per(b));
+            outputs[OUT.index()] = a.per(b);
         }
     }
     fn reads_time(&self) -> bool {

@@ -33,7 +33,7 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
 impl Block for Gain {
     /// The output is in the input's unit times the factor's.
     fn infer_units(&self, inputs: &[Option<SignalUnit>], outputs: &mut [Option<SignalUnit>]) {
-        outputs[OUT.index()] = inputs[IN.index()].map(|u| u.times(self.k_unit));
+        outputs[OUT.index()] = inputs[IN.index()].and_then(|u| u.times(self.k_unit));
     }
     fn reads_time(&self) -> bool {
         false

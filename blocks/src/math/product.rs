@@ -65,7 +65,13 @@ impl Block for Product {
         let mut unit = Some(SignalUnit::NUMBER);
         for (&div, u) in self.divide.iter().zip(inputs) {
             unit = match (unit, u) {
-                (Some(p), Some(u)) => Some(if div { p.per(*u) } else { p.times(*u) }),
+                (Some(p), Some(u)) => {
+                    if div {
+                        p.per(*u)
+                    } else {
+                        p.times(*u)
+                    }
+                }
                 _ => None,
             };
         }

@@ -42,8 +42,9 @@ struct Ramp {
     start_time: f64,
     initial: f64,
     rising: bool,
-    /// The output's unit: that of the values as written.
-    unit: SignalUnit,
+    /// The output's unit: that of the values as written (`None`: beyond the exponents
+    /// units have).
+    unit: Option<SignalUnit>,
 }
 
 fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
@@ -52,7 +53,7 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
     // The slope's unit times seconds, or, for a bare slope, the initial value's.
     let slope_unit = ctx.unit_of("slope")?;
     let unit = match slope_unit.dim {
-        Dim::DIMENSIONLESS => crate::units::of_values(ctx, &["initial"])?,
+        Dim::DIMENSIONLESS => Some(crate::units::of_values(ctx, &["initial"])?),
         _ => slope_unit.times(SignalUnit::of(Dim::TIME)),
     };
     Ok(Box::new(Ramp { slope, start_time, initial: ctx.scalar("initial")?, rising: false, unit }))
@@ -61,7 +62,7 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
 impl Block for Ramp {
     /// The output is in the unit its values are written in.
     fn infer_units(&self, _inputs: &[Option<SignalUnit>], outputs: &mut [Option<SignalUnit>]) {
-        outputs[OUT.index()] = Some(self.unit);
+        outputs[OUT.index()] = self.unit;
     }
     fn outputs(&self, ctx: &Ctx, y: &mut [f64]) {
         y[OUT] = if self.rising { self.initial + self.slope * (ctx.t - self.start_time) } else { self.initial };

@@ -357,8 +357,9 @@ fn display_unit(
         ModelError::at(ModelErrorKind::BadUnit, sources, unit.span, format!("KPI unit: {}", e.message))
             .with_help_opt(e.help)
     })?;
-    let per_time = (0..kpi.derivative).fold(Dim::DIMENSIONLESS, |d, _| d / Dim::TIME);
-    match result_dim(kpi.kind, signal.map(|d| d * per_time)) {
+    let per_time = i32::try_from(kpi.derivative).ok().and_then(|n| Dim::TIME.powi(-n));
+    let differentiated = signal.zip(per_time).and_then(|(d, per)| crate::units::checked_mul(d, per, false));
+    match result_dim(kpi.kind, differentiated) {
         Some(natural) if natural != dim => Err(ModelError::at(
             ModelErrorKind::Dimension,
             sources,
@@ -379,8 +380,8 @@ fn result_dim(kind: KpiKind, signal: Option<Dim>) -> Option<Dim> {
     match kind {
         KpiKind::Duration | KpiKind::HoleDuration => Some(Dim::TIME),
         KpiKind::Count => Some(Dim::DIMENSIONLESS),
-        KpiKind::Integral => signal.map(|d| d * Dim::TIME),
-        KpiKind::PeakJerk => signal.map(|d| d / Dim::TIME),
+        KpiKind::Integral => signal.and_then(|d| crate::units::checked_mul(d, Dim::TIME, false)),
+        KpiKind::PeakJerk => signal.and_then(|d| crate::units::checked_mul(d, Dim::TIME, true)),
         KpiKind::VibrationDose => None,
         _ => signal,
     }
