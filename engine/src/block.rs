@@ -487,9 +487,10 @@ pub trait Block: Send + dyn_clone::DynClone {
     }
 
     /// The block's current mode in words (`locked`, `slipping forward`), read before and
-    /// after each call of its event handler for the event log (so at every mode check:
-    /// a `'static` name costs no allocation); `None` for a block without named modes.
-    fn mode_name(&self) -> Option<std::borrow::Cow<'static, str>> {
+    /// after each call of its event handler for the event log (so at every mode check: a
+    /// name borrowed from the block or `'static` costs no allocation, the loop copies it
+    /// into a buffer it keeps); `None` for a block without named modes.
+    fn mode_name(&self) -> Option<std::borrow::Cow<'_, str>> {
         None
     }
 

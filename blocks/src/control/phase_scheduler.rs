@@ -110,7 +110,7 @@ impl PhaseScheduler {
 }
 
 impl Block for PhaseScheduler {
-    fn mode_name(&self) -> Option<Cow<'static, str>> {
+    fn mode_name(&self) -> Option<Cow<'_, str>> {
         // Asked at every mode check (each sample hit of a 1 ms controller): the common
         // names without an allocation.
         const NAMES: [&str; 8] =

@@ -356,8 +356,8 @@ fn holds(v: f64) -> bool {
 }
 
 impl Block for StateMachine {
-    fn mode_name(&self) -> Option<Cow<'static, str>> {
-        self.states.get(self.state).map(|name| Cow::Owned(name.clone()))
+    fn mode_name(&self) -> Option<Cow<'_, str>> {
+        self.states.get(self.state).map(|name| Cow::Borrowed(name.as_str()))
     }
 
     fn ports(&self, spec: &BlockSpec) -> Ports {

@@ -595,7 +595,7 @@ impl DryClutch {
 }
 
 impl Block for DryClutch {
-    fn mode_name(&self) -> Option<Cow<'static, str>> {
+    fn mode_name(&self) -> Option<Cow<'_, str>> {
         Some(
             match self.mode {
                 Mode::Open => "open",

@@ -131,7 +131,7 @@ impl Gear {
 }
 
 impl Block for Gear {
-    fn mode_name(&self) -> Option<Cow<'static, str>> {
+    fn mode_name(&self) -> Option<Cow<'_, str>> {
         self.mesh.mode_name()
     }
 

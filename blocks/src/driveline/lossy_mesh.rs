@@ -180,7 +180,7 @@ impl LossyMesh {
         }
     }
 
-    pub fn mode_name(&self) -> Option<Cow<'static, str>> {
+    pub fn mode_name(&self) -> Option<Cow<'_, str>> {
         self.lossy().then(|| mode_text(self.mode).into())
     }
 

@@ -186,7 +186,7 @@ impl Block for OneWayClutch {
         Ports::declared(spec).without(NORMAL_FORCE, self.engagement)
     }
 
-    fn mode_name(&self) -> Option<Cow<'static, str>> {
+    fn mode_name(&self) -> Option<Cow<'_, str>> {
         Some(
             match self.mode {
                 Mode::Overrunning => "overrunning",

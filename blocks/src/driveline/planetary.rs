@@ -272,7 +272,7 @@ impl Planetary {
 }
 
 impl Block for Planetary {
-    fn mode_name(&self) -> Option<Cow<'static, str>> {
+    fn mode_name(&self) -> Option<Cow<'_, str>> {
         self.mesh.mode_name()
     }
 

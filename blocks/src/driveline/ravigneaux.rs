@@ -230,7 +230,7 @@ impl Ravigneaux {
 }
 
 impl Block for Ravigneaux {
-    fn mode_name(&self) -> Option<Cow<'static, str>> {
+    fn mode_name(&self) -> Option<Cow<'_, str>> {
         let [short, long] = &self.trains;
         match (short.mesh.mode_name(), long.mesh.mode_name()) {
             (None, None) => None,

@@ -482,7 +482,7 @@ impl Synchroniser {
 }
 
 impl Block for Synchroniser {
-    fn mode_name(&self) -> Option<Cow<'static, str>> {
+    fn mode_name(&self) -> Option<Cow<'_, str>> {
         let left = |side: f64| side < 0.0;
         Some(
             match self.phase {

@@ -255,7 +255,7 @@ impl Vehicle {
 }
 
 impl Block for Vehicle {
-    fn mode_name(&self) -> Option<Cow<'static, str>> {
+    fn mode_name(&self) -> Option<Cow<'_, str>> {
         Some(
             match self.mode {
                 Mode::Stopped => "stopped",

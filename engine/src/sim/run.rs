@@ -985,8 +985,8 @@ impl Loop {
                 t,
                 block: sys.info[b].name.clone(),
                 cause: sys.event_kind(b, cause),
-                mode_before: self.modes.before.as_deref().map(str::to_string),
-                mode_after: self.modes.after.as_deref().map(str::to_string),
+                mode_before: self.modes.before().map(str::to_string),
+                mode_after: self.modes.after().map(str::to_string),
                 message,
             };
             out.event(&rec);

@@ -16,7 +16,7 @@ impl System {
         messages: &mut Vec<String>,
         modes: &mut ModeChange,
     ) -> bool {
-        modes.before = self.blocks[b].mode_name();
+        modes.before.set(self.blocks[b].mode_name().as_deref());
         self.gather(b);
         let info = &self.info[b];
         let mut ev =
@@ -34,7 +34,7 @@ impl System {
                 self.mode_pattern.stale = true;
             }
         }
-        modes.after = self.blocks[b].mode_name();
+        modes.after.set(self.blocks[b].mode_name().as_deref());
         changed
     }
 

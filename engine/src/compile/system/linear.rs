@@ -283,7 +283,7 @@ impl Block for Perturbed {
     fn ports(&self, spec: &BlockSpec) -> Ports {
         self.inner.ports(spec)
     }
-    fn mode_name(&self) -> Option<std::borrow::Cow<'static, str>> {
+    fn mode_name(&self) -> Option<std::borrow::Cow<'_, str>> {
         self.inner.mode_name()
     }
     fn num_states(&self) -> usize {

@@ -205,13 +205,43 @@ pub enum RhsFailure {
 }
 
 /// A block's mode before and after one call of its event handler
-/// ([`Block::mode_name`]).
+/// ([`Block::mode_name`]), copied into buffers kept from one event to the next: a mode
+/// check, at every sample hit of a controller, allocates nothing.
 #[derive(Debug, Clone, Default)]
 pub struct ModeChange {
-    /// Before the handler ran.
-    pub before: Option<std::borrow::Cow<'static, str>>,
-    /// After it.
-    pub after: Option<std::borrow::Cow<'static, str>>,
+    before: ModeName,
+    after: ModeName,
+}
+
+impl ModeChange {
+    /// The mode before the handler ran.
+    pub fn before(&self) -> Option<&str> {
+        self.before.get()
+    }
+
+    /// The mode after it.
+    pub fn after(&self) -> Option<&str> {
+        self.after.get()
+    }
+}
+
+/// A mode's name, or none, in a buffer that keeps its capacity.
+#[derive(Debug, Clone, Default)]
+struct ModeName {
+    text: String,
+    named: bool,
+}
+
+impl ModeName {
+    fn set(&mut self, name: Option<&str>) {
+        self.text.clear();
+        self.text.push_str(name.unwrap_or_default());
+        self.named = name.is_some();
+    }
+
+    fn get(&self) -> Option<&str> {
+        self.named.then_some(self.text.as_str())
+    }
 }
 
 /// What `blocksim check` and a run's summary show of a compiled system
