@@ -49,7 +49,7 @@ mod tests {
 
     /// Every block type that builds from its defaults alone and declares that its outputs
     /// and derivatives do not read the time (`Block::reads_time`) gives the same ones, bit
-    /// for bit, at other times with the same states and inputs (tests/reads_time.rs checks
+    /// for bit, at other times with the same states and inputs (tests/declarations.rs checks
     /// the types of the shipped models along their runs; this reaches the others).
     #[test]
     fn blocks_declared_not_to_read_the_time_do_not() {

@@ -545,7 +545,7 @@ pub trait Block: Send + dyn_clone::DynClone {
     /// the index of that state among the block's. Read once, when the system is
     /// compiled. The engine then copies the states into the output slots itself, without
     /// calling [`Block::outputs`] or gathering inputs (a block of this kind costs a few
-    /// instructions per evaluation instead of a dispatch); tests/state_outputs.rs checks
+    /// instructions per evaluation instead of a dispatch); tests/declarations.rs checks
     /// every shipped model's declarations against `outputs`. `None`, the default, is
     /// always right. A block with a sample time or staged ports is evaluated as declared
     /// whatever this says.
