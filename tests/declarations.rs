@@ -13,19 +13,39 @@
 
 mod common;
 
-use blocksim_engine::{RunControl, Simulation, Sink};
+use blocksim_engine::{RunControl, Simulation, Sink, System};
 
-#[test]
-fn blocks_declared_not_to_read_the_time_do_not_along_every_shipped_model() {
+/// What a run that fails part way does to the walk.
+#[derive(Clone, Copy, PartialEq)]
+enum Faults {
+    /// Every model loads and runs to its end: a failure fails the test.
+    Fail,
+    /// A model that does not load is left out, one whose run fails (a fault model) is
+    /// checked up to there.
+    StopThere,
+}
+
+/// A check at one point of a run: the model's path, its system there, the time, the states.
+type Check<'a> = dyn FnMut(&str, &System, f64, &[f64]) + 'a;
+
+/// Every runnable model under `dirs`, run through 13 points of its span (the US06 cycle's
+/// first minute: a launch and shifts, in a tenth of the run), `check(model, system, t, x)`
+/// at each.
+fn at_points_along_every_run(dirs: &[&str], faults: Faults, check: &mut Check) {
     let lib = blocksim_blocks::library();
     let mut models = Vec::new();
-    common::runnable_models(&common::model_path("models"), &mut models);
+    for dir in dirs {
+        common::runnable_models(&common::model_path(dir), &mut models);
+    }
     assert!(models.len() >= 30, "{models:?}");
     for path in &models {
-        let model = path.strip_prefix(common::repo_root()).unwrap().display();
-        let mut sim = Simulation::from_path(path, &[], &lib).unwrap_or_else(|e| panic!("{model}: {}", e.render()));
+        let model = path.strip_prefix(common::repo_root()).unwrap().display().to_string();
+        let mut sim = match Simulation::from_path(path, &[], &lib) {
+            Ok(sim) => sim,
+            Err(_) if faults == Faults::StopThere => continue,
+            Err(e) => panic!("{model}: {}", e.render()),
+        };
         let (start, stop) = (sim.spec().start_time_s, sim.spec().stop_time_s);
-        // The US06 cycle's first minute: a launch and shifts, in a tenth of the run.
         let stop = stop.min(start + 60.0);
         let mut sinks: [&mut dyn Sink; 0] = [];
         let mut run = sim.start(&mut sinks, RunControl::default());
@@ -33,51 +53,37 @@ fn blocks_declared_not_to_read_the_time_do_not_along_every_shipped_model() {
         for k in 0..=12 {
             let t = start + (stop - start) * k as f64 / 12.0;
             run.advance_to(t);
+            if run.error().is_some() && faults == Faults::StopThere {
+                break;
+            }
             assert!(run.error().is_none(), "{model}: {:?}", run.error());
             let (t, x) = (run.time(), run.states().to_vec());
-            for later in [t + 0.37, t + 1e4] {
-                let found = run.system().undeclared_time_readers(t, &x, later);
-                assert!(found.is_empty(), "{model} at {t} s: these blocks read the time: {found:?}");
-            }
+            check(&model, run.system(), t, &x);
             checked += 1;
         }
-        assert_eq!(checked, 13);
+        assert!(checked == 13 || faults == Faults::StopThere, "{model}: {checked} points");
     }
 }
 
 #[test]
+fn blocks_declared_not_to_read_the_time_do_not_along_every_shipped_model() {
+    at_points_along_every_run(&["models"], Faults::Fail, &mut |model, system, t, x| {
+        for later in [t + 0.37, t + 1e4] {
+            let found = system.undeclared_time_readers(t, x, later);
+            assert!(found.is_empty(), "{model} at {t} s: these blocks read the time: {found:?}");
+        }
+    });
+}
+
+#[test]
 fn blocks_declaring_their_outputs_to_be_their_states_give_them_along_every_shipped_model() {
-    let lib = blocksim_blocks::library();
-    let mut models = Vec::new();
-    common::runnable_models(&common::model_path("models"), &mut models);
-    common::runnable_models(&common::model_path("tests/models"), &mut models);
-    assert!(models.len() >= 30, "{models:?}");
     let mut declaring = std::collections::BTreeSet::new();
-    for path in &models {
-        let model = path.strip_prefix(common::repo_root()).unwrap().display();
-        let Ok(mut sim) = Simulation::from_path(path, &[], &lib) else { continue };
-        let (start, stop) = (sim.spec().start_time_s, sim.spec().stop_time_s);
-        // The US06 cycle's first minute: a launch and shifts, in a tenth of the run.
-        let stop = stop.min(start + 60.0);
-        let mut sinks: [&mut dyn Sink; 0] = [];
-        let mut run = sim.start(&mut sinks, RunControl::default());
-        for k in 0..=12 {
-            let t = start + (stop - start) * k as f64 / 12.0;
-            run.advance_to(t);
-            if run.error().is_some() {
-                // A fault model: what it computed up to here was checked.
-                break;
-            }
-            let (t, x) = (run.time(), run.states().to_vec());
-            let wrong = run.system().undeclared_state_outputs(t, &x);
-            assert!(wrong.is_empty(), "{model} at {t} s: these blocks' outputs are not their states: {wrong:?}");
-        }
-        for info in run.system().blocks_info() {
-            if info.state_outputs.is_some() {
-                declaring.insert(info.type_name.clone());
-            }
-        }
-    }
+    at_points_along_every_run(&["models", "tests/models"], Faults::StopThere, &mut |model, system, t, x| {
+        let wrong = system.undeclared_state_outputs(t, x);
+        assert!(wrong.is_empty(), "{model} at {t} s: these blocks' outputs are not their states: {wrong:?}");
+        declaring
+            .extend(system.blocks_info().iter().filter(|b| b.state_outputs.is_some()).map(|b| b.type_name.clone()));
+    });
     // Each declaring block type was checked somewhere.
     for ty in ["integrator", "hydraulic_volume", "piston", "equations"] {
         assert!(declaring.contains(ty), "no shipped model has a `{ty}` that declares its outputs: {declaring:?}");

@@ -897,6 +897,12 @@ impl System {
         self.non_finite_output(t, x)
     }
 
+    /// Block `info`'s inputs as the signal buffer holds them (a copy, for the tests of the
+    /// declarations below).
+    fn held_inputs(&self, info: &BlockInfo) -> Vec<f64> {
+        self.input_slots[info.inputs.clone()].iter().map(|&slot| self.signals[slot]).collect()
+    }
+
     /// The blocks that declare their outputs to be their states
     /// ([`Block::outputs_are_states`]) whose [`Block::outputs`] at (t, x), with the inputs
     /// the signal buffer holds, are not those states bit for bit (or whose declaration
@@ -906,7 +912,7 @@ impl System {
         let mut found = Vec::new();
         for (b, info) in self.info.iter().enumerate() {
             let Some(declared) = &info.state_outputs else { continue };
-            let u: Vec<f64> = self.input_slots[info.inputs.clone()].iter().map(|&slot| self.signals[slot]).collect();
+            let u = self.held_inputs(info);
             let states = &x[info.states.clone()];
             let mut y = vec![0.0; info.outputs.len()];
             self.blocks[b].outputs(&Ctx { t, x: states, u: &u }, &mut y);
@@ -926,7 +932,7 @@ impl System {
         let bits = |v: &[f64]| v.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
         let mut found = Vec::new();
         for (b, info) in self.info.iter().enumerate().filter(|(_, info)| !info.reads_time) {
-            let u: Vec<f64> = self.input_slots[info.inputs.clone()].iter().map(|&slot| self.signals[slot]).collect();
+            let u = self.held_inputs(info);
             let at = |t: f64| {
                 let ctx = Ctx { t, x: &x[info.states.clone()], u: &u };
                 let (mut y, mut dx) = (vec![0.0; info.outputs.len()], vec![0.0; info.states.len()]);
