@@ -535,7 +535,10 @@ pub trait Block: Send + dyn_clone::DynClone {
     /// outputs of that stage and lower must be right, later ones are evaluated again
     /// before they are read ([`ALL_STAGES`]: all outputs). A block whose later stages cost
     /// more than its first (the rotational network: its speeds are states, its torques a
-    /// solve) skips them; the default evaluates all.
+    /// solve) skips them; the default evaluates all. A call for a later stage finds in
+    /// `y` what the calls for the earlier ones wrote, at the same point (states, mode)
+    /// and with the same inputs of those stages, so it need only write what its own
+    /// stage's inputs change (a locked clutch's torque, the lock-up row's).
     fn outputs_of_stage(&self, ctx: &Ctx, _stage: u8, y: &mut [f64]) {
         self.outputs(ctx, y);
     }

@@ -155,7 +155,7 @@ pub const SPEC: BlockSpec = BlockSpec {
     inputs: &[PortDecl::input("normal_force", "clamping force F").dim(Dim::FORCE).feedthrough()],
     outputs: &[
         PortDecl::output("slip_speed", "w_a - w_b").dim(Dim::ANGULAR_SPEED),
-        PortDecl::output("torque", "torque transmitted from flange_a to flange_b").dim(Dim::TORQUE).stage(1),
+        PortDecl::output("torque", "torque transmitted from flange_a to flange_b").dim(Dim::TORQUE).stage(TORQUE_STAGE),
         PortDecl::output("mode", "0 open, 1 slipping, 2 locked").unit(SignalUnit::NUMBER),
         PortDecl::output("power_loss", "friction power T |w_rel|").dim(Dim::POWER),
         PortDecl::output("capacity", "static capacity T_s").dim(Dim::TORQUE),
@@ -251,6 +251,9 @@ const PISTON_PRESSURE: Input = Input::named(&WET_SPEC, "piston_pressure");
 const TEMPERATURE: Input = Input::named(&WET_SPEC, "temperature");
 const SLIP_SPEED: Output = Output::named(&SPEC, "slip_speed");
 const TORQUE: Output = Output::named(&SPEC, "torque");
+/// `torque`'s port stage: locked, it is the lock-up row's torque, which the rotational
+/// network solves for after reading the flanges' torques (stage 0).
+const TORQUE_STAGE: u8 = 1;
 const MODE: Output = Output::named(&SPEC, "mode");
 const POWER_LOSS: Output = Output::named(&SPEC, "power_loss");
 const CAPACITY: Output = Output::named(&SPEC, "capacity");
@@ -690,6 +693,22 @@ impl Block for DryClutch {
         self.sides.lock_up.set_state(y, state);
     }
 
+    /// Evaluated again at its final stage (`torque`'s) only because the lock-up row's
+    /// torque, a later input than the rest, has been solved for: the outputs that read it
+    /// are the locked clutch's torque, and its capacity (a band's depends on the sense of
+    /// the holding torque). The stage-0 call left the others right, from inputs that have
+    /// not moved since, so they are not computed again.
+    fn outputs_of_stage(&self, ctx: &Ctx, stage: u8, y: &mut [f64]) {
+        if stage != TORQUE_STAGE {
+            return self.outputs(ctx, y);
+        }
+        if self.mode == Mode::Locked {
+            let lambda = self.lambda(ctx.u);
+            y[TORQUE] = lambda;
+            y[CAPACITY] = self.static_capacity(self.actuation.force(ctx.u).max(0.0), sign_of(lambda), ctx.u);
+        }
+    }
+
     fn zero_crossings(&self, ctx: &Ctx, z: &mut [f64]) {
         let force = self.actuation.force(ctx.u);
         // Functions that do not apply in the current mode are held at a constant, so that
@@ -835,6 +854,59 @@ mod tests {
                 assert_mode_dependencies_hold(block.as_ref(), spec, &[], &u);
             }
             assert!(modes.len() >= 3, "{}: modes reached: {modes:?}", spec.type_name);
+        }
+    }
+
+    /// The final-stage call (after the lock-up row's torque is solved for) leaves every
+    /// output as a full evaluation with that torque gives, bit for bit, in every mode of
+    /// every variant: the band's capacity reads the torque's sense.
+    #[test]
+    fn the_final_stage_gives_what_a_full_evaluation_gives() {
+        let band = "mu_k = 0.3\nmu_s = 0.35\nR = \"0.1 m\"\nwrap_angle = \"270 deg\"";
+        let disc = "mu_k = 0.3\nmu_s = 0.35\nR = \"0.1 m\"";
+        for (ty, spec, params, sides) in [
+            (&TYPE, &SPEC, disc, CLUTCH_SIDES),
+            (&BRAKE_TYPE, &BRAKE_SPEC, disc, BRAKE_SIDES),
+            (&BAND_TYPE, &BAND_SPEC, band, BAND_SIDES),
+        ] {
+            let mut block = build_block(ty, params).unwrap_or_else(|e| panic!("{}", e.message));
+            let slots = spec.slots();
+            let mut modes = std::collections::BTreeSet::new();
+            for (force, slip) in [(0.0, 10.0), (3e3, 10.0), (3e3, -10.0), (3e3, 0.0)] {
+                let mut u = vec![0.0; slots.inputs];
+                u[NORMAL_FORCE] = force;
+                match sides.b {
+                    Some(b) => {
+                        u[sides.a.speed()] = 100.0;
+                        u[b.speed()] = 100.0 - slip;
+                    }
+                    None => u[sides.a.speed()] = slip,
+                }
+                u[sides.lock_up.torque()] = 2.5;
+                let mut messages = Vec::new();
+                block.on_event(&mut EventCtx::new(0.0, EventCause::ModeCheck, &mut [], &u, &mut messages));
+                modes.insert(block.mode_name().unwrap().into_owned());
+                // The row's torque moves between the two stages, to either sense.
+                for solved in [40.0, -40.0, 0.0] {
+                    let mut staged = vec![0.0; slots.outputs];
+                    block.outputs_of_stage(&Ctx { t: 0.0, x: &[], u: &u }, 0, &mut staged);
+                    let mut later = u.clone();
+                    later[sides.lock_up.torque()] = solved;
+                    let ctx = Ctx { t: 0.0, x: &[], u: &later };
+                    block.outputs_of_stage(&ctx, TORQUE_STAGE, &mut staged);
+                    let mut full = vec![0.0; slots.outputs];
+                    block.outputs(&ctx, &mut full);
+                    let bits = |y: &[f64]| y.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                    assert_eq!(
+                        bits(&staged),
+                        bits(&full),
+                        "{} {:?}, lock-up torque {solved}",
+                        spec.type_name,
+                        block.mode_name()
+                    );
+                }
+            }
+            assert!(modes.len() >= 3 && modes.contains("locked"), "{}: modes reached: {modes:?}", spec.type_name);
         }
     }
 

@@ -1280,10 +1280,12 @@ impl Block for RotationalNetwork {
     }
 
     /// Stage 0, the angles and speeds, are the states; the coupling torques of stage 1
-    /// are a solve.
+    /// are a solve (the stage-0 call has copied the states).
     fn outputs_of_stage(&self, ctx: &Ctx, stage: u8, y: &mut [f64]) {
         let n = self.shafts.len();
-        y[..2 * n].copy_from_slice(&ctx.x[..2 * n]);
+        if stage != 1 {
+            y[..2 * n].copy_from_slice(&ctx.x[..2 * n]);
+        }
         if stage > 0 {
             self.solve(ctx.u, None, Some(&mut y[2 * n..]));
         }
