@@ -184,6 +184,15 @@ impl LossyMesh {
         self.lossy().then(|| mode_text(self.mode).into())
     }
 
+    /// Its mode's place in [`MODE_TEXTS`]: 0 for an ideal mesh.
+    pub fn mode_number(&self) -> usize {
+        if self.lossy() {
+            mode_number(self.mode)
+        } else {
+            0
+        }
+    }
+
     fn band(&self, lambda: f64) -> StuckBand {
         let forward_loss = (1.0 - self.efficiency_forward) * lambda;
         let backward_loss = (1.0 - 1.0 / self.efficiency_backward) * lambda;
@@ -299,11 +308,27 @@ fn rolling(direction: f64, lambda: f64) -> Mode {
 }
 
 fn mode_text(mode: Mode) -> &'static str {
+    MODE_TEXTS[mode_number(mode)]
+}
+
+/// A mode's place in [`MODE_TEXTS`] (an ideal mesh's, 0, is not among them).
+fn mode_number(mode: Mode) -> usize {
     match mode {
-        Mode::Rolling { direction, forward: true } if direction > 0.0 => "rolling forward, power a -> b",
-        Mode::Rolling { forward: true, .. } => "rolling backward, power a -> b",
-        Mode::Rolling { direction, .. } if direction > 0.0 => "rolling forward, power b -> a",
-        Mode::Rolling { .. } => "rolling backward, power b -> a",
-        Mode::Stuck => "stuck",
+        Mode::Rolling { direction, forward: true } if direction > 0.0 => 1,
+        Mode::Rolling { forward: true, .. } => 2,
+        Mode::Rolling { direction, .. } if direction > 0.0 => 3,
+        Mode::Rolling { .. } => 4,
+        Mode::Stuck => 5,
     }
 }
+
+/// What a mesh's modes are called, by [`LossyMesh::mode_number`]: an ideal mesh (no
+/// modes) first, for blocks that name the modes of several meshes together.
+pub(crate) const MODE_TEXTS: [&str; 6] = [
+    "ideal",
+    "rolling forward, power a -> b",
+    "rolling backward, power a -> b",
+    "rolling forward, power b -> a",
+    "rolling backward, power b -> a",
+    "stuck",
+];

@@ -5,7 +5,7 @@ use std::borrow::Cow;
 
 use blocksim_engine::mechanics::{CouplingDecl, CouplingKind, CouplingState, Mechanics};
 
-use super::lossy_mesh::{LossyMesh, MeshState, CROSSINGS};
+use super::lossy_mesh::{LossyMesh, MeshState, CROSSINGS, MODE_TEXTS};
 use super::planetary::carrier_frame_losses;
 use super::{flange_with_inertia, member_inertia};
 use blocksim_engine::ports::{Coupling, CouplingSpec, Flange, FlangeSpec, Output, PortDecl, ZeroCrossing};
@@ -177,6 +177,10 @@ impl Train {
 struct Ravigneaux {
     mechanics: Mechanics,
     trains: [Train; 2],
+    /// The set's mode names, by its trains' [`LossyMesh::mode_number`]s (small sun's
+    /// times [`MODE_TEXTS`]' length plus large sun's), made once so that naming the mode
+    /// at every event check allocates nothing.
+    mode_names: Vec<String>,
 }
 
 fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
@@ -220,7 +224,11 @@ fn build(ctx: &BuildCtx) -> Result<Box<dyn Block>, ModelError> {
         couplings: vec![short_mesh, long_mesh, short_stuck, long_stuck],
         same_shaft: Vec::new(),
     };
-    Ok(Box::new(Ravigneaux { mechanics, trains: [short, long] }))
+    let mode_names = MODE_TEXTS
+        .iter()
+        .flat_map(|small| MODE_TEXTS.iter().map(move |large| format!("small sun {small}, large sun {large}")))
+        .collect();
+    Ok(Box::new(Ravigneaux { mechanics, trains: [short, long], mode_names }))
 }
 
 impl Ravigneaux {
@@ -232,12 +240,9 @@ impl Ravigneaux {
 impl Block for Ravigneaux {
     fn mode_name(&self) -> Option<Cow<'_, str>> {
         let [short, long] = &self.trains;
-        match (short.mesh.mode_name(), long.mesh.mode_name()) {
-            (None, None) => None,
-            (s, l) => Some(
-                format!("small sun {}, large sun {}", s.as_deref().unwrap_or("ideal"), l.as_deref().unwrap_or("ideal"))
-                    .into(),
-            ),
+        match (short.mesh.mode_number(), long.mesh.mode_number()) {
+            (0, 0) => None,
+            (small, large) => Some(self.mode_names[small * MODE_TEXTS.len() + large].as_str().into()),
         }
     }
 
@@ -321,7 +326,13 @@ mod tests {
     /// `losses` (efficiencies), the large sun held, a 2 kg m^2 load on the ring, the
     /// carrier free and massless.
     fn small_sun_in_large_sun_held(losses: &str) -> blocksim_engine::MemorySink {
-        let (mem, _) = run(&format!(
+        small_sun_in_large_sun_held_with_events(losses).0
+    }
+
+    fn small_sun_in_large_sun_held_with_events(
+        losses: &str,
+    ) -> (blocksim_engine::MemorySink, Vec<blocksim_engine::EventRecord>) {
+        run(&format!(
             r#"
             [simulation]
             stop_time = "1 s"
@@ -348,8 +359,35 @@ mod tests {
             c = ["torque.out -> drive.tau", "drive.flange -- set.sun_small", "set.sun_large -- ground.flange",
                  "set.ring -- out.flange"]
             "#
-        ));
-        mem
+        ))
+    }
+
+    /// The set's mode names both trains' modes, an ideal train's as "ideal": at rest at
+    /// the start the small sun's train sticks, then breaks away forward under the drive.
+    #[test]
+    fn modes_are_named_by_both_trains() {
+        let (_, events) = small_sun_in_large_sun_held_with_events("efficiency_small = 0.9");
+        let modes: Vec<(Option<&str>, Option<&str>)> = events
+            .iter()
+            .filter(|e| e.block == "set")
+            .map(|e| (e.mode_before.as_deref(), e.mode_after.as_deref()))
+            .collect();
+        assert!(!modes.is_empty(), "the set changes mode");
+        for (before, after) in &modes {
+            for name in [before, after] {
+                let name = name.expect("a lossy set has modes");
+                assert!(name.starts_with("small sun ") && name.ends_with(", large sun ideal"), "{name}");
+            }
+        }
+        let (rolling, stuck) = (
+            Some("small sun rolling forward, power a -> b, large sun ideal"),
+            Some("small sun stuck, large sun ideal"),
+        );
+        assert_eq!(modes, [(rolling, stuck), (stuck, rolling)]);
+        let (_, both) = small_sun_in_large_sun_held_with_events("efficiency_small = 0.9\nefficiency_large = 0.95");
+        let named: Vec<&str> =
+            both.iter().filter(|e| e.block == "set").filter_map(|e| e.mode_after.as_deref()).collect();
+        assert!(!named.is_empty() && named.iter().all(|n| !n.contains("ideal")), "{named:?}");
     }
 
     #[test]
