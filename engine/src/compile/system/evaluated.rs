@@ -22,6 +22,7 @@
 //! loop with a changed block or input is solved again from its current guesses, as a full
 //! evaluation would.
 
+use super::plan::UnitsOf;
 use super::System;
 use crate::block::Ctx;
 
@@ -66,6 +67,10 @@ pub(super) struct Evaluated {
     /// ([`crate::Block::reads_time`]), if few enough that a point at a new time is worth
     /// evaluating incrementally; `None`: a new time is evaluated in full.
     time_readers: Option<Vec<usize>>,
+    /// The places a right-hand side leaves out ([`super::plan::Plan::rhs_needs`]) hold
+    /// the outputs of other points: the last evaluation at this point was a right-hand
+    /// side's.
+    skipped: bool,
 }
 
 /// Where [`Evaluated::dx`] was computed.
@@ -139,6 +144,7 @@ impl Evaluated {
                 let readers: Vec<usize> = (0..n_blocks).filter(|&b| reads_time[b]).collect();
                 (readers.len() as f64 <= MAX_TIME_READERS_FRACTION * n_blocks as f64).then_some(readers)
             },
+            skipped: false,
         }
     }
 
@@ -232,6 +238,18 @@ impl Evaluated {
         self.feedthrough_moved.copy_from_slice(&other.feedthrough_moved);
         self.dx.copy_from_slice(&other.dx);
         self.dx_at = other.dx_at;
+        self.skipped = other.skipped;
+    }
+
+    /// Whether the places a right-hand side leaves out hold other points' outputs.
+    pub(super) fn skipped(&self) -> bool {
+        self.skipped
+    }
+
+    /// After an evaluation at the point held: whether it left out the places a
+    /// right-hand side does not need.
+    pub(super) fn set_skipped(&mut self, skipped: bool) {
+        self.skipped = skipped;
     }
 
     /// Block `b` changed (mode, discrete state): its outputs may differ from those held.
@@ -358,33 +376,51 @@ impl System {
 
     /// The outputs at (t, x) when the buffer holds them but for the blocks that changed
     /// (module doc): those blocks, and every block an input of which changes in the pass,
-    /// in evaluation order; a loop containing one is solved again.
-    pub(super) fn outputs_incremental(&mut self, t: f64, x: &[f64]) {
+    /// in evaluation order; a loop containing one is solved again. `skip`: only the places
+    /// a right-hand side needs ([`super::plan::Plan::rhs_needs`]; they read no others).
+    /// Otherwise, if the others hold other points' outputs (a right-hand side's pass left
+    /// them out), each of those is evaluated.
+    pub(super) fn outputs_incremental(&mut self, t: f64, x: &[f64], skip: bool) {
         self.evaluated.begin_pass();
-        let mut k = 0;
-        while k < self.plan.order.len() {
-            if let Some(l) = self.plan.loop_at[k] {
-                let range = self.loops[l].range.clone();
-                if range.clone().any(|p| self.stale(self.plan.order[p])) {
-                    self.solve_loop(l, t, x);
-                    // Whatever the loop's blocks output may have moved, and the guesses
-                    // its torn inputs read (derivatives read them too).
-                    for p in range.clone() {
-                        for slot in self.info[self.plan.order[p]].outputs.clone() {
-                            self.evaluated.moved(slot);
-                        }
-                    }
-                    for k in 0..self.loops[l].torn.len() {
-                        self.evaluated.moved(self.loops[l].torn[k].guess_slot);
-                    }
-                }
-                k = range.end;
-            } else {
-                if self.stale(self.plan.order[k]) {
-                    self.reevaluate_place(k, t, x, false);
-                }
-                k += 1;
+        if skip {
+            for u in self.plan.units.range(UnitsOf::Rhs) {
+                self.revisit(self.plan.units.list[u], t, x, false);
             }
+        } else if self.evaluated.skipped() {
+            for u in self.plan.units.range(UnitsOf::All) {
+                let k = self.plan.units.list[u];
+                self.revisit(k, t, x, !self.plan.rhs_needs[k]);
+            }
+        } else {
+            let mut k = 0;
+            while k < self.plan.order.len() {
+                self.revisit(k, t, x, false);
+                k = self.plan.loop_at[k].map_or(k + 1, |l| self.loops[l].range.end);
+            }
+        }
+    }
+
+    /// In an incremental pass, the unit at place `k` (a place, or an algebraic loop's
+    /// first) evaluated again if it is stale, or `anyway`.
+    #[inline(always)]
+    fn revisit(&mut self, k: usize, t: f64, x: &[f64], anyway: bool) {
+        if let Some(l) = self.plan.loop_at[k] {
+            let range = self.loops[l].range.clone();
+            if anyway || range.clone().any(|p| self.stale(self.plan.order[p])) {
+                self.solve_loop(l, t, x);
+                // Whatever the loop's blocks output may have moved, and the guesses
+                // its torn inputs read (derivatives read them too).
+                for p in range.clone() {
+                    for slot in self.info[self.plan.order[p]].outputs.clone() {
+                        self.evaluated.moved(slot);
+                    }
+                }
+                for k in 0..self.loops[l].torn.len() {
+                    self.evaluated.moved(self.loops[l].torn[k].guess_slot);
+                }
+            }
+        } else if anyway || self.stale(self.plan.order[k]) {
+            self.reevaluate_place(k, t, x, false);
         }
     }
 
@@ -455,7 +491,7 @@ mod tests {
 
     use std::cell::RefCell;
 
-    use super::super::{ModeChange, System};
+    use super::super::{ModeChange, RhsFailure, System};
     use crate::block::{Block, BlockSpec, Ctx, EventCause, EventCtx, SampleTime};
     use crate::build::{BlockType, BuildCtx};
     use crate::model::ModelBuilder;
@@ -886,6 +922,67 @@ mod tests {
         take();
         sys.eval_outputs(0.6, &x);
         assert!(take()[..7].iter().all(|&n| n >= 1));
+    }
+
+    /// Block ids: lag 0 (its own input), g1 1 reading it, g2 2 reading g1; only the sinks
+    /// read g1 and g2, and g2 is `c` off (a non-finite `c` makes its output one).
+    fn logged_system(c: f64) -> System {
+        let mut m = ModelBuilder::new("logged");
+        m.block("lag", "lag").param("id", 0).param("tau", 0.4).param("invariant", 1);
+        m.block("g1", "affine2").param("id", 1).param("a", 2.0).param("b", 1.0).param("c", 0.1);
+        m.block("g2", "affine2").param("id", 2).param("a", -1.0).param("b", 0.5).param("c", c);
+        m.connect("lag.y", "lag.u").connect("lag.y", "g1.u1").connect("lag.y", "g1.u2");
+        m.connect("g1.y", "g2.u1").connect("lag.y", "g2.u2");
+        crate::compile::compile(&m.build(), &library()).unwrap_or_else(|e| panic!("{}", e.render()))
+    }
+
+    #[test]
+    fn a_right_hand_side_leaves_out_what_only_the_sinks_read() {
+        use blocksim_solvers::OdeSystem;
+        let mut sys = logged_system(0.3);
+        let left_out = sys.plan.units.of(super::UnitsOf::LeftOut);
+        let left_out: Vec<&str> = left_out.iter().map(|&k| sys.info[sys.plan.order[k]].name.as_str()).collect();
+        assert_eq!(left_out, ["g1", "g2"]);
+        let bits = |v: &[f64]| v.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        let reference = sys.clone();
+        let x = vec![0.8];
+        let (mut dx, mut dx_full) = (vec![0.0], vec![0.0]);
+        take();
+        sys.rhs(0.5, &x, &mut dx).unwrap();
+        assert_eq!(&take()[..3], &[1, 0, 0], "the lag only");
+        let mut full = reference.clone();
+        full.eval_outputs(0.5, &x);
+        full.rhs(0.5, &x, &mut dx_full).unwrap();
+        take();
+        assert_eq!(bits(&dx), bits(&dx_full));
+        // Asked for the whole buffer there: the two left out, in order, and nothing more.
+        sys.eval_outputs(0.5, &x);
+        assert_eq!(&take()[..3], &[0, 1, 1]);
+        assert_eq!(bits(&sys.signals), bits(&full.signals));
+        sys.eval_outputs(0.5, &x);
+        sys.rhs(0.5, &x, &mut dx).unwrap();
+        assert_eq!(&take()[..3], &[0, 0, 0], "the point held");
+        // A moved state: again the lag only, then the rest when asked for.
+        let moved = vec![0.9];
+        sys.rhs(0.5, &moved, &mut dx).unwrap();
+        assert_eq!(&take()[..3], &[1, 0, 0]);
+        sys.eval_outputs(0.5, &moved);
+        assert_eq!(&take()[..3], &[0, 1, 1]);
+        full.eval_outputs(0.5, &moved);
+        assert_eq!(bits(&sys.signals), bits(&full.signals));
+    }
+
+    #[test]
+    fn a_non_finite_output_left_out_of_right_hand_sides_is_reported_where_the_loop_reads_it() {
+        use blocksim_solvers::OdeSystem;
+        let mut sys = logged_system(f64::INFINITY);
+        let x = vec![0.8];
+        let mut dx = vec![0.0];
+        sys.rhs(0.5, &x, &mut dx).expect("the derivatives read no infinite output");
+        sys.eval_outputs(0.5, &x);
+        let failure = sys.unseen_output_failure(0.5, &x).expect("g2's output is infinite");
+        assert!(matches!(&failure, RhsFailure::NonFiniteOutput { block, .. } if block == "g2"), "{failure:?}");
+        assert!(sys.outputs_unseen_by_rhs(0.5, &x).is_some());
     }
 
     #[test]

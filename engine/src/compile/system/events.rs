@@ -58,7 +58,7 @@ impl System {
     /// At a sample hit of the blocks in `hits` (in evaluation order): latch their outputs
     /// in one ordered pass over all blocks, then advance their discrete states.
     pub fn sample_hit(&mut self, t: f64, x: &[f64], hits: &[bool]) {
-        if self.holds_all(t, x) && !self.dae.eliminate {
+        if self.holds_all(t, x) && !self.dae.eliminate && !self.evaluated.skipped() {
             self.sample_pass_incremental(t, x, hits);
         } else {
             self.sample_pass(t, x, hits);

@@ -21,7 +21,7 @@ use evaluated::{Evaluated, Holds, SavedEvaluation};
 use jacobian::{AnalyticJacobian, ModePattern, ANALYTIC_JACOBIAN_MAX_ENTRIES};
 pub use linear::{ConstraintRow, NetworkLayout, Perturbation, Probe, RowTerm, ShaftLayout, ShaftStates};
 use newton::Newton;
-use plan::Plan;
+use plan::{Plan, UnitsOf};
 
 /// Where one block's pieces live in the flat buffers.
 #[derive(Debug, Clone)]
@@ -672,27 +672,50 @@ impl System {
     /// With algebraic variables eliminated (explicit solvers), they are first solved for
     /// from the differential states of `x`.
     pub fn eval_outputs(&mut self, t: f64, x: &[f64]) {
+        self.evaluate_outputs(t, x, false);
+    }
+
+    /// The outputs a right-hand side's derivatives read at (t, x), those of the places
+    /// [`plan::Plan::rhs_needs`] marks; the others are evaluated when the whole buffer is
+    /// next asked for ([`System::eval_outputs`]).
+    fn eval_rhs_outputs(&mut self, t: f64, x: &[f64]) {
+        self.evaluate_outputs(t, x, true);
+    }
+
+    fn evaluate_outputs(&mut self, t: f64, x: &[f64], for_rhs: bool) {
+        // Eliminated algebraic variables are solved for over all outputs.
+        let skip = for_rhs && !self.plan.units.of(UnitsOf::LeftOut).is_empty() && !self.dae.eliminate;
         let incremental = match self.evaluated.prepare(t, x) {
-            Holds::All => return,
-            // Eliminated algebraic variables are solved for over all outputs.
+            Holds::All => {
+                if !skip && self.evaluated.skipped() {
+                    self.evaluate_units(UnitsOf::LeftOut, t, x);
+                    self.evaluated.set_skipped(false);
+                    if self.loop_failure.is_some() {
+                        self.evaluated.forget();
+                    }
+                }
+                return;
+            }
             Holds::AllButChanged if !self.dae.eliminate => {
-                self.outputs_incremental(t, x);
+                self.outputs_incremental(t, x, skip);
                 true
             }
             _ => {
-                self.outputs_full(t, x);
+                self.outputs_full(t, x, skip);
                 false
             }
         };
         // A failed loop is tried again at the next evaluation, as before.
         if self.loop_failure.is_none() {
             self.evaluated.set(t, x, incremental);
+            self.evaluated.set_skipped(skip);
         } else {
             self.evaluated.forget();
         }
     }
 
-    fn outputs_full(&mut self, t: f64, x: &[f64]) {
+    /// `skip`: only the places a right-hand side needs.
+    fn outputs_full(&mut self, t: f64, x: &[f64], skip: bool) {
         if self.dae.eliminate {
             let mut full = std::mem::take(&mut self.dae.x_full);
             full.copy_from_slice(x);
@@ -705,10 +728,10 @@ impl System {
             for (k, &i) in self.dae.indices.iter().enumerate() {
                 self.dae.last[k] = full[i];
             }
-            self.outputs_raw(t, &full);
+            self.outputs_raw(t, &full, UnitsOf::All);
             self.dae.x_full = full;
         } else {
-            self.outputs_raw(t, x);
+            self.outputs_raw(t, x, if skip { UnitsOf::Rhs } else { UnitsOf::All });
         }
     }
 
@@ -718,16 +741,21 @@ impl System {
         self.evaluated.forget();
     }
 
-    fn outputs_raw(&mut self, t: f64, x: &[f64]) {
+    /// The outputs at (t, x) of the units `which` ([`plan::Plan::units`]), the buffer
+    /// holding nothing known before.
+    fn outputs_raw(&mut self, t: f64, x: &[f64], which: UnitsOf) {
         self.evaluated.forget();
-        let mut k = 0;
-        while k < self.plan.order.len() {
-            if let Some(l) = self.plan.loop_at[k] {
-                self.solve_loop(l, t, x);
-                k = self.loops[l].range.end;
-            } else {
-                self.eval_place(k, t, x);
-                k += 1;
+        self.evaluate_units(which, t, x);
+    }
+
+    /// Evaluate the units `which` of [`plan::Plan::units`], in order: a place, or an
+    /// algebraic loop solved.
+    fn evaluate_units(&mut self, which: UnitsOf, t: f64, x: &[f64]) {
+        for u in self.plan.units.range(which) {
+            let k = self.plan.units.list[u];
+            match self.plan.loop_at[k] {
+                Some(l) => self.solve_loop(l, t, x),
+                None => self.eval_place(k, t, x),
             }
         }
     }
@@ -864,28 +892,34 @@ impl System {
         })
     }
 
-    /// When no right-hand side evaluates the outputs
-    /// ([`plan::Gathers::derivatives_read_outputs`]: derivatives read none), the outputs at
-    /// (t, x), and why they could not be computed if they could not
-    /// ([`System::unseen_output_failure`]). Otherwise nothing: a right-hand side evaluates
-    /// and checks them.
+    /// When a right-hand side does not evaluate every output
+    /// ([`plan::Gathers::derivatives_read_outputs`]: derivatives read none;
+    /// [`plan::Plan::rhs_needs`]: they read only some), the outputs at (t, x), and why they
+    /// could not be computed if they could not ([`System::unseen_output_failure`]).
+    /// Otherwise nothing: a right-hand side evaluates and checks them.
     pub(crate) fn outputs_unseen_by_rhs(&mut self, t: f64, x: &[f64]) -> Option<RhsFailure> {
-        if self.plan.gathers.derivatives_read_outputs {
+        if self.rhs_sees_every_output() {
             return None;
         }
         self.eval_outputs(t, x);
         self.output_failure(t, x)
     }
 
-    /// When no right-hand side evaluates the outputs, why those just evaluated at (t, x)
-    /// could not be computed, if they could not: an algebraic loop not solved, or a
-    /// non-finite value. For the run loop, which evaluates them for its sinks and zero
+    /// When a right-hand side does not evaluate every output, why those just evaluated at
+    /// (t, x) could not be computed, if they could not: an algebraic loop not solved, or
+    /// a non-finite value. For the run loop, which evaluates them for its sinks and zero
     /// crossings anyway. Otherwise nothing: a right-hand side checks them.
     pub(crate) fn unseen_output_failure(&mut self, t: f64, x: &[f64]) -> Option<RhsFailure> {
-        if self.plan.gathers.derivatives_read_outputs {
+        if self.rhs_sees_every_output() {
             return None;
         }
         self.output_failure(t, x)
+    }
+
+    /// Whether a right-hand side evaluates, and so checks, every output.
+    fn rhs_sees_every_output(&self) -> bool {
+        self.plan.gathers.derivatives_read_outputs
+            && (self.plan.units.of(UnitsOf::LeftOut).is_empty() || self.dae.eliminate)
     }
 
     /// Why the outputs just evaluated at (t, x) could not be computed, if they could not:
@@ -1021,7 +1055,7 @@ impl OdeSystem for System {
             // what it knows of the derivatives there (which gather all their inputs).
             self.derivatives_raw(t, x, dx);
         } else {
-            self.eval_outputs(t, x);
+            self.eval_rhs_outputs(t, x);
             if let Some(failure) = self.output_failure(t, x) {
                 return Err(self.failed(failure));
             }

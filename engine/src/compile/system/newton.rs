@@ -164,7 +164,7 @@ impl AlgebraicProblem for AlgebraicStates<'_> {
         self.x[self.system.dae.indices[k]] = value;
     }
     fn residuals(&mut self, r: &mut [f64]) {
-        self.system.outputs_raw(self.t, self.x);
+        self.system.outputs_raw(self.t, self.x, super::UnitsOf::All);
         self.system.derivatives_raw(self.t, self.x, self.dx);
         for (k, &i) in self.system.dae.indices.iter().enumerate() {
             r[k] = self.dx[i];

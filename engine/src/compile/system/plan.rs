@@ -33,6 +33,58 @@ pub(crate) struct Plan {
     pub(crate) gathers: Gathers,
     /// Per position in `order`, what its evaluation reads.
     pub(crate) places: Places,
+    /// Per position in `order`: whether a right-hand side evaluates it ([`rhs_needs`]).
+    pub(crate) rhs_needs: Vec<bool>,
+    /// The units of evaluation in order, each a position: a block's place, or the first
+    /// of an algebraic loop's (solved whole). All of them, those a right-hand side
+    /// evaluates, and those it leaves out.
+    pub(crate) units: Units,
+}
+
+/// [`Plan::units`]: the three lists one after the other in `list`, as `at[which]` says.
+#[derive(Clone, Default)]
+pub(crate) struct Units {
+    pub(crate) list: Vec<usize>,
+    at: [Range<usize>; 3],
+}
+
+/// Which of [`Plan::units`] an evaluation covers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum UnitsOf {
+    All,
+    /// Those a right-hand side evaluates.
+    Rhs,
+    /// Those it leaves out.
+    LeftOut,
+}
+
+impl Units {
+    /// The units of evaluation of `order` (with its `loops`), those `needs` marks apart.
+    fn new(order: &[usize], loop_at: &[Option<usize>], loops: &[LoopInfo], needs: &[bool]) -> Self {
+        let mut all = Vec::new();
+        let mut k = 0;
+        while k < order.len() {
+            all.push(k);
+            k = match loop_at[k] {
+                Some(l) => loops[l].range.end,
+                None => k + 1,
+            };
+        }
+        let (n, n_rhs) = (all.len(), all.iter().filter(|&&k| needs[k]).count());
+        let mut list = all.clone();
+        list.extend(all.iter().filter(|&&k| needs[k]));
+        list.extend(all.iter().filter(|&&k| !needs[k]));
+        Units { list, at: [0..n, n..n + n_rhs, n + n_rhs..2 * n] }
+    }
+
+    /// Where in `list` the units `which` are.
+    pub(crate) fn range(&self, which: UnitsOf) -> Range<usize> {
+        self.at[which as usize].clone()
+    }
+
+    pub(crate) fn of(&self, which: UnitsOf) -> &[usize] {
+        &self.list[self.range(which)]
+    }
 }
 
 /// The positions of the evaluation order as their evaluations read them.
@@ -226,7 +278,11 @@ impl Plan {
         }
         let gathers = Gathers::new(info, &order, input_slots);
         let places = Places::new(info, &order, &stages, &gathers);
+        let rhs_needs = rhs_needs(info, &places.at, loops, &gathers, input_slots);
+        let units = Units::new(&order, &loop_at, loops, &rhs_needs);
         Plan {
+            units,
+            rhs_needs,
             mode_blocks: select(&|b| b.has_modes),
             sampled_blocks: select(&|b| b.sample_time.is_some()),
             major_step_blocks: select(&|b| b.wants_major_steps),
@@ -245,5 +301,84 @@ impl Plan {
     /// [`crate::compile::graph::data_flow_order`]) instead of evaluation order.
     pub(crate) fn order_mode_checks(&mut self, info: &[BlockInfo], flow: &[usize]) {
         self.mode_blocks = flow.iter().copied().filter(|&b| info[b].has_modes).collect();
+    }
+}
+
+/// Per place of the evaluation order: whether the derivatives read, through what it
+/// feeds, an output it makes right. A right-hand side evaluates only these: what reaches
+/// only the sinks, zero-crossing functions or event handlers (a gear's or a clutch's
+/// final stage, their torques taken from the network's solve; a counter of shift phases)
+/// is evaluated where the loop reads the whole buffer, at a step's end, a grid point, an
+/// event. Derivatives read every input of a
+/// block with states; a place reads the inputs gathered at it and at its block's earlier
+/// places (a later stage's call finds what those wrote, [`crate::Block::outputs_of_stage`]),
+/// so a needed place needs its block's earlier places too, and an output's value comes
+/// from the first place of its block at or after the output's stage (the last place of a
+/// block evaluated in passes over a cyclic component). A block with states is evaluated
+/// at all its places (they gather the inputs its derivatives read), and an algebraic loop
+/// is solved whole or not at all.
+fn rhs_needs(
+    info: &[BlockInfo],
+    places: &[Place],
+    loops: &[LoopInfo],
+    gathers: &Gathers,
+    input_slots: &[usize],
+) -> Vec<bool> {
+    let mut places_of: Vec<Vec<usize>> = vec![Vec::new(); info.len()];
+    for (k, place) in places.iter().enumerate() {
+        places_of[place.block].push(k);
+    }
+    let n_slots = info.iter().map(|b| b.outputs.end).max().unwrap_or(0);
+    let mut source: Vec<Option<(usize, usize)>> = vec![None; n_slots];
+    for (b, block) in info.iter().enumerate() {
+        for (o, slot) in block.outputs.clone().enumerate() {
+            source[slot] = Some((b, o));
+        }
+    }
+    let mut loop_of = vec![None; places.len()];
+    for (l, lp) in loops.iter().enumerate() {
+        loop_of[lp.range.clone()].iter_mut().for_each(|p| *p = Some(l));
+    }
+    let mut marks = Marks { needs: vec![false; places.len()], pending: Vec::new() };
+    // The place that makes output slot `slot` right, and its block's earlier ones.
+    let need_slot = |slot: usize, marks: &mut Marks| {
+        let Some((b, o)) = source.get(slot).copied().flatten() else { return };
+        let own = &places_of[b];
+        let stage = info[b].ports.outputs[o].stage;
+        let in_passes = own.iter().any(|&p| places[p].stage == crate::block::ALL_STAGES);
+        let makes = own.iter().position(|&p| !in_passes && places[p].stage >= stage).unwrap_or(own.len() - 1);
+        own[..=makes].iter().for_each(|&p| marks.need(p));
+    };
+    for (b, block) in info.iter().enumerate().filter(|(_, block)| !block.states.is_empty()) {
+        places_of[b].iter().for_each(|&p| marks.need(p));
+        for i in block.inputs.clone() {
+            need_slot(input_slots[i], &mut marks);
+        }
+    }
+    while let Some(k) = marks.pending.pop() {
+        for &p in places_of[places[k].block].iter().take_while(|&&p| p <= k) {
+            marks.need(p);
+            for &(_, slot) in gathers.entries(gathers.at_place[p].clone()) {
+                need_slot(slot, &mut marks);
+            }
+        }
+        if let Some(l) = loop_of[k] {
+            loops[l].range.clone().for_each(|p| marks.need(p));
+        }
+    }
+    marks.needs
+}
+
+/// The places found needed so far, and those whose reads are still to follow.
+struct Marks {
+    needs: Vec<bool>,
+    pending: Vec<usize>,
+}
+
+impl Marks {
+    fn need(&mut self, k: usize) {
+        if !std::mem::replace(&mut self.needs[k], true) {
+            self.pending.push(k);
+        }
     }
 }
