@@ -751,11 +751,31 @@ impl System {
     /// Evaluate the units `which` of [`plan::Plan::units`], in order: a place, or an
     /// algebraic loop solved.
     fn evaluate_units(&mut self, which: UnitsOf, t: f64, x: &[f64]) {
-        for u in self.plan.units.range(which) {
-            let k = self.plan.units.list[u];
-            match self.plan.loop_at[k] {
-                Some(l) => self.solve_loop(l, t, x),
-                None => self.eval_place(k, t, x),
+        if which == UnitsOf::All {
+            // Every place in order, without the list: most evaluations are these.
+            let mut k = 0;
+            while k < self.plan.order.len() {
+                k = self.evaluate_unit(k, t, x);
+            }
+        } else {
+            for u in self.plan.units.range(which) {
+                self.evaluate_unit(self.plan.units.list[u], t, x);
+            }
+        }
+    }
+
+    /// Evaluate the unit at place `k` (a place, or an algebraic loop solved); returns
+    /// the place after it.
+    #[inline]
+    fn evaluate_unit(&mut self, k: usize, t: f64, x: &[f64]) -> usize {
+        match self.plan.loop_at[k] {
+            Some(l) => {
+                self.solve_loop(l, t, x);
+                self.loops[l].range.end
+            }
+            None => {
+                self.eval_place(k, t, x);
+                k + 1
             }
         }
     }
