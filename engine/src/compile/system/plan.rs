@@ -41,7 +41,8 @@ pub(crate) struct Plan {
     pub(crate) units: Units,
 }
 
-/// [`Plan::units`]: the three lists one after the other in `list`, as `at[which]` says.
+/// [`Plan::units`]: the three lists one after the other in `list`, where `at` says, in
+/// [`UnitsOf`]'s order.
 #[derive(Clone, Default)]
 pub(crate) struct Units {
     pub(crate) list: Vec<usize>,
@@ -278,7 +279,7 @@ impl Plan {
         }
         let gathers = Gathers::new(info, &order, input_slots);
         let places = Places::new(info, &order, &stages, &gathers);
-        let rhs_needs = rhs_needs(info, &places.at, loops, &gathers, input_slots);
+        let rhs_needs = rhs_needs(info, &places.at, (loops, &in_loop), &gathers, input_slots);
         let units = Units::new(&order, &loop_at, loops, &rhs_needs);
         Plan {
             units,
@@ -309,18 +310,18 @@ impl Plan {
 /// only the sinks, zero-crossing functions or event handlers (a gear's or a clutch's
 /// final stage, their torques taken from the network's solve; a counter of shift phases)
 /// is evaluated where the loop reads the whole buffer, at a step's end, a grid point, an
-/// event. Derivatives read every input of a
-/// block with states; a place reads the inputs gathered at it and at its block's earlier
-/// places (a later stage's call finds what those wrote, [`crate::Block::outputs_of_stage`]),
-/// so a needed place needs its block's earlier places too, and an output's value comes
-/// from the first place of its block at or after the output's stage (the last place of a
-/// block evaluated in passes over a cyclic component). A block with states is evaluated
-/// at all its places (they gather the inputs its derivatives read), and an algebraic loop
-/// is solved whole or not at all.
+/// event. Derivatives read every input of a block with states; a place reads the inputs
+/// gathered at it and at its block's earlier places (a later stage's call finds what those
+/// wrote, [`crate::Block::outputs_of_stage`]), so a needed place needs its block's earlier
+/// places too; an output's value comes from the first place of its block at or after the
+/// output's stage (the last place of a block evaluated in passes over a cyclic component).
+/// A block with states is evaluated at all its places (they gather the inputs its
+/// derivatives read), and an algebraic loop (`in_loop`, per place) is solved whole or not
+/// at all.
 fn rhs_needs(
     info: &[BlockInfo],
     places: &[Place],
-    loops: &[LoopInfo],
+    (loops, in_loop): (&[LoopInfo], &[Option<usize>]),
     gathers: &Gathers,
     input_slots: &[usize],
 ) -> Vec<bool> {
@@ -334,10 +335,6 @@ fn rhs_needs(
         for (o, slot) in block.outputs.clone().enumerate() {
             source[slot] = Some((b, o));
         }
-    }
-    let mut loop_of = vec![None; places.len()];
-    for (l, lp) in loops.iter().enumerate() {
-        loop_of[lp.range.clone()].iter_mut().for_each(|p| *p = Some(l));
     }
     let mut marks = Marks { needs: vec![false; places.len()], pending: Vec::new() };
     // The place that makes output slot `slot` right, and its block's earlier ones.
@@ -362,7 +359,7 @@ fn rhs_needs(
                 need_slot(slot, &mut marks);
             }
         }
-        if let Some(l) = loop_of[k] {
+        if let Some(l) = in_loop[k] {
             loops[l].range.clone().for_each(|p| marks.need(p));
         }
     }
