@@ -859,22 +859,32 @@ mod tests {
 
     /// The final-stage call (after the lock-up row's torque is solved for) leaves every
     /// output as a full evaluation with that torque gives, bit for bit, in every mode of
-    /// every variant: the band's capacity reads the torque's sense.
+    /// every variant (clutch, brake, band brake, wet clutch): the band's capacity reads the
+    /// torque's sense.
     #[test]
     fn the_final_stage_gives_what_a_full_evaluation_gives() {
         let band = "mu_k = 0.3\nmu_s = 0.35\nR = \"0.1 m\"\nwrap_angle = \"270 deg\"";
         let disc = "mu_k = 0.3\nmu_s = 0.35\nR = \"0.1 m\"";
-        for (ty, spec, params, sides) in [
-            (&TYPE, &SPEC, disc, CLUTCH_SIDES),
-            (&BRAKE_TYPE, &BRAKE_SPEC, disc, BRAKE_SIDES),
-            (&BAND_TYPE, &BAND_SPEC, band, BAND_SIDES),
+        let wet = "mu_slip = [0, 100]\nmu_temperature = [\"300 K\", \"400 K\"]\n\
+                   mu_table = [[0.10, 0.14], [0.10, 0.14]]\nR = \"0.1 m\"\npiston_area = \"0.01 m^2\"\n\
+                   return_spring = \"1 kN\"\ndrag = \"0.5 N*m*s/rad\"";
+        for (ty, spec, params, actuation, sides) in [
+            (&TYPE, &SPEC, disc, NORMAL_FORCE, CLUTCH_SIDES),
+            (&BRAKE_TYPE, &BRAKE_SPEC, disc, NORMAL_FORCE, BRAKE_SIDES),
+            (&BAND_TYPE, &BAND_SPEC, band, NORMAL_FORCE, BAND_SIDES),
+            (&WET_TYPE, &WET_SPEC, wet, PISTON_PRESSURE, WET_SIDES),
         ] {
             let mut block = build_block(ty, params).unwrap_or_else(|e| panic!("{}", e.message));
             let slots = spec.slots();
             let mut modes = std::collections::BTreeSet::new();
-            for (force, slip) in [(0.0, 10.0), (3e3, 10.0), (3e3, -10.0), (3e3, 0.0)] {
+            // A wet clutch's piston pressure: 3e5 Pa on 0.01 m^2 against the 1 kN spring.
+            let pressed = if actuation == PISTON_PRESSURE { 3e5 } else { 3e3 };
+            for (applied, slip) in [(0.0, 10.0), (pressed, 10.0), (pressed, -10.0), (pressed, 0.0)] {
                 let mut u = vec![0.0; slots.inputs];
-                u[NORMAL_FORCE] = force;
+                u[actuation] = applied;
+                if spec.type_name == "wet_clutch" {
+                    u[TEMPERATURE] = 350.0;
+                }
                 match sides.b {
                     Some(b) => {
                         u[sides.a.speed()] = 100.0;
