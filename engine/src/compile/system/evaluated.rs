@@ -21,6 +21,11 @@
 //! so a solve of the same loop with the same inputs starting there accepts it at once. A
 //! loop with a changed block or input is solved again from its current guesses, as a full
 //! evaluation would.
+//!
+//! A right-hand side evaluates only the places its derivatives read
+//! ([`super::plan::Plan::rhs_needs`]); after it the others hold another point's outputs
+//! (`Evaluated::skipped`) until the whole buffer is next asked for, when they are evaluated,
+//! in order, from the rest.
 
 use super::plan::UnitsOf;
 use super::System;
