@@ -945,7 +945,7 @@ mod tests {
     fn a_right_hand_side_leaves_out_what_only_the_sinks_read() {
         use blocksim_solvers::OdeSystem;
         let mut sys = logged_system(0.3);
-        let left_out = sys.plan.units.of(super::UnitsOf::LeftOut);
+        let left_out = &sys.plan.units.list[sys.plan.units.range(super::UnitsOf::LeftOut)];
         let left_out: Vec<&str> = left_out.iter().map(|&k| sys.info[sys.plan.order[k]].name.as_str()).collect();
         assert_eq!(left_out, ["g1", "g2"]);
         let bits = |v: &[f64]| v.iter().map(|v| v.to_bits()).collect::<Vec<_>>();

@@ -684,7 +684,7 @@ impl System {
 
     fn evaluate_outputs(&mut self, t: f64, x: &[f64], for_rhs: bool) {
         // Eliminated algebraic variables are solved for over all outputs.
-        let skip = for_rhs && !self.plan.units.of(UnitsOf::LeftOut).is_empty() && !self.dae.eliminate;
+        let skip = for_rhs && self.plan.units.any_left_out() && !self.dae.eliminate;
         let incremental = match self.evaluated.prepare(t, x) {
             Holds::All => {
                 if !skip && self.evaluated.skipped() {
@@ -938,8 +938,7 @@ impl System {
 
     /// Whether a right-hand side evaluates, and so checks, every output.
     fn rhs_sees_every_output(&self) -> bool {
-        self.plan.gathers.derivatives_read_outputs
-            && (self.plan.units.of(UnitsOf::LeftOut).is_empty() || self.dae.eliminate)
+        self.plan.gathers.derivatives_read_outputs && (!self.plan.units.any_left_out() || self.dae.eliminate)
     }
 
     /// Why the outputs just evaluated at (t, x) could not be computed, if they could not:

@@ -83,8 +83,9 @@ impl Units {
         self.at[which as usize].clone()
     }
 
-    pub(crate) fn of(&self, which: UnitsOf) -> &[usize] {
-        &self.list[self.range(which)]
+    /// Whether a right-hand side leaves any unit out.
+    pub(crate) fn any_left_out(&self) -> bool {
+        !self.range(UnitsOf::LeftOut).is_empty()
     }
 }
 
